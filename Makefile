@@ -1,0 +1,86 @@
+# repose - plain Makefile; every flag can be overridden (CC=clang make).
+# Layers (STYLE.md): src/ holds the library (numerics and adapters) and the
+# command verbs; src/main.c is the binary; tools/ the scene generators.
+
+CC      ?= cc
+PKGS    ?= gdal hdf5 yaml-0.1 json-c
+OPT     ?= -O2 -g
+CFLAGS  ?= $(OPT) -std=c11 -Wall -Wextra -Wshadow -Wno-unused-parameter
+CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \
+            $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
+LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lhdf5_hl -lm
+TEST_LDLIBS = $(shell pkg-config --libs cmocka 2>/dev/null)
+BUILD   ?= build
+
+LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c))
+LIB_OBJ  := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
+TEST_SRC := $(wildcard tests/unit/test_*.c)
+TEST_BIN := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
+TOOL_SRC := $(wildcard tools/*.c)
+TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
+
+.PHONY: all test unit scenes demo deps data bench asan valgrind clean
+
+all: $(BUILD)/repose $(TOOL_BIN)
+
+$(BUILD)/obj/%.o: src/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/tools/%.o: tools/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/tests/%.o: tests/unit/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/librepose.a: $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BUILD)/repose: $(BUILD)/obj/main.o $(BUILD)/librepose.a
+	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+$(BUILD)/%: $(BUILD)/obj/tools/%.o $(BUILD)/librepose.a
+	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(LDLIBS) -o $@
+
+$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/librepose.a
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(TEST_LDLIBS) $(LDLIBS) -o $@
+
+# The scene DEMs are generated, not stored: data/ is rebuilt from tools/.
+data: $(BUILD)/mkdem
+	$(BUILD)/mkdem all data
+
+# make test: cmocka unit tests, then the scene and error tests that drive
+# the binary.  The last line is "N passed, N failed".
+test: all $(TEST_BIN) data
+	@BUILD=$(BUILD) sh tests/run_all.sh $(TEST_BIN)
+
+unit: $(TEST_BIN)
+	@for t in $(TEST_BIN); do $$t || exit 1; done
+
+# make demo: installs what is missing (Debian), builds, runs config/demo.yaml.
+demo:
+	@sh .ci/install-deps
+	@$(MAKE) --no-print-directory all data
+	$(BUILD)/repose run config/demo.yaml
+
+deps:
+	@sh .ci/install-deps
+
+bench: all data
+	@BUILD=$(BUILD) sh bench/run.sh
+
+asan:
+	$(MAKE) BUILD=build-asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \
+	    LDFLAGS="-fsanitize=address,undefined" test
+
+valgrind: all data
+	@BUILD=$(BUILD) VALGRIND=1 sh tests/run_all.sh --scenes-only
+
+clean:
+	rm -rf build build-asan
+
+-include $(LIB_OBJ:.o=.d) $(BUILD)/obj/main.d $(wildcard $(BUILD)/obj/tests/*.d) $(wildcard $(BUILD)/obj/tools/*.d)

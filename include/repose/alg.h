@@ -1,0 +1,43 @@
+/* alg.h - the seed paper's augmented Lagrangian method (eqs. 10-21 and
+ * the Appendix) in its water limit (gamma = 0, section V): variables q,
+ * h, zeta; multipliers lambda, mu1, mu2; penalties r1, r2 and the r4
+ * anti-swirl term; no p, no nu, no constraint (14).
+ *
+ * Interface only; the derivation, discretization and scaling are stated
+ * at the top of alg.c.
+ */
+#ifndef REPOSE_ALG_H
+#define REPOSE_ALG_H
+
+#include "repose/grid.h"
+#include "repose/status.h"
+#include "repose/step.h"
+
+typedef struct {
+    double r1, r2, r3, r4; /* dimensionless, as in the job (see alg.c for scaling) */
+    double theta;          /* multiplier step factor, paper [0.8, 1.2] */
+    double omega;          /* over-relaxation of the inner solves, [1.2, 1.6] */
+    double tolerance;      /* threshold of the section V criterion */
+    int max_iterations;    /* outer iterations per step */
+} rp_alg_params;
+
+typedef struct rp_alg rp_alg;
+
+/* The domain must outlive the solver. */
+rp_status rp_alg_create(rp_alg **a, const rp_domain *d, const rp_alg_params *p,
+                        rp_error *err);
+
+/* One time step of length dt_s: from h_prev (nx*ny, grid order) under the
+ * input rate w_m_per_s (nx*ny, m/s, averaged over the step) to h (nx*ny)
+ * and the face fluxes qx (rp_nfx), qy (rp_nfy) in m^2/s.  Multipliers are
+ * carried over from the previous step (warm start).  Returns RP_OK even
+ * when the step did not converge: rep says so, and the caller decides.
+ * Returns RP_ERR_NUMERIC (with rep->nonfinite set) when NaN/Inf appears;
+ * h is then left as h_prev. */
+rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev,
+                      const double *w_m_per_s, double *h, double *qx,
+                      double *qy, rp_step_report *rep, rp_error *err);
+
+void rp_alg_free(rp_alg *a);
+
+#endif

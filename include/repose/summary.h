@@ -1,0 +1,37 @@
+/* summary.h - summary.json, written with json-c (summary_json.c is the
+ * only file that includes json-c).  It is the last output renamed into
+ * place and so marks a finished run. */
+#ifndef REPOSE_SUMMARY_H
+#define REPOSE_SUMMARY_H
+
+#include "repose/job.h"
+#include "repose/status.h"
+
+typedef struct {
+    const char *version;
+    const char *method;          /* "direct" or "alg" */
+    const char *method_reason;   /* why auto picked it, or "asked for" */
+    const char *formulation;     /* what was modelled, e.g. "water: q, h, zeta; no p, nu" */
+    int exit_status;
+    const char *status_message;  /* "" on success */
+    int nx, ny;
+    double dx, dy;
+    long steps;
+    double t_end_s;
+    double volume_in, volume_stored, volume_out;
+    double mass_error_final, mass_error_max_abs;
+    int lake_count;
+    double lake_area_m2, lake_volume_m3;
+    long iterations_total;
+    int iterations_max;
+    long steps_not_converged;
+    double wall_seconds;
+    const char *const *warnings;
+    size_t n_warnings;
+} rp_summary;
+
+/* Write summary.json to exactly `path` (RP_ERR_OUTPUT on failure). */
+rp_status rp_summary_write(const char *path, const rp_job *job,
+                           const rp_summary *s, rp_error *err);
+
+#endif

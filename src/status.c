@@ -1,0 +1,47 @@
+/* status.c - filling rp_error messages; see status.h. */
+#include "repose/status.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+rp_status rp_fail(rp_error *e, rp_status code, const char *fmt, ...)
+{
+    if (e) {
+        va_list ap;
+        va_start(ap, fmt);
+        vsnprintf(e->msg, sizeof e->msg, fmt, ap);
+        va_end(ap);
+        e->code = code;
+    }
+    return code;
+}
+
+void rp_error_prefix(rp_error *e, const char *fmt, ...)
+{
+    if (!e)
+        return;
+    char pre[RP_ERROR_MSG_MAX];
+    char old[RP_ERROR_MSG_MAX];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(pre, sizeof pre, fmt, ap);
+    va_end(ap);
+    memcpy(old, e->msg, sizeof old);
+    snprintf(e->msg, sizeof e->msg, "%s: %s", pre, old);
+}
+
+const char *rp_status_name(rp_status s)
+{
+    switch (s) {
+    case RP_OK: return "ok";
+    case RP_ERR_INTERNAL: return "internal error";
+    case RP_ERR_USAGE: return "usage error";
+    case RP_ERR_JOB: return "invalid job";
+    case RP_ERR_NOCONV: return "no convergence";
+    case RP_ERR_INPUT: return "input error";
+    case RP_ERR_OUTPUT: return "output error";
+    case RP_ERR_NUMERIC: return "numerical failure";
+    }
+    return "unknown status";
+}
