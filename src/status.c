@@ -21,14 +21,25 @@ void rp_error_prefix(rp_error *e, const char *fmt, ...)
 {
     if (!e)
         return;
-    char pre[RP_ERROR_MSG_MAX];
+    char pre[512];
     char old[RP_ERROR_MSG_MAX];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(pre, sizeof pre, fmt, ap);
     va_end(ap);
     memcpy(old, e->msg, sizeof old);
-    snprintf(e->msg, sizeof e->msg, "%s: %s", pre, old);
+    size_t np = strlen(pre);
+    if (np + 2 >= sizeof e->msg)
+        np = sizeof e->msg - 3;
+    memcpy(e->msg, pre, np);
+    e->msg[np] = ':';
+    e->msg[np + 1] = ' ';
+    size_t room = sizeof e->msg - np - 3;
+    size_t no = strlen(old);
+    if (no > room)
+        no = room;
+    memcpy(e->msg + np + 2, old, no);
+    e->msg[np + 2 + no] = 0;
 }
 
 const char *rp_status_name(rp_status s)
