@@ -27,8 +27,9 @@ typedef struct {
                                 be told (e.g. the degree conversion), or "" */
 } rp_georef;
 
-/* Default limit on cells read (--max-cells raises it): 2^28 cells, about
- * 10 GB of solver state for the alg method. */
+/* Default limit on cells read (--max-cells raises it): 2^28 cells, at
+ * about 120 bytes of solver state per cell some 32 GB, more than the
+ * machines this runs on have. */
 #define RP_DEFAULT_MAX_CELLS ((size_t)1 << 28)
 
 /* Read band `band` (1-based) of GDAL dataset `name`.  *dem gets nx*ny
@@ -58,8 +59,9 @@ typedef struct {
  * without Create go through a MEM dataset and CreateCopy).  bands[b]
  * points to nx*ny float (FLOAT32) or int32_t (INT32) values in grid order;
  * band_names (may be NULL) set each band's description; meta items go in
- * the dataset's default metadata domain.  nodata_value is set on every
- * band when ref->has_nodata (float bands) or use_int_nodata (int bands).
+ * the dataset's default metadata domain.  float_nodata is set as the
+ * nodata value of every band when use_float_nodata (float bands only);
+ * int bands never get one (lakes.tif: 0 means no lake).
  * The file is fully written and closed before this returns RP_OK; on
  * failure it returns RP_ERR_OUTPUT naming <path>. */
 rp_status rp_raster_write(const char *path, const char *driver,
