@@ -16,6 +16,8 @@ LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c))
 LIB_OBJ  := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
 TEST_SRC := $(wildcard tests/unit/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
+SCENE_SRC := $(wildcard tests/scenes/scene_*.c)
+SCENE_BIN := $(SCENE_SRC:tests/scenes/%.c=$(BUILD)/tests/%)
 TOOL_SRC := $(wildcard tools/*.c)
 TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 
@@ -34,6 +36,14 @@ $(BUILD)/obj/tools/%.o: tools/%.c
 $(BUILD)/obj/tests/%.o: tests/unit/%.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/scenes/%.o: tests/scenes/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) -Itests/scenes $(CFLAGS) -c $< -o $@
+
+$(BUILD)/tests/scene_%: $(BUILD)/obj/scenes/scene_%.o $(BUILD)/librepose.a
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(TEST_LDLIBS) $(LDLIBS) -o $@
 
 $(BUILD)/librepose.a: $(LIB_OBJ)
 	@rm -f $@
@@ -55,7 +65,7 @@ data: $(BUILD)/mkdem
 
 # make test: cmocka unit tests, then the scene and error tests that drive
 # the binary.  The last line is "N passed, N failed".
-test: all $(TEST_BIN) data
+test: all $(TEST_BIN) $(SCENE_BIN) data
 	@BUILD=$(BUILD) sh tests/run_all.sh $(TEST_BIN)
 
 unit: $(TEST_BIN)
@@ -77,10 +87,11 @@ asan:
 	$(MAKE) BUILD=build-asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \
 	    LDFLAGS="-fsanitize=address,undefined" test
 
-valgrind: all data
+valgrind: all $(SCENE_BIN) data
 	@BUILD=$(BUILD) VALGRIND=1 sh tests/run_all.sh --scenes-only
 
 clean:
 	rm -rf build build-asan
 
--include $(LIB_OBJ:.o=.d) $(BUILD)/obj/main.d $(wildcard $(BUILD)/obj/tests/*.d) $(wildcard $(BUILD)/obj/tools/*.d)
+-include $(LIB_OBJ:.o=.d) $(BUILD)/obj/main.d $(wildcard $(BUILD)/obj/tests/*.d) \
+         $(wildcard $(BUILD)/obj/tools/*.d) $(wildcard $(BUILD)/obj/scenes/*.d)

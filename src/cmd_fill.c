@@ -32,6 +32,7 @@
 
 #include "repose/cmd.h"
 #include "repose/fill.h"
+#include "repose/outdir.h"
 #include "repose/grid.h"
 #include "repose/raster.h"
 #include "repose/status.h"
@@ -240,88 +241,6 @@ static int parse_args(int argc, char **argv, fill_opts *o)
 
 /* ---- the output folder ---------------------------------------------- */
 
-/* mkdir -p: every missing component of path. */
-static int make_dirs(const char *path)
-{
-    char buf[4096];
-    size_t n = strlen(path);
-    if (n >= sizeof buf) {
-        errno = ENAMETOOLONG;
-        return -1;
-    }
-    memcpy(buf, path, n + 1);
-    for (size_t k = 1; k <= n; k++) {
-        if (buf[k] != '/' && buf[k] != 0)
-            continue;
-        char c = buf[k];
-        buf[k] = 0;
-        if (mkdir(buf, 0777) != 0 && errno != EEXIST)
-            return -1;
-        buf[k] = c;
-    }
-    struct stat sb;
-    if (stat(path, &sb) != 0)
-        return -1;
-    if (!S_ISDIR(sb.st_mode)) {
-        errno = ENOTDIR;
-        return -1;
-    }
-    return 0;
-}
-
-static void remove_tree(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *e;
-    char p[4400];
-    while ((e = readdir(d))) {
-        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
-            continue;
-        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
-        unlink(p);
-    }
-    closedir(d);
-    rmdir(dir);
-}
-
-/* Move every file of stage into dir, summary.json last, an old
- * summary.json removed first. */
-static rp_status commit(const char *stage, const char *dir, rp_error *err)
-{
-    char from[4600], to[4600];
-    snprintf(to, sizeof to, "%s/summary.json", dir);
-    if (unlink(to) != 0 && errno != ENOENT)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot replace <%s>: %s", to, strerror(errno));
-    DIR *d = opendir(stage);
-    if (!d)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot read staging folder <%s>: %s", stage,
-                       strerror(errno));
-    struct dirent *e;
-    rp_status st = RP_OK;
-    while ((e = readdir(d))) {
-        if (e->d_name[0] == '.' || !strcmp(e->d_name, "summary.json"))
-            continue;
-        snprintf(from, sizeof from, "%s/%s", stage, e->d_name);
-        snprintf(to, sizeof to, "%s/%s", dir, e->d_name);
-        if (rename(from, to) != 0) {
-            st = rp_fail(err, RP_ERR_OUTPUT, "cannot move <%s> into place: %s", to,
-                         strerror(errno));
-            break;
-        }
-    }
-    closedir(d);
-    if (st != RP_OK)
-        return st;
-    snprintf(from, sizeof from, "%s/summary.json", stage);
-    snprintf(to, sizeof to, "%s/summary.json", dir);
-    if (rename(from, to) != 0)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot move <%s> into place: %s", to,
-                       strerror(errno));
-    return RP_OK;
-}
-
 /* ---- provenance ----------------------------------------------------- */
 
 /* "repose fill ARGS..." with shell quoting where needed (malloc'ed). */
@@ -360,13 +279,6 @@ static char *command_line(int argc, char **argv)
     }
     s[n] = 0;
     return s;
-}
-
-static const char *format_ext(const char *driver)
-{
-    return !strcmp(driver, "GTiff") ? "tif"
-           : !strcmp(driver, "AAIGrid") ? "asc"
-           : !strcmp(driver, "netCDF") ? "nc" : "img";
 }
 
 static double now_s(void)
@@ -551,8 +463,8 @@ int rp_cmd_fill(int argc, char **argv)
     int32_t *labels = NULL;
     rp_lake *lakes = NULL;
     char *cmd = NULL;
-    char stage[4200];
-    int staged = 0;
+    rp_outdir od;
+    memset(&od, 0, sizeof od);
     char warn[MAX_WARNINGS][1024];
     const char *warn_p[MAX_WARNINGS];
     int n_warn = 0;
@@ -584,19 +496,8 @@ int rp_cmd_fill(int argc, char **argv)
         n_nodata += !valid[k];
 
     /* The output folder, before the work, so that a bad path fails fast. */
-    if (make_dirs(o.out_dir) != 0) {
-        st = rp_fail(&err, RP_ERR_OUTPUT, "cannot create output folder <%s>: %s", o.out_dir,
-                     strerror(errno));
+    if ((st = rp_outdir_open(&od, o.out_dir, &err)))
         goto done;
-    }
-    snprintf(stage, sizeof stage, "%s/.repose-partial-%ld", o.out_dir, (long)getpid());
-    remove_tree(stage);
-    if (mkdir(stage, 0777) != 0) {
-        st = rp_fail(&err, RP_ERR_OUTPUT, "cannot write in output folder <%s>: %s", o.out_dir,
-                     strerror(errno));
-        goto done;
-    }
-    staged = 1;
 
     /* Fill, label, measure. */
     /* The surface goes into the DEM's array, which the domain has copied
@@ -652,7 +553,7 @@ int rp_cmd_fill(int argc, char **argv)
                  d.n_outlet == 0 ? "; use --boundary open or --nodata outlet" : "");
 
     /* Rasters into the staging folder. */
-    const char *ext = format_ext(o.format);
+    const char *ext = rp_format_ext(o.format);
     const float nod = (float)(ref.has_nodata ? ref.nodata : -9999.0);
     const int has_nod = ref.has_nodata || n_nodata > 0;
     char path[4400];
@@ -667,7 +568,7 @@ int rp_cmd_fill(int argc, char **argv)
     for (int q = 0; q < 2; q++) {
         for (size_t k = 0; k < n; k++)
             fbuf[k] = !valid[k] ? nod : (float)(q == 0 ? surf[k] : depth[k]);
-        snprintf(path, sizeof path, "%s/%s.%s", stage, layer[q].name, ext);
+        snprintf(path, sizeof path, "%s/%s.%s", od.stage, layer[q].name, ext);
         meta[3].value = layer[q].name;
         const void *b[1] = {fbuf};
         const char *bn[1] = {layer[q].band};
@@ -676,7 +577,7 @@ int rp_cmd_fill(int argc, char **argv)
             goto done;
     }
     {
-        snprintf(path, sizeof path, "%s/lakes.%s", stage, ext);
+        snprintf(path, sizeof path, "%s/lakes.%s", od.stage, ext);
         meta[3].value = "lakes";
         const void *b[1] = {labels};
         const char *bn[1] = {"lake label (0 = none)"};
@@ -689,10 +590,10 @@ int rp_cmd_fill(int argc, char **argv)
     fill_report R = {&o, cmd, &ref, &d, n_nodata, gamma, lakes, n_lakes, area, vol, maxd,
                      n_und, t1 - t0, t2 - t0, 0.0, ext, warn_p, n_warn};
     R.wall_s = now_s() - t_start;
-    snprintf(path, sizeof path, "%s/summary.json", stage);
+    snprintf(path, sizeof path, "%s/summary.json", od.stage);
     if ((st = write_summary(path, &R, &err)))
         goto done;
-    if ((st = commit(stage, o.out_dir, &err)))
+    if ((st = rp_outdir_commit(&od, &err)))
         goto done;
 
     for (int q = 0; q < n_warn; q++)
@@ -705,10 +606,7 @@ int rp_cmd_fill(int argc, char **argv)
 done:
     if (st != RP_OK) {
         fprintf(stderr, PFX "%s\n", err.msg);
-        if (staged)
-            remove_tree(stage);
-    } else if (staged) {
-        rmdir(stage);
+        rp_outdir_discard(&od);
     }
     free(cmd);
     free(dem);

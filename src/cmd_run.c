@@ -26,6 +26,7 @@
 #include "repose/direct.h"
 #include "repose/fill.h"
 #include "repose/job.h"
+#include "repose/outdir.h"
 #include "repose/raster.h"
 #include "repose/series.h"
 #include "repose/sources.h"
@@ -69,76 +70,6 @@ static double now_s(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-static int mkdir_p(const char *path)
-{
-    char buf[4096];
-    if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf)
-        return -1;
-    for (char *p = buf + 1; *p; p++) {
-        if (*p != '/')
-            continue;
-        *p = 0;
-        if (mkdir(buf, 0777) && errno != EEXIST)
-            return -1;
-        *p = '/';
-    }
-    if (mkdir(buf, 0777) && errno != EEXIST)
-        return -1;
-    struct stat st;
-    return stat(buf, &st) == 0 && S_ISDIR(st.st_mode) ? 0 : -1;
-}
-
-static void remove_tree(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *e;
-    char p[4096];
-    while ((e = readdir(d))) {
-        if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
-            continue;
-        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
-        unlink(p);
-    }
-    closedir(d);
-    rmdir(dir);
-}
-
-/* Move every staged file into dir, summary.json last; an old
- * summary.json goes first, so that a folder caught half-way never looks
- * like a finished run. */
-static rp_status commit_outputs(const char *stage, const char *dir, rp_error *err)
-{
-    char from[4096], to[4096];
-    snprintf(to, sizeof to, "%s/summary.json", dir);
-    if (unlink(to) && errno != ENOENT)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot replace <%s>: %s", to, strerror(errno));
-    DIR *d = opendir(stage);
-    if (!d)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot read staging folder <%s>: %s", stage, strerror(errno));
-    struct dirent *e;
-    rp_status st = RP_OK;
-    while ((e = readdir(d))) {
-        if (e->d_name[0] == '.' || !strcmp(e->d_name, "summary.json"))
-            continue;
-        snprintf(from, sizeof from, "%s/%s", stage, e->d_name);
-        snprintf(to, sizeof to, "%s/%s", dir, e->d_name);
-        if (rename(from, to)) {
-            st = rp_fail(err, RP_ERR_OUTPUT, "cannot move <%s> into place: %s", to, strerror(errno));
-            break;
-        }
-    }
-    closedir(d);
-    if (st != RP_OK)
-        return st;
-    snprintf(from, sizeof from, "%s/summary.json", stage);
-    snprintf(to, sizeof to, "%s/summary.json", dir);
-    if (rename(from, to))
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot move <%s> into place: %s", to, strerror(errno));
-    return RP_OK;
 }
 
 /* Cell-centred flux from face fluxes: the mean of a cell's two faces on
@@ -201,8 +132,7 @@ typedef struct {
     uint8_t *valid;
     float *f1, *f2, *f3;
     int32_t *labels;
-    char stage[4096];
-    int staged;
+    rp_outdir out;
 } run_state;
 
 static void run_state_free(run_state *r)
@@ -229,8 +159,7 @@ static void run_state_free(run_state *r)
     free(r->f2);
     free(r->f3);
     free(r->labels);
-    if (r->staged)
-        remove_tree(r->stage);
+    rp_outdir_discard(&r->out);
     rp_job_free(&r->job);
 }
 
@@ -240,9 +169,7 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
     const rp_job *job = &r->job;
     const rp_grid *g = &r->dom.g;
     size_t n = rp_ncells(g);
-    const char *ext = strcmp(job->format, "GTiff") == 0 ? "tif"
-                      : strcmp(job->format, "AAIGrid") == 0 ? "asc"
-                      : strcmp(job->format, "netCDF") == 0 ? "nc" : "img";
+    const char *ext = rp_format_ext(job->format);
     float nod = (float)(r->ref.has_nodata ? r->ref.nodata : -9999.0);
     rp_meta_item meta[3] = {{"REPOSE_VERSION", REPOSE_VERSION},
                             {"REPOSE_JOB", job->job_path},
@@ -254,7 +181,7 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
             r->f1[k] = r->valid[k] ? (float)(r->h[k] - r->dom.h0[k]) : nod;
         const void *b[1] = {r->f1};
         const char *nm[1] = {"depth"};
-        snprintf(path, sizeof path, "%s/depth.%s", r->stage, ext);
+        snprintf(path, sizeof path, "%s/depth.%s", r->out.stage, ext);
         if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_FLOAT32, 1, b, nm, meta, 3,
                                   nod, r->ref.has_nodata, err)))
             return st;
@@ -264,7 +191,7 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
             r->f1[k] = r->valid[k] ? (float)r->h[k] : nod;
         const void *b[1] = {r->f1};
         const char *nm[1] = {"surface"};
-        snprintf(path, sizeof path, "%s/surface.%s", r->stage, ext);
+        snprintf(path, sizeof path, "%s/surface.%s", r->out.stage, ext);
         if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_FLOAT32, 1, b, nm, meta, 3,
                                   nod, r->ref.has_nodata, err)))
             return st;
@@ -273,7 +200,7 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
         cell_flux(g, r->qx, r->qy, r->f1, r->f2, r->f3);
         const void *b[3] = {r->f1, r->f2, r->f3};
         const char *nm[3] = {"flux_x (east, m2/s)", "flux_y (north, m2/s)", "flux magnitude (m2/s)"};
-        snprintf(path, sizeof path, "%s/flux.%s", r->stage, ext);
+        snprintf(path, sizeof path, "%s/flux.%s", r->out.stage, ext);
         int nb = strcmp(job->format, "AAIGrid") == 0 ? 1 : 3;
         if (nb == 1) {
             /* ESRI ASCII holds one band: write the magnitude there and the
@@ -282,11 +209,11 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
             if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_FLOAT32, 1, m, nm + 2,
                                       meta, 3, 0, 0, err)))
                 return st;
-            snprintf(path, sizeof path, "%s/flux_x.%s", r->stage, ext);
+            snprintf(path, sizeof path, "%s/flux_x.%s", r->out.stage, ext);
             if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_FLOAT32, 1, b, nm, meta, 3,
                                       0, 0, err)))
                 return st;
-            snprintf(path, sizeof path, "%s/flux_y.%s", r->stage, ext);
+            snprintf(path, sizeof path, "%s/flux_y.%s", r->out.stage, ext);
             if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_FLOAT32, 1, b + 1, nm + 1,
                                       meta, 3, 0, 0, err)))
                 return st;
@@ -297,7 +224,7 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
     if (job->rasters & RP_RASTER_LAKES) {
         const void *b[1] = {r->labels};
         const char *nm[1] = {"lake label (0 = none)"};
-        snprintf(path, sizeof path, "%s/lakes.%s", r->stage, ext);
+        snprintf(path, sizeof path, "%s/lakes.%s", r->out.stage, ext);
         if ((st = rp_raster_write(path, job->format, &r->ref, RP_BAND_INT32, 1, b, nm, meta, 3, 0, 0,
                                   err)))
             return st;
@@ -431,30 +358,21 @@ int rp_cmd_run(int argc, char **argv)
         if ((st = rp_direct_create(&r.direct, &r.dom, &err)))
             goto fail;
     } else {
-        rp_alg_params p = {job->solver.r1, job->solver.r2, job->solver.r3, job->solver.r4,
-                           job->solver.theta, job->solver.omega, job->solver.tolerance,
-                           job->solver.max_iterations};
+        rp_alg_params p = {.r1 = job->solver.r1, .r2 = job->solver.r2, .r3 = job->solver.r3,
+                           .r4 = job->solver.r4, .theta = job->solver.theta,
+                           .omega = job->solver.omega, .tolerance = job->solver.tolerance,
+                           .max_iterations = job->solver.max_iterations,
+                           .lake_threshold_m = job->lake_threshold_m};
         if ((st = rp_alg_create(&r.alg, &r.dom, &p, &err)))
             goto fail;
     }
 
     /* Staging folder for outputs inside output.dir. */
-    if (mkdir_p(job->output_dir)) {
-        st = rp_fail(&err, RP_ERR_OUTPUT, "cannot create output folder <%s>: %s", job->output_dir,
-                     strerror(errno));
+    if ((st = rp_outdir_open(&r.out, job->output_dir, &err)))
         goto fail;
-    }
-    snprintf(r.stage, sizeof r.stage, "%s/.repose-partial-%ld", job->output_dir, (long)getpid());
-    remove_tree(r.stage);
-    if (mkdir(r.stage, 0777)) {
-        st = rp_fail(&err, RP_ERR_OUTPUT, "cannot write in output folder <%s>: %s", job->output_dir,
-                     strerror(errno));
-        goto fail;
-    }
-    r.staged = 1;
     char *yaml = rp_job_to_yaml(job);
     char spath[4200];
-    snprintf(spath, sizeof spath, "%s/series.h5", r.stage);
+    rp_outdir_path(&r.out, "series.h5", spath, sizeof spath);
     st = rp_series_create(&r.series, spath, &r.ref, yaml ? yaml : "", method, REPOSE_VERSION, &err);
     free(yaml);
     if (st)
@@ -527,9 +445,10 @@ int rp_cmd_run(int argc, char **argv)
             it_max = rep.iterations;
         double wall = now_s() - t0s;
         logf_(&lg, 0,
-              "step %ld/%ld t=%gs iterations=%d criterion=%.3g mass_residual=%.3gm uphill=%.3g "
-              "in=%.6gm3 stored=%.6gm3 out=%.6gm3 mass_error=%.2e lakes=%d (%.3fs)",
-              k, nsteps, t1, rep.iterations, rep.criterion, rep.mass_residual_m, rep.uphill_residual,
+              "step %ld/%ld t=%gs iterations=%d inner=%ld criterion=%.3g mass_residual=%.3gm "
+              "uphill=%.3g in=%.6gm3 stored=%.6gm3 out=%.6gm3 mass_error=%.2e lakes=%d (%.3fs)",
+              k, nsteps, t1, rep.iterations, rep.inner_iterations, rep.criterion,
+              rep.mass_residual_m, rep.uphill_residual,
               vin, stored, vout, mass_err, ls.count, wall);
         if (!rep.converged) {
             not_conv++;
@@ -599,10 +518,10 @@ int rp_cmd_run(int argc, char **argv)
     sm.wall_seconds = now_s() - t_start;
     sm.warnings = (const char *const *)job->warnings;
     sm.n_warnings = job->n_warnings;
-    snprintf(spath, sizeof spath, "%s/summary.json", r.stage);
+    rp_outdir_path(&r.out, "summary.json", spath, sizeof spath);
     if ((st = rp_summary_write(spath, job, &sm, &err)))
         goto fail;
-    if ((st = commit_outputs(r.stage, job->output_dir, &err)))
+    if ((st = rp_outdir_commit(&r.out, &err)))
         goto fail;
     logf_(&lg, 0,
           "done: %ld steps, in %.6g m3, stored %.6g m3, out %.6g m3, max |mass error| %.2e, "

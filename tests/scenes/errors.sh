@@ -1,0 +1,109 @@
+#!/bin/sh
+# Bad input gets a clear, located message and the documented exit code,
+# and a failed run leaves no output that looks complete and loses nothing
+# that was there before.  Each case: the job, the exit code, a piece of the
+# message that must appear.
+BUILD=${BUILD:-build}
+R="$BUILD/repose"
+T=$(mktemp -d /tmp/repose-errors-XXXXXX)
+trap 'rm -rf "$T"' EXIT
+fails=0
+"$BUILD/mkdem" bowl "$T/bowl.tif" 10 || exit 1
+
+expect() { # name, expected exit code, message piece, command...
+    name=$1; code=$2; piece=$3; shift 3
+    "$@" >"$T/out" 2>"$T/err"; rc=$?
+    if [ "$rc" -ne "$code" ]; then
+        echo "FAIL $name: exit $rc, expected $code"; sed 's/^/  /' "$T/err"; fails=$((fails + 1)); return
+    fi
+    if ! grep -qF -- "$piece" "$T/err"; then
+        echo "FAIL $name: message lacks <$piece>:"; sed 's/^/  /' "$T/err"; fails=$((fails + 1)); return
+    fi
+    echo "ok   $name: exit $rc: $(grep -F -- "$piece" "$T/err" | head -n 1)"
+}
+
+job() { # name, body: writes $T/name.yaml
+    printf '%s\n' "$2" > "$T/$1.yaml"
+}
+
+base="dem: bowl.tif
+sources:
+  - shape: uniform
+    rate_mm_per_h: 5
+time: {end: 2h, step: 1h}"
+
+job typo "$base
+solvr: {method: direct}"
+expect "unknown key with suggestion" 3 "typo.yaml:6:1" "$R" run "$T/typo.yaml"
+grep -q "did you mean <solver>" "$T/err" || { echo "FAIL no suggestion"; fails=$((fails + 1)); }
+
+job badunit "dem: bowl.tif
+time: {end: 2 fortnights}"
+expect "bad duration unit" 3 "badunit.yaml:2:" "$R" validate "$T/badunit.yaml"
+
+job badtype "$base
+output: {lake_threshold_m: deep}"
+expect "wrong type" 3 "lake_threshold_m" "$R" run "$T/badtype.yaml"
+
+job nodem "time: {end: 1h}"
+expect "missing dem" 3 "dem" "$R" validate "$T/nodem.yaml"
+
+job sand "$base
+material: sand
+repose_angle_deg: 33"
+expect "sand refused until it lands" 3 "sand is not supported yet" "$R" run "$T/sand.yaml"
+
+job missing "dem: nowhere.tif
+time: {end: 1h}"
+expect "missing DEM" 5 "nowhere.tif" "$R" run "$T/missing.yaml"
+
+printf 'not a raster\n' > "$T/junk.tif"
+job junk "dem: junk.tif
+time: {end: 1h}"
+expect "unreadable DEM" 5 "junk.tif" "$R" run "$T/junk.yaml"
+
+if command -v gdal_create >/dev/null 2>&1; then
+    gdal_create -q -of GTiff -outsize 6 4 -bands 1 -ot Float32 -burn -9999 -a_nodata -9999 "$T/nd.tif"
+    job allnodata "dem: nd.tif
+time: {end: 1h}"
+    expect "all-nodata DEM" 5 "nodata" "$R" run "$T/allnodata.yaml"
+fi
+
+job outside "dem: bowl.tif
+sources:
+  - shape: disk
+    center: [100000, 5]
+    radius_m: 30
+    discharge_m3_per_s: 1
+time: {end: 1h}"
+expect "source outside the DEM" 5 "outside.yaml:3:5" "$R" run "$T/outside.yaml"
+
+job badarg "$base"
+expect "usage error" 2 "usage" "$R" run "$T/badarg.yaml" --bogus
+
+# An unwritable output folder (a file stands where the folder should be).
+printf 'x' > "$T/blocker"
+job unwritable "$base
+output: {dir: blocker/out}"
+expect "unwritable output folder" 6 "blocker" "$R" run "$T/unwritable.yaml"
+
+# A failed run keeps the previous complete outputs: run once, then fail
+# (no convergence with on_no_convergence: fail) into the same folder.
+job good "$base
+output: {dir: keep}"
+"$R" run "$T/good.yaml" --quiet || { echo "FAIL good run"; fails=$((fails + 1)); }
+before=$(cat "$T/keep/summary.json" "$T/keep/depth.tif" | cksum)
+job nonconv "$base
+solver: {method: alg, max_iterations: 1, on_no_convergence: fail}
+output: {dir: keep}"
+expect "no convergence fails with exit 4" 4 "did not converge" "$R" run "$T/nonconv.yaml"
+after=$(cat "$T/keep/summary.json" "$T/keep/depth.tif" | cksum)
+[ "$before" = "$after" ] || { echo "FAIL the failed run changed the previous outputs"; fails=$((fails + 1)); }
+ls -a "$T/keep" | grep -q partial && { echo "FAIL staging folder left behind"; fails=$((fails + 1)); }
+
+# validate prints the resolved job, which loads again
+"$R" validate "$T/good.yaml" > "$T/resolved.yaml" 2>"$T/err" || { echo "FAIL validate"; fails=$((fails + 1)); }
+"$R" validate "$T/resolved.yaml" >/dev/null 2>&1 || { echo "FAIL resolved job does not validate"; fails=$((fails + 1)); }
+
+echo "$fails failures"
+[ "$fails" -eq 0 ]
