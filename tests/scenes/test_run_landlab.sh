@@ -1,0 +1,33 @@
+#!/bin/sh
+# A water run long enough to fill every depression ends on the
+# priority-flood surface, and so on landlab's lakes: LakeMapperBarnes
+# ("Steepest", 4 neighbours, nodata nodes closed) is what `nodata: wall`
+# and the open edge model.  One step of the direct method is exact for any
+# dt, so one long step of a heavy storm fills everything.  Needs the real
+# DEMs of ../shared/data; skips (77) without them.
+BUILD=${BUILD:-build}
+R="$BUILD/repose"
+S="$(cd "$(dirname "$0")/../../.." && pwd)/shared/data"
+[ -d "$S/landlab" ] || { echo "skip: $S/landlab absent (shared data not beside the clone)"; exit 77; }
+T=$(mktemp -d /tmp/repose-landlab-XXXXXX)
+trap 'rm -rf "$T"' EXIT
+fails=0
+for dem in SainteHelens lidar_pothole_dem ecohyd_DEM_10m; do
+    cat > "$T/$dem.yaml" <<EOF2
+dem: $S/dem/$dem.tif
+nodata: wall
+sources:
+  - shape: uniform
+    rate_mm_per_h: 500000
+time: {end: 48h, step: 48h}
+output: {dir: out-$dem, rasters: [depth, lakes]}
+EOF2
+    "$R" run "$T/$dem.yaml" --quiet || { echo "FAIL $dem: run failed"; fails=$((fails + 1)); continue; }
+    "$R" compare "$S/landlab/${dem}_lmb_depth.tif" "$T/out-$dem/depth.tif" --threshold-m 1e-9 \
+        --fail-below-iou 0.999999 > "$T/$dem.txt" 2>&1
+    rc=$?
+    cat "$T/$dem.txt" | grep -q '^IoU' || { echo "FAIL $dem: compare failed"; cat "$T/$dem.txt"; fails=$((fails + 1)); continue; }
+    echo "$dem: $(grep -E '^IoU|^lakes' "$T/$dem.txt" | tr '\n' ' ')"
+    [ $rc -eq 0 ] || { echo "FAIL $dem: lake extents differ from landlab's"; fails=$((fails + 1)); }
+done
+[ $fails -eq 0 ]
