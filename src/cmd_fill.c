@@ -465,6 +465,7 @@ int rp_cmd_fill(int argc, char **argv)
     char *cmd = NULL;
     rp_outdir od;
     memset(&od, 0, sizeof od);
+    od.lock_fd = -1;
     char warn[MAX_WARNINGS][1024];
     const char *warn_p[MAX_WARNINGS];
     int n_warn = 0;
@@ -496,7 +497,7 @@ int rp_cmd_fill(int argc, char **argv)
         n_nodata += !valid[k];
 
     /* The output folder, before the work, so that a bad path fails fast. */
-    if ((st = rp_outdir_open(&od, o.out_dir, &err)))
+    if ((st = rp_outdir_open(&od, o.out_dir, 0, &err)))
         goto done;
 
     /* Fill, label, measure. */
@@ -608,6 +609,7 @@ done:
         fprintf(stderr, PFX "%s\n", err.msg);
         rp_outdir_discard(&od);
     }
+    rp_outdir_close(&od);
     free(cmd);
     free(dem);
     free(valid);

@@ -2,10 +2,12 @@
  * every key, the defaults that depend on other keys (time.step from
  * time.end, output.dir from the job's folder), the rules that tie keys
  * together (material and angle of repose, step and output interval within
- * the run), and where relative paths point.  job_yaml.c checks each value on
- * its own as it reads it and then hands the struct here, with a callback
- * that tells where a key sits in the file, so a job built in code and a job
- * read from YAML go through the same rules and the same messages.
+ * the run, distinct stems for a batch's tiles), where relative paths
+ * point, and the copy of a batch job for one of its tiles.  job_yaml.c
+ * checks each value on its own as it reads it and then hands the struct
+ * here, with a callback that tells where a key came from (a line of the
+ * file or a --set override), so a job built in code and a job read from
+ * YAML go through the same rules and the same messages.
  */
 #include "job_internal.h"
 
@@ -78,7 +80,14 @@ void rp_job_free(rp_job *job)
         return;
     free(job->job_path);
     free(job->job_dir);
-    free(job->dem);
+    int dem_in_list = 0;
+    for (size_t k = 0; k < job->n_dems; k++) {
+        dem_in_list |= job->dems[k] == job->dem;
+        free(job->dems[k]);
+    }
+    free(job->dems);
+    if (!dem_in_list)
+        free(job->dem);
     for (size_t k = 0; k < job->n_sources; k++)
         free(job->sources[k].path);
     free(job->sources);
@@ -162,11 +171,10 @@ static rp_status fail_at(const where *w, rp_error *err, const char *path,
 {
     char prefix[512] = "";
     char body[RP_ERROR_MSG_MAX];
-    int line = 0, column = 0;
     const char *file = w->job->job_path;
     if (w->locate && file) {
-        w->locate(w->ctx, path, &line, &column);
-        snprintf(prefix, sizeof prefix, "%s:%d:%d: ", file, line, column);
+        w->locate(w->ctx, path, prefix, sizeof prefix - 2);
+        strcat(prefix, ": ");
     } else if (file) {
         snprintf(prefix, sizeof prefix, "%s: ", file);
     }
@@ -181,17 +189,17 @@ static rp_status fail_at(const where *w, rp_error *err, const char *path,
  * then every field counts as given). */
 static int given(const where *w, const char *path)
 {
-    int line, column;
-    return !w->locate || w->locate(w->ctx, path, &line, &column);
+    char loc[512];
+    return !w->locate || w->locate(w->ctx, path, loc, sizeof loc);
 }
 
 static rp_status warn_at(const where *w, rp_job *job, rp_error *err, const char *path,
                          const char *what)
 {
-    int line = 0, column = 0;
+    char loc[512];
     if (w->locate && job->job_path) {
-        w->locate(w->ctx, path, &line, &column);
-        return rp_job_warn(job, err, "%s:%d:%d: %s", job->job_path, line, column, what);
+        w->locate(w->ctx, path, loc, sizeof loc);
+        return rp_job_warn(job, err, "%s: %s", loc, what);
     }
     return rp_job_warn(job, err, "%s", what);
 }
@@ -281,14 +289,55 @@ static rp_status check_sources(const where *w, rp_job *job, rp_error *err)
     return RP_OK;
 }
 
+/* The list of DEMs: a job built in code may give only dem, which the
+ * list then adopts.  Sorted and without duplicates; in a batch each stem
+ * names an output folder, so two tiles must not share one. */
+static rp_status check_dems(const where *w, rp_job *job, rp_error *err)
+{
+    if (!job->dems && job->dem) {
+        job->dems = malloc(sizeof *job->dems);
+        if (!job->dems)
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+        job->dems[0] = job->dem;
+        job->n_dems = 1;
+    }
+    if (job->n_dems == 0 || !job->dems[0] || !job->dems[0][0])
+        return fail_at(w, err, "", "missing required key <dem> (the DEM, a GDAL dataset name, "
+                       "a glob pattern or a list of them)");
+    int dem_in_list = 0;
+    for (size_t k = 0; k < job->n_dems; k++)
+        dem_in_list |= job->dems[k] == job->dem;
+    if (job->dem && !dem_in_list)
+        free(job->dem);
+    rp_status st = rp_job_dems_sort_unique(job, err);
+    if (st != RP_OK)
+        return st;
+    if (job->n_dems < 2 && !job->dem_batch)
+        return RP_OK; /* one DEM, outputs in output.dir: its stem is never used */
+    size_t a, b;
+    st = rp_job_dems_stem_clash(job, &a, &b, err);
+    if (st != RP_OK)
+        return st;
+    if (a == (size_t)-1)
+        return RP_OK;
+    char stem[256];
+    rp_job_dem_stem(job->dems[a], stem, sizeof stem);
+    if (a == b)
+        return fail_at(w, err, "dem", "dem: <%s> has no file name to name its output folder "
+                       "(output.dir/<stem>/) with", job->dems[a]);
+    return fail_at(w, err, "dem", "dem: the tiles <%s> and <%s> have the same stem <%s>; each "
+                   "tile's outputs go to output.dir/<stem>/, so stems must differ (rename one)",
+                   job->dems[a], job->dems[b], stem);
+}
+
 rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
                                 rp_error *err)
 {
     where w = {job, locate, ctx};
     rp_status st;
 
-    if (!job->dem || !job->dem[0])
-        return fail_at(&w, err, "", "missing required key <dem> (the DEM, a GDAL dataset name)");
+    if ((st = check_dems(&w, job, err)) != RP_OK)
+        return st;
     if ((st = check_material(&w, job, err)) != RP_OK)
         return st;
     if ((st = check_time(&w, job, err)) != RP_OK)
@@ -312,4 +361,70 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
 rp_status rp_job_finish(rp_job *job, rp_error *err)
 {
     return rp_job_finish_located(job, NULL, NULL, err);
+}
+
+/* ---- tiles ---- */
+
+static int dup_str(char **dst, const char *src)
+{
+    *dst = NULL;
+    if (!src)
+        return 1;
+    *dst = strdup(src);
+    return *dst != NULL;
+}
+
+rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error *err)
+{
+    rp_job_defaults(tile);
+    if (k >= batch->n_dems)
+        return rp_fail(err, RP_ERR_INTERNAL, "tile %zu of a job with %zu DEMs", k, batch->n_dems);
+    /* the scalars at once, then every pointer replaced by a copy */
+    *tile = *batch;
+    tile->job_path = tile->job_dir = tile->dem = tile->output_dir = tile->format = NULL;
+    tile->dems = NULL;
+    tile->n_dems = 0;
+    tile->sources = NULL;
+    tile->n_sources = 0;
+    tile->warnings = NULL;
+    tile->n_warnings = 0;
+    tile->dem_batch = 0;
+
+    int ok = dup_str(&tile->job_path, batch->job_path) && dup_str(&tile->job_dir, batch->job_dir)
+          && dup_str(&tile->format, batch->format);
+    if (ok && (tile->dems = malloc(sizeof *tile->dems)) != NULL) {
+        ok = dup_str(&tile->dems[0], batch->dems[k]);
+        tile->n_dems = ok ? 1 : 0;
+        tile->dem = tile->dems[0];
+    } else {
+        ok = 0;
+    }
+    if (ok && batch->dem_batch && batch->output_dir) {
+        size_t n = rp_job_dem_stem(batch->dems[k], NULL, 0);
+        char *stem = malloc(n + 1);
+        if (stem) {
+            rp_job_dem_stem(batch->dems[k], stem, n + 1);
+            tile->output_dir = rp_job_path_in_dir(batch->output_dir, stem);
+            free(stem);
+        }
+        ok = tile->output_dir != NULL;
+    } else if (ok) {
+        ok = dup_str(&tile->output_dir, batch->output_dir);
+    }
+    if (ok && batch->n_sources) {
+        tile->sources = calloc(batch->n_sources, sizeof *tile->sources);
+        ok = tile->sources != NULL;
+        for (size_t s = 0; ok && s < batch->n_sources; s++) {
+            tile->sources[s] = batch->sources[s];
+            tile->n_sources = s + 1;
+            ok = dup_str(&tile->sources[s].path, batch->sources[s].path);
+        }
+    }
+    for (size_t m = 0; ok && m < batch->n_warnings; m++)
+        ok = rp_job_warn(tile, err, "%s", batch->warnings[m]) == RP_OK;
+    if (!ok) {
+        rp_job_free(tile);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory copying the job for tile %zu", k);
+    }
+    return RP_OK;
 }

@@ -144,6 +144,19 @@ static int pr_source(yaml_emitter_t *e, const rp_source *s)
     return ok && pr_map_end(e);
 }
 
+/* One DEM as a string; a batch (a list or a pattern in the file) as the
+ * list of its tiles, patterns expanded, so that the text reloads to the
+ * same tiles even when the folder has changed since. */
+static int pr_dems(yaml_emitter_t *e, const rp_job *job)
+{
+    if (!job->dem_batch || job->n_dems == 0)
+        return pr_string(e, "dem", job->dem);
+    int ok = pr_key(e, "dem") && pr_seq_start(e, YAML_BLOCK_SEQUENCE_STYLE);
+    for (size_t k = 0; ok && k < job->n_dems; k++)
+        ok = pr_scalar(e, job->dems[k], YAML_DOUBLE_QUOTED_SCALAR_STYLE);
+    return ok && pr_seq_end(e);
+}
+
 static int pr_job(yaml_emitter_t *e, const rp_job *job)
 {
     const rp_solver_opts *o = &job->solver;
@@ -153,7 +166,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
         && yaml_document_start_event_initialize(&ev, NULL, NULL, NULL, 1)
         && yaml_emitter_emit(e, &ev)
         && pr_map_start(e)
-        && pr_string(e, "dem", job->dem)
+        && pr_dems(e, job)
         && pr_int(e, "band", job->band)
         && pr_name(e, "material", rp_job_material_names, 2, (int)job->material)
         && pr_number(e, "repose_angle_deg", job->repose_angle_deg)

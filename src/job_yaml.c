@@ -1,5 +1,6 @@
 /* job_yaml.c - reading a job file into an rp_job: file -> YAML document
- * (libyaml) -> checked struct.  The file is read whole (at most 1 MiB),
+ * (libyaml) -> overrides applied -> checked struct.  The file is read whole (at most 16 MiB, room for
+ * the printed list of a batch of RP_JOB_MAX_DEMS tiles),
  * parsed once as an event stream to bound its nesting, node and anchor
  * counts before anything is built, then loaded with libyaml's document
  * API and walked along the job's schema, which is the only thing that
@@ -8,12 +9,15 @@
  * names FILE:LINE:COL of the offending node and the full key path
  * ("sources[1].radius_m"; list indices count from 0).  Each value is checked
  * on its own here; the rules between keys are rp_job_finish's (job.c), which
- * gets a callback to find where a key sits.  Hostile files: the limits
+ * gets a callback to find where a key sits.  Overrides (--set, job_set.c)
+ * are applied to the document between loading and walking, and their
+ * nodes are located by the override instead of a line.  `dem:` entries go
+ * to job_dem.c, which expands patterns.  Hostile files: the limits
  * below keep time and memory proportional to the file's size, and the
  * walk counts every node it visits, so aliases used over and over (a
  * "billion laughs" document) run out of budget instead of out of memory.
  */
-#include "job_internal.h"
+#include "job_yaml_internal.h"
 
 #include <errno.h>
 #include <limits.h>
@@ -24,14 +28,15 @@
 #include <string.h>
 #include <yaml.h>
 
-/* Limits.  A real job file is a few hundred bytes and 3 levels deep; the
- * limits sit far above that and far below what hurts.  Nesting is capped
+/* Limits.  A real job file is a few hundred bytes and 3 levels deep (a
+ * batch printed by `repose validate` up to a few MiB); the limits sit far
+ * above that and far below what hurts.  Nesting is capped
  * because libyaml's scanner costs O(depth) per token (1 MiB of '[' takes
  * minutes unbounded); anchors because each alias is resolved by a linear
  * search over them.  The walk reads each node of the file at most twice
  * (a source's shape is read before its other keys), so only aliases can
  * use up RD_MAX_VISITS. */
-#define RD_MAX_FILE_BYTES (1024L * 1024L)
+#define RD_MAX_FILE_BYTES (16L * 1024L * 1024L)
 #define RD_MAX_STRING 4096
 #define RD_MAX_DEPTH 32
 #define RD_MAX_NODES 100000
@@ -46,6 +51,8 @@ typedef struct {
     rp_job *job;
     rp_error *err;
     long visits;           /* nodes visited so far, aliases each time */
+    const char *const *sets; /* the overrides applied to doc (job_set.c) */
+    size_t n_sets;
 } rd_ctx;
 
 /* Called for each key of a mapping that is in its table; path is the
@@ -55,18 +62,29 @@ typedef rp_status (*rd_key_fn)(rd_ctx *r, int key, const yaml_node_t *key_node,
 
 /* ---- messages ---- */
 
+/* Where node came from: "FILE:LINE:COL", or the override that put it
+ * there ("--set solver.r2=8"). */
+static const char *rd_where(const rd_ctx *r, const yaml_node_t *node, char *buf, size_t size)
+{
+    if (node->start_mark.index == RP_JOB_SET_MARK && node->start_mark.line < r->n_sets)
+        rp_job_set_show(r->sets[node->start_mark.line], buf, size);
+    else
+        snprintf(buf, size, "%s:%zu:%zu", r->file, node->start_mark.line + 1,
+                 node->start_mark.column + 1);
+    return buf;
+}
+
 static rp_status rd_fail(rd_ctx *r, const yaml_node_t *node, const char *path,
                          const char *fmt, ...) __attribute__((format(printf, 4, 5)));
 static rp_status rd_fail(rd_ctx *r, const yaml_node_t *node, const char *path,
                          const char *fmt, ...)
 {
-    char body[RP_ERROR_MSG_MAX];
+    char body[RP_ERROR_MSG_MAX], where[512];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(body, sizeof body, fmt, ap);
     va_end(ap);
-    return rp_fail(r->err, RP_ERR_JOB, "%s:%zu:%zu: %s%s%s", r->file,
-                   node->start_mark.line + 1, node->start_mark.column + 1,
+    return rp_fail(r->err, RP_ERR_JOB, "%s: %s%s%s", rd_where(r, node, where, sizeof where),
                    path, path[0] ? ": " : "", body);
 }
 
@@ -444,12 +462,11 @@ static rp_status rd_duration_min(rd_ctx *r, const yaml_node_t *n, const char *pa
 static rp_status rd_paper_range(rd_ctx *r, const yaml_node_t *n, const char *path,
                                 double v, double lo, double hi)
 {
-    char shown[RD_SHOW_MAX + 8];
+    char shown[RD_SHOW_MAX + 8], where[512];
     if (v >= lo && v <= hi)
         return RP_OK;
-    return rp_job_warn(r->job, r->err, "%s:%zu:%zu: %s = %s is outside the paper's range [%g, %g]",
-                       r->file, n->start_mark.line + 1, n->start_mark.column + 1, path,
-                       rd_show(n, shown), lo, hi);
+    return rp_job_warn(r->job, r->err, "%s: %s = %s is outside the paper's range [%g, %g]",
+                       rd_where(r, n, where, sizeof where), path, rd_show(n, shown), lo, hi);
 }
 
 static rp_status rd_oom(rd_ctx *r)
@@ -623,10 +640,16 @@ static rp_status rd_source_key(rd_ctx *r, int key, const yaml_node_t *kn,
                        rp_shape_name(s->shape), rd_list(names, n, list, sizeof list));
     }
     if (SBIT(key) & S_INTENSITY) {
-        if (state->intensity_key)
+        const yaml_node_t *first = state->intensity_key;
+        char where[512];
+        if (first && first->start_mark.index == RP_JOB_SET_MARK)
             return rd_fail(r, kn, path, "a source has one intensity, and <%s> is already given "
-                           "at line %zu", (const char *)state->intensity_key->data.scalar.value,
-                           state->intensity_key->start_mark.line + 1);
+                           "by %s", (const char *)first->data.scalar.value,
+                           rd_where(r, first, where, sizeof where));
+        if (first)
+            return rd_fail(r, kn, path, "a source has one intensity, and <%s> is already given "
+                           "at line %zu", (const char *)first->data.scalar.value,
+                           first->start_mark.line + 1);
         state->intensity_key = kn;
     }
     switch (key) {
@@ -679,8 +702,9 @@ static rp_status rd_source(rd_ctx *r, const yaml_node_t *m, size_t index, rp_sou
     s->intensity = RP_INTENSITY_RATE;
     s->start_s = 0.0;
     s->end_s = INFINITY;
-    s->line = (int)m->start_mark.line + 1;
-    s->column = (int)m->start_mark.column + 1;
+    /* an override's source has no line (0) */
+    s->line = m->start_mark.index == RP_JOB_SET_MARK ? 0 : (int)m->start_mark.line + 1;
+    s->column = m->start_mark.index == RP_JOB_SET_MARK ? 0 : (int)m->start_mark.column + 1;
     if (m->type != YAML_MAPPING_NODE)
         return rd_fail(r, m, path, "expected a mapping with <shape> and its keys, got %s",
                        rd_kind(m, kind));
@@ -849,6 +873,40 @@ static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
     return RP_OK;
 }
 
+/* dem: one name or pattern, or a list of them (job_dem.c expands each). */
+static rp_status rd_dems(rd_ctx *r, const yaml_node_t *n, const char *path)
+{
+    char where[512], kind[RD_SHOW_MAX + 16];
+    const char *s;
+    rp_status st;
+    if (n->type == YAML_SCALAR_NODE) {
+        if ((st = rd_string(r, n, path, &s)) != RP_OK)
+            return st;
+        return rp_job_expand_dem(r->job, s, rd_where(r, n, where, sizeof where), path, r->err);
+    }
+    if (n->type != YAML_SEQUENCE_NODE)
+        return rd_fail(r, n, path, "expected a DEM name, a glob pattern or a list of them, got %s",
+                       rd_kind(n, kind));
+    if (n->data.sequence.items.top == n->data.sequence.items.start)
+        return rd_fail(r, n, path, "the list is empty: name at least one DEM");
+    r->job->dem_batch = 1;
+    size_t k = 0;
+    for (yaml_node_item_t *it = n->data.sequence.items.start;
+         it < n->data.sequence.items.top; it++, k++) {
+        char child[RD_PATH_MAX];
+        yaml_node_t *item;
+        snprintf(child, sizeof child, "%s[%zu]", path, k);
+        if ((st = rd_node(r, *it, n, child, &item)) != RP_OK)
+            return st;
+        if ((st = rd_string(r, item, child, &s)) != RP_OK)
+            return st;
+        if ((st = rp_job_expand_dem(r->job, s, rd_where(r, item, where, sizeof where), child,
+                                    r->err)) != RP_OK)
+            return st;
+    }
+    return RP_OK;
+}
+
 enum {
     K_DEM, K_BAND, K_MATERIAL, K_REPOSE_ANGLE, K_BOUNDARY, K_NODATA, K_SOURCES, K_TIME,
     K_SOLVER, K_OUTPUT, N_ROOT_KEYS
@@ -863,15 +921,11 @@ static rp_status rd_root_key(rd_ctx *r, int key, const yaml_node_t *kn,
 {
     (void)kn;
     rp_job *job = obj;
-    const char *s;
     rp_status st;
     int e;
     switch (key) {
     case K_DEM:
-        if ((st = rd_string(r, v, path, &s)) != RP_OK)
-            return st;
-        job->dem = rp_job_dataset_in_dir(job->job_dir, s);
-        return job->dem ? RP_OK : rd_oom(r);
+        return rd_dems(r, v, path);
     case K_BAND:
         if ((st = rd_int(r, v, path, &job->band)) != RP_OK)
             return st;
@@ -905,18 +959,17 @@ static rp_status rd_root_key(rd_ctx *r, int key, const yaml_node_t *kn,
 /* ---- locating keys for rp_job_finish ---- */
 
 /* Follow key_path ("a.b[3].c") from the root; see rp_job_locate_fn. */
-static int rd_locate(void *ctx, const char *key_path, int *line, int *column)
+static int rd_locate(void *ctx, const char *key_path, char *where, size_t size)
 {
     rd_ctx *r = ctx;
     yaml_node_t *n = yaml_document_get_root_node(r->doc);
     const char *p = key_path;
     if (!n) {
-        *line = *column = 1;
+        snprintf(where, size, "%s:1:1", r->file);
         return 0;
     }
     for (;;) {
-        *line = (int)n->start_mark.line + 1;
-        *column = (int)n->start_mark.column + 1;
+        rd_where(r, n, where, size);
         if (!*p)
             return 1;
         yaml_node_t *next = NULL;
@@ -969,7 +1022,7 @@ static rp_status rd_read_file(const char *path, unsigned char **out, size_t *n_o
         goto done;
     }
     if (n > (size_t)RD_MAX_FILE_BYTES) {
-        st = rp_fail(err, RP_ERR_JOB, "%s: the job file is larger than 1 MiB; refusing it", path);
+        st = rp_fail(err, RP_ERR_JOB, "%s: the job file is larger than 16 MiB; refusing it", path);
         goto done;
     }
     *out = buf;
@@ -985,41 +1038,59 @@ done:
     return st;
 }
 
+/* "FILE:LINE:COL", or for an override's value "--set k=v (value, line
+ * L, column C)" with the line only when the value has several. */
+static const char *rd_at(const char *name, int is_set, yaml_mark_t m, size_t n, char *buf,
+                         size_t size)
+{
+    size_t line0 = m.line, col0 = m.column;
+    if (!is_set)
+        snprintf(buf, size, "%s:%zu:%zu", name, line0 + 1, col0 + 1);
+    else if (m.index >= n)
+        snprintf(buf, size, "%s (at the end of the value)", name);
+    else if (line0 > 0)
+        snprintf(buf, size, "%s (value, line %zu, column %zu)", name, line0 + 1, col0 + 1);
+    else
+        snprintf(buf, size, "%s (value, column %zu)", name, col0 + 1);
+    return buf;
+}
+
 /* libyaml's complaint, located.  Reader errors (bad encoding, control
  * bytes) carry a byte offset instead of a mark. */
-static rp_status rd_syntax_error(const char *file, const yaml_parser_t *p,
-                                 const unsigned char *text, size_t n, rp_error *err)
+rp_status rp_job_yaml_syntax_error(const char *file, int is_set, const yaml_parser_t *p,
+                                   const unsigned char *text, size_t n, rp_error *err)
 {
+    char at[512];
     const char *problem = p->problem ? p->problem : "unreadable text";
     if (p->error == YAML_MEMORY_ERROR)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory while parsing <%s>", file);
     if (p->error == YAML_READER_ERROR) {
-        size_t line = 1, column = 1;
+        yaml_mark_t m = {p->problem_offset, 0, 0};
         for (size_t k = 0; k < p->problem_offset && k < n; k++) {
             if (text[k] == '\n')
-                line++, column = 1;
+                m.line++, m.column = 0;
             else
-                column++;
+                m.column++;
         }
+        rd_at(file, is_set, m, n, at, sizeof at);
         if (p->problem_value >= 0)
-            return rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: YAML syntax error: %s (#%X)", file,
-                           line, column, problem, (unsigned)p->problem_value);
-        return rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: YAML syntax error: %s", file, line,
-                       column, problem);
+            return rp_fail(err, RP_ERR_JOB, "%s: YAML syntax error: %s (#%X)", at, problem,
+                           (unsigned)p->problem_value);
+        return rp_fail(err, RP_ERR_JOB, "%s: YAML syntax error: %s", at, problem);
     }
+    rd_at(file, is_set, p->problem_mark, n, at, sizeof at);
     if (p->context)
-        return rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: YAML syntax error: %s (%s at line %zu)",
-                       file, p->problem_mark.line + 1, p->problem_mark.column + 1, problem,
-                       p->context, p->context_mark.line + 1);
-    return rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: YAML syntax error: %s", file,
-                   p->problem_mark.line + 1, p->problem_mark.column + 1, problem);
+        return rp_fail(err, RP_ERR_JOB, "%s: YAML syntax error: %s (%s at line %zu)", at,
+                       problem, p->context, p->context_mark.line + 1);
+    return rp_fail(err, RP_ERR_JOB, "%s: YAML syntax error: %s", at, problem);
 }
 
 /* One pass over the event stream, before anything is built: syntax,
  * one document, and the limits on nesting, nodes and anchors. */
-static rp_status rd_prescan(const char *file, const unsigned char *text, size_t n,
-                            rp_error *err)
+rp_status rp_job_yaml_prescan(const char *file, int is_set, const unsigned char *text,
+                              size_t n, rp_error *err)
 {
+    char at[512];
     yaml_parser_t p;
     long nodes = 0, anchors = 0;
     int depth = 0, docs = 0, done = 0;
@@ -1032,7 +1103,7 @@ static rp_status rd_prescan(const char *file, const unsigned char *text, size_t 
         yaml_event_t ev;
         const yaml_char_t *anchor = NULL;
         if (!yaml_parser_parse(&p, &ev)) {
-            st = rd_syntax_error(file, &p, text, n, err);
+            st = rp_job_yaml_syntax_error(file, is_set, &p, text, n, err);
             break;
         }
         switch (ev.type) {
@@ -1066,21 +1137,19 @@ static rp_status rd_prescan(const char *file, const unsigned char *text, size_t 
         }
         if (anchor)
             anchors++;
+        rd_at(file, is_set, ev.start_mark, n, at, sizeof at);
         if (docs > 1)
-            st = rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: a job file holds one YAML document, "
-                         "and a second one starts here", file, ev.start_mark.line + 1,
-                         ev.start_mark.column + 1);
+            st = rp_fail(err, RP_ERR_JOB, "%s: a job file holds one YAML document, and a second "
+                         "one starts here", at);
         else if (depth > RD_MAX_DEPTH)
-            st = rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: nested deeper than %d levels; refusing "
-                         "the file", file, ev.start_mark.line + 1, ev.start_mark.column + 1,
-                         RD_MAX_DEPTH);
+            st = rp_fail(err, RP_ERR_JOB, "%s: nested deeper than %d levels; refusing the file",
+                         at, RD_MAX_DEPTH);
         else if (nodes > RD_MAX_NODES)
-            st = rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: more than %d YAML nodes; refusing the "
-                         "file", file, ev.start_mark.line + 1, ev.start_mark.column + 1,
+            st = rp_fail(err, RP_ERR_JOB, "%s: more than %d YAML nodes; refusing the file", at,
                          RD_MAX_NODES);
         else if (anchors > RD_MAX_ANCHORS)
-            st = rp_fail(err, RP_ERR_JOB, "%s:%zu:%zu: more than %d anchors; refusing the file",
-                         file, ev.start_mark.line + 1, ev.start_mark.column + 1, RD_MAX_ANCHORS);
+            st = rp_fail(err, RP_ERR_JOB, "%s: more than %d anchors; refusing the file", at,
+                         RD_MAX_ANCHORS);
         yaml_event_delete(&ev);
     }
     yaml_parser_delete(&p);
@@ -1125,34 +1194,39 @@ static rp_status rd_document(rd_ctx *r)
     return rd_map(r, root, "", root_keys, N_ROOT_KEYS, rd_root_key, r->job, NULL);
 }
 
-rp_status rp_job_load(const char *path, rp_job *job, rp_error *err)
+rp_status rp_job_load_buffer(const char *text, size_t n, const char *path,
+                             const char *const *sets, size_t n_sets, rp_job *job,
+                             rp_error *err)
 {
-    unsigned char *text = NULL;
-    size_t n = 0;
     yaml_parser_t parser;
     yaml_document_t doc;
     int parser_live = 0, doc_live = 0;
-    rd_ctx r = {path, &doc, job, err, 0};
+    rd_ctx r = {path, &doc, job, err, 0, sets, n_sets};
+    const unsigned char *bytes = (const unsigned char *)text;
     rp_status st;
 
     rp_job_defaults(job);
-    if ((st = rd_read_file(path, &text, &n, err)) != RP_OK)
+    if (n > (size_t)RD_MAX_FILE_BYTES) {
+        st = rp_fail(err, RP_ERR_JOB, "%s: the job file is larger than 16 MiB; refusing it", path);
         goto done;
+    }
     if ((st = rd_job_paths(job, path, err)) != RP_OK)
         goto done;
-    if ((st = rd_prescan(path, text, n, err)) != RP_OK)
+    if ((st = rp_job_yaml_prescan(path, 0, bytes, n, err)) != RP_OK)
         goto done;
     if (!yaml_parser_initialize(&parser)) {
         st = rp_fail(err, RP_ERR_INTERNAL, "cannot start the YAML parser for <%s>", path);
         goto done;
     }
     parser_live = 1;
-    yaml_parser_set_input_string(&parser, text, n);
+    yaml_parser_set_input_string(&parser, bytes, n);
     if (!yaml_parser_load(&parser, &doc)) { /* libyaml frees a partial document */
-        st = rd_syntax_error(path, &parser, text, n, err);
+        st = rp_job_yaml_syntax_error(path, 0, &parser, bytes, n, err);
         goto done;
     }
     doc_live = 1;
+    if ((st = rp_job_set_apply(&doc, sets, n_sets, err)) != RP_OK)
+        goto done;
     if ((st = rd_document(&r)) != RP_OK)
         goto done;
     st = rp_job_finish_located(job, rd_locate, &r, err);
@@ -1161,8 +1235,25 @@ done:
         yaml_document_delete(&doc);
     if (parser_live)
         yaml_parser_delete(&parser);
-    free(text);
     if (st != RP_OK)
         rp_job_free(job);
     return st;
+}
+
+rp_status rp_job_load_ex(const char *path, const char *const *sets, size_t n_sets,
+                         rp_job *job, rp_error *err)
+{
+    unsigned char *text = NULL;
+    size_t n = 0;
+    rp_job_defaults(job);
+    rp_status st = rd_read_file(path, &text, &n, err);
+    if (st == RP_OK)
+        st = rp_job_load_buffer((const char *)text, n, path, sets, n_sets, job, err);
+    free(text);
+    return st;
+}
+
+rp_status rp_job_load(const char *path, rp_job *job, rp_error *err)
+{
+    return rp_job_load_ex(path, NULL, 0, job, err);
 }

@@ -3,9 +3,12 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 /* mkdir -p: every missing component of path. */
@@ -55,22 +58,76 @@ static void remove_flat_dir(const char *dir)
     rmdir(dir);
 }
 
-rp_status rp_outdir_open(rp_outdir *o, const char *dir, rp_error *err)
+static rp_status take_lock(rp_outdir *o, rp_error *err)
+{
+    char path[4200], who[256] = "";
+    snprintf(path, sizeof path, "%s/.repose.lock", o->dir);
+    int fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0)
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write in output folder <%s>: %s", o->dir,
+                       strerror(errno));
+    if (flock(fd, LOCK_EX | LOCK_NB) != 0) {
+        int e = errno;
+        ssize_t n = read(fd, who, sizeof who - 1);
+        close(fd);
+        if (e != EWOULDBLOCK)
+            return rp_fail(err, RP_ERR_OUTPUT, "cannot lock output folder <%s>: %s", o->dir,
+                           strerror(e));
+        who[n > 0 ? n : 0] = 0;
+        who[strcspn(who, "\n")] = 0;
+        return rp_fail(err, RP_ERR_LOCKED,
+                       "output folder <%s> is in use by another repose run (%s); wait for it "
+                       "or choose another output.dir", o->dir, who[0] ? who : "pid unknown");
+    }
+    char line[256], ts[32];
+    time_t t = time(NULL);
+    struct tm tm;
+    gmtime_r(&t, &tm);
+    strftime(ts, sizeof ts, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    int len = snprintf(line, sizeof line, "pid %ld, started %s\n", (long)getpid(), ts);
+    if (ftruncate(fd, 0) != 0 || write(fd, line, (size_t)len) != len) {
+        close(fd);
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write the lock in <%s>: %s", o->dir,
+                       strerror(errno));
+    }
+    o->lock_fd = fd;
+    return RP_OK;
+}
+
+rp_status rp_outdir_open(rp_outdir *o, const char *dir, int keep, rp_error *err)
 {
     memset(o, 0, sizeof *o);
+    o->lock_fd = -1;
     if (strlen(dir) >= sizeof o->dir)
         return rp_fail(err, RP_ERR_OUTPUT, "output folder name too long <%.64s...>", dir);
     snprintf(o->dir, sizeof o->dir, "%s", dir);
     if (make_dirs(dir) != 0)
         return rp_fail(err, RP_ERR_OUTPUT, "cannot create output folder <%s>: %s", dir,
                        strerror(errno));
-    snprintf(o->stage, sizeof o->stage, "%s/.repose-partial-%ld", dir, (long)getpid());
-    remove_flat_dir(o->stage); /* a leftover of a killed run with our pid */
-    if (mkdir(o->stage, 0777) != 0)
+    rp_status st = take_lock(o, err);
+    if (st != RP_OK)
+        return st;
+    snprintf(o->stage, sizeof o->stage, "%s/.repose-partial", dir);
+    struct stat sb;
+    if (keep && stat(o->stage, &sb) == 0 && S_ISDIR(sb.st_mode)) {
+        o->active = 1;
+        return RP_OK;
+    }
+    remove_flat_dir(o->stage); /* what a killed run left */
+    if (mkdir(o->stage, 0777) != 0) {
+        rp_outdir_close(o);
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write in output folder <%s>: %s", dir,
                        strerror(errno));
+    }
     o->active = 1;
     return RP_OK;
+}
+
+void rp_outdir_close(rp_outdir *o)
+{
+    if (o->lock_fd >= 0)
+        close(o->lock_fd);
+    o->lock_fd = -1;
 }
 
 const char *rp_outdir_path(const rp_outdir *o, const char *name, char *buf, size_t n)

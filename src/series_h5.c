@@ -499,6 +499,55 @@ done:
     return RP_OK;
 }
 
+/* ---- reopen (resume) ------------------------------------------------ */
+
+rp_status rp_series_reopen(rp_series **out, const char *path, const rp_georef *ref,
+                           long n_step, long n_time, rp_error *err)
+{
+    *out = NULL;
+    H5dont_atexit();
+    H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+    rp_series *s = calloc(1, sizeof *s);
+    if (!s)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory reopening <%s>", path);
+    s->file = s->d_time = s->d_step = H5I_INVALID_HID;
+    for (int k = 0; k < F_N; k++)
+        s->d_field[k] = H5I_INVALID_HID;
+    for (int k = 0; k < SV_N; k++)
+        s->d_sv[k] = H5I_INVALID_HID;
+    s->nx = ref->g.nx;
+    s->ny = ref->g.ny;
+    s->path = strdup(path);
+    s->slice = malloc((size_t)s->nx * (size_t)s->ny * sizeof *s->slice);
+    rp_status st = RP_OK;
+    if (!s->path || !s->slice) {
+        series_free(s);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory reopening <%s>", path);
+    }
+    s->file = H5Fopen(path, H5F_ACC_RDWR, H5P_DEFAULT);
+    if (s->file < 0) {
+        series_free(s);
+        return h5_fail(err, path, "reopening");
+    }
+    s->d_time = H5Dopen2(s->file, "time", H5P_DEFAULT);
+    s->d_step = H5Dopen2(s->file, "step", H5P_DEFAULT);
+    int ok = s->d_time >= 0 && s->d_step >= 0;
+    for (int k = 0; k < F_N; k++)
+        ok = ok && (s->d_field[k] = H5Dopen2(s->file, field_vars[k].name, H5P_DEFAULT)) >= 0;
+    for (int k = 0; k < SV_N; k++)
+        ok = ok && (s->d_sv[k] = H5Dopen2(s->file, step_vars[k].name, H5P_DEFAULT)) >= 0;
+    if (!ok) {
+        series_free(s);
+        return h5_fail(err, path, "reopening its variables");
+    }
+    /* Continue after the records the checkpoint accounts for; anything a
+     * killed run appended after it is overwritten. */
+    s->n_step = (hsize_t)n_step;
+    s->n_time = (hsize_t)n_time;
+    *out = s;
+    return st;
+}
+
 /* ---- append --------------------------------------------------------- */
 
 rp_status rp_series_append_step(rp_series *s, const rp_step_record *rec, rp_error *err)

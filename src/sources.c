@@ -14,8 +14,13 @@
 
 static void describe(const rp_job *job, size_t s, char *buf, size_t len)
 {
-    snprintf(buf, len, "%s:%d:%d: sources[%zu] (%s)", job->job_path ? job->job_path : "job",
-             job->sources[s].line, job->sources[s].column, s, rp_shape_name(job->sources[s].shape));
+    const rp_source *src = &job->sources[s];
+    const char *file = job->job_path ? job->job_path : "job";
+    if (src->line > 0)
+        snprintf(buf, len, "%s:%d:%d: sources[%zu] (%s)", file, src->line, src->column, s,
+                 rp_shape_name(src->shape));
+    else /* given by a --set override, which has no line */
+        snprintf(buf, len, "%s: sources[%zu] (%s, from --set)", file, s, rp_shape_name(src->shape));
 }
 
 static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_georef *ref,

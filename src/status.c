@@ -53,6 +53,9 @@ const char *rp_status_name(rp_status s)
     case RP_ERR_INPUT: return "input error";
     case RP_ERR_OUTPUT: return "output error";
     case RP_ERR_NUMERIC: return "numerical failure";
+    case RP_ERR_LOCKED: return "output folder in use";
+    case RP_ERR_INTERRUPTED: return "interrupted";
+    case RP_ERR_BATCH: return "some tiles failed";
     }
     return "unknown status";
 }

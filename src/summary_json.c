@@ -260,30 +260,21 @@ static json_object *summary_json(const rp_job *job, const rp_summary *s, int *po
     return root;
 }
 
-rp_status rp_summary_write(const char *path, const rp_job *job,
-                           const rp_summary *s, rp_error *err)
+/* Write root to path, flushed and fsync'ed; a failed write leaves no file. */
+static rp_status write_json(const char *path, json_object *root, int oom, rp_error *err)
 {
-    rp_status st = RP_OK;
     FILE *f;
-    int oom = 0;
-    json_object *root = summary_json(job, s, &oom);
-    if (oom || !root) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
-        goto done;
-    }
+    if (oom || !root)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
     size_t len = 0;
     const char *text = json_object_to_json_string_length(
         root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED | JSON_C_TO_STRING_NOSLASHESCAPE,
         &len);
-    if (!text) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
-        goto done;
-    }
+    if (!text)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
     f = fopen(path, "w");
-    if (!f) {
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
-        goto done;
-    }
+    if (!f)
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
     /* fsync fails with EINVAL on files that cannot be synchronised (a
      * pipe, a terminal); what was written still stands. */
     int ok = fwrite(text, 1, len, f) == len && fputc('\n', f) != EOF && fflush(f) == 0 &&
@@ -294,15 +285,59 @@ rp_status rp_summary_write(const char *path, const rp_job *job,
         why = errno;
     }
     if (!ok) {
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
         /* Never leave half a summary: it would mark the run finished.
          * Only a regular file is removed (not a device like /dev/full). */
         struct stat sb;
         if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
             unlink(path);
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
     }
+    return RP_OK;
+}
 
-done:
+rp_status rp_summary_write(const char *path, const rp_job *job,
+                           const rp_summary *s, rp_error *err)
+{
+    int oom = 0;
+    json_object *root = summary_json(job, s, &oom);
+    rp_status st = write_json(path, root, oom, err);
+    json_object_put(root);
+    return st;
+}
+
+rp_status rp_batch_write_json(const char *path, const char *job_file, const rp_batch_row *rows,
+                              size_t n, rp_error *err)
+{
+    int oom = 0;
+    json_object *root = need(json_object_new_object(), &oom);
+    PUT_STR(root, "job_file", job_file);
+    json_object *arr = need(json_object_new_array(), &oom);
+    size_t failed = 0;
+    for (size_t k = 0; k < n; k++) {
+        const rp_batch_row *r = &rows[k];
+        json_object *o = need(json_object_new_object(), &oom);
+        PUT_STR(o, "tile", r->tile);
+        PUT_STR(o, "dem", r->dem);
+        PUT_STR(o, "output_dir", r->output_dir);
+        PUT_STR(o, "status", r->status);
+        PUT_INT(o, "exit_code", r->exit_code);
+        PUT_STR(o, "message", r->message);
+        PUT_INT(o, "lake_count", r->lake_count);
+        PUT_NUM(o, "lake_area_m2", r->lake_area_m2);
+        PUT_NUM(o, "lake_volume_m3", r->lake_volume_m3);
+        PUT_NUM(o, "mass_error_max_abs", r->mass_error_max_abs);
+        PUT_INT(o, "iterations", r->iterations);
+        PUT_NUM(o, "wall_seconds", r->wall_seconds);
+        failed += r->exit_code != 0;
+        if (!o || json_object_array_add(arr, o) != 0) {
+            json_object_put(o);
+            oom = 1;
+        }
+    }
+    put(root, "tiles", arr, &oom);
+    PUT_INT(root, "tiles_total", n);
+    PUT_INT(root, "tiles_failed", failed);
+    rp_status st = write_json(path, root, oom, err);
     json_object_put(root);
     return st;
 }

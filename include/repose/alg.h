@@ -19,6 +19,10 @@ typedef struct {
     double omega;          /* over-relaxation of the inner solves, [1.2, 1.6] */
     double tolerance;      /* threshold of the section V criterion */
     int max_iterations;    /* outer iterations per step */
+    double lake_threshold_m; /* Omega_1 of the criterion: h - h0 above this;
+                                0 takes the default 1e-3 m.  Last, so that
+                                positional initializers of the fields above
+                                leave it 0. */
 } rp_alg_params;
 
 typedef struct rp_alg rp_alg;
@@ -39,5 +43,11 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev,
                       double *qy, rp_step_report *rep, rp_error *err);
 
 void rp_alg_free(rp_alg *a);
+
+/* The warm-start state (flux, slack, multipliers) as one vector of
+ * rp_alg_state_size values, for checkpoints (alg_state.c). */
+size_t rp_alg_state_size(const rp_alg *a);
+void rp_alg_state_get(const rp_alg *a, double *v);
+rp_status rp_alg_state_set(rp_alg *a, const double *v, rp_error *err);
 
 #endif

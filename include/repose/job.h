@@ -1,9 +1,11 @@
 /* job.h - a repose job, resolved: every key of config/reference.yaml with
  * its default filled in and its value checked.
  *
- * The numerics never see YAML: job_yaml.c (the only file that includes
- * yaml.h) turns a file into this struct, and job_print.c turns it back
- * into YAML text for `repose validate` and the outputs' provenance.
+ * The numerics never see YAML: job_yaml.c turns a file into this struct
+ * (with job_set.c applying command-line overrides to the document first),
+ * and job_print.c turns it back into YAML text for `repose validate` and
+ * the outputs' provenance; these three are the only files of the module
+ * that include yaml.h.  job_dem.c expands `dem:` lists and glob patterns.
  * Units are SI and in the names: durations in seconds, rates in m/s.
  */
 #ifndef REPOSE_JOB_H
@@ -58,8 +60,19 @@ typedef struct {
     char *job_path;        /* as given on the command line */
     char *job_dir;         /* its folder, for relative paths */
 
-    char *dem;             /* GDAL dataset name, resolved against job_dir
-                              when it is a relative file path */
+    /* The DEMs, resolved: `dem:` is one name, a glob pattern or a list of
+     * both.  Invariants after a successful load or rp_job_finish:
+     * n_dems >= 1; relative names joined to job_dir; patterns expanded
+     * with glob(3); the list sorted (strcmp) with duplicates removed; the
+     * stems (rp_job_dem_stem) pairwise distinct.  dem == dems[0], the
+     * same pointer, not a copy (rp_job_free frees dems[] and never a dem
+     * that points into it). */
+    char *dem;             /* = dems[0], for single-DEM code */
+    char **dems;
+    size_t n_dems;
+    int dem_batch;         /* 1 when `dem:` was a list or held a pattern
+                              (outputs go to output_dir/<stem>/), 0 for
+                              one plain name (outputs in output_dir) */
     int band;              /* default 1 */
     rp_material material;  /* default water */
     double repose_angle_deg; /* sand only; 0 for water */
@@ -90,14 +103,59 @@ typedef struct {
  * line:column and key, e.g.
  *   "job.yaml:7:3: unknown key <solvr> (did you mean <solver>?)"
  * and the status is RP_ERR_JOB (or RP_ERR_INPUT when the file cannot be
- * read).  On success *job owns all its strings; free with rp_job_free. */
+ * read).  On success *job owns all its strings; free with rp_job_free.
+ * On failure *job is left as rp_job_defaults makes it (nothing to free,
+ * freeing is harmless).  rp_job_load(p, j, e) = rp_job_load_ex(p, NULL, 0, j, e). */
 rp_status rp_job_load(const char *path, rp_job *job, rp_error *err);
+
+/* rp_job_load with command-line overrides, sets[k] = "key.path=value"
+ * (`repose run --set`), applied in order (a later one wins) to the parsed
+ * document before any check, so that every check applies to them:
+ *   key.path  names joined by '.', list items as [N] counting from 0:
+ *             dem, solver.r2, time.step, sources[0].rate_mm_per_h.  A
+ *             missing key or section is added ("solver.r2" on a job
+ *             without solver:), an existing one replaced; sources[N]
+ *             with N = the number of sources appends one.
+ *   value     parsed as YAML, so 8, 30min, direct, [a.tif, b.tif] and
+ *             {shape: uniform, rate_mm_per_h: 5} all work (quote a value
+ *             that starts with '*': 'dem="*.tif"').
+ * Errors in an override are located by the override instead of
+ * FILE:LINE:COL, e.g.
+ *   "--set solver.r9=8: solver: unknown key <r9> (did you mean <r1>?)"
+ * (RP_ERR_JOB); a malformed override (no '=', a bad key path) is
+ * RP_ERR_USAGE.  The resolved job (rp_job_to_yaml) includes the
+ * overrides. */
+rp_status rp_job_load_ex(const char *path, const char *const *sets, size_t n_sets,
+                         rp_job *job, rp_error *err);
+
+/* The same from memory: text[0..n) is the job file's content (at most
+ * 16 MiB; need not be NUL-terminated), path names it in messages and gives
+ * the folder relative paths are taken from (the file need not exist). */
+rp_status rp_job_load_buffer(const char *text, size_t n, const char *path,
+                             const char *const *sets, size_t n_sets, rp_job *job,
+                             rp_error *err);
+
+/* Tile k of a batch job as a job of its own: a deep copy of *batch with
+ * dems = {batch->dems[k]}, dem_batch = 0, and, when batch->dem_batch,
+ * output_dir = batch->output_dir/<stem of dems[k]>.  Its rp_job_to_yaml
+ * names only that tile.  Free with rp_job_free. */
+rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error *err);
+
+/* The stem of a DEM name, used for output.dir/<stem>/: the last path
+ * component without its extension ("tiles/n45e006.tif" -> "n45e006",
+ * "a.b.tif" -> "a.b", ".hidden" -> ".hidden"), with GDAL's
+ * 'DRIVER:"file":sub' syntax reduced to the file's stem.  Writes at most
+ * size bytes, NUL-terminated (size >= 1), and returns the stem's full
+ * length (like snprintf). */
+size_t rp_job_dem_stem(const char *dem, char *buf, size_t size);
 
 /* Fill every field with its default (end_s = 0 means "not given"). */
 void rp_job_defaults(rp_job *job);
 
 /* Apply the defaults that depend on other keys (step from end, ...) and
- * the cross-key checks; called by rp_job_load after parsing. */
+ * the cross-key checks; called by rp_job_load after parsing.  A job built
+ * in code may set only dem (strdup'ed): it becomes dems = {dem}.  The
+ * list is sorted, deduplicated and its stems checked here. */
 rp_status rp_job_finish(rp_job *job, rp_error *err);
 
 void rp_job_free(rp_job *job);

@@ -44,6 +44,10 @@ rp_status rp_series_append_step(rp_series *s, const rp_step_record *rec, rp_erro
 rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,
                                   const float *flux_x, const float *flux_y,
                                   rp_error *err);
+/* Reopen a series written by an interrupted run to append after its
+ * first n_step step records and n_time snapshots (`run --resume`). */
+rp_status rp_series_reopen(rp_series **s, const char *path, const rp_georef *ref,
+                           long n_step, long n_time, rp_error *err);
 /* Flush and close; frees s even on failure. */
 rp_status rp_series_close(rp_series *s, rp_error *err);
 

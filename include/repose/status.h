@@ -19,7 +19,11 @@ typedef enum {
     RP_ERR_NOCONV = 4,   /* a step did not converge and on_no_convergence: fail */
     RP_ERR_INPUT = 5,    /* DEM or source raster missing, unreadable, unusable */
     RP_ERR_OUTPUT = 6,   /* an output could not be written */
-    RP_ERR_NUMERIC = 7   /* NaN or Inf appeared in the solution */
+    RP_ERR_NUMERIC = 7,  /* NaN or Inf appeared in the solution */
+    RP_ERR_LOCKED = 8,   /* another run holds the output folder */
+    /* 9 is `repose compare --fail-below-iou` (cmd_compare.c) */
+    RP_ERR_INTERRUPTED = 10, /* SIGINT/SIGTERM: checkpoint written, --resume continues */
+    RP_ERR_BATCH = 11    /* a batch finished, but some tiles failed */
 } rp_status;
 
 #define RP_ERROR_MSG_MAX 2048

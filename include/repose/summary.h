@@ -1,5 +1,6 @@
 /* summary.h - summary.json, written with json-c (summary_json.c is the
- * only file that includes json-c).  It is the last output renamed into
+ * only file that includes json-c besides cmd_fill.c and compare_io.c,
+ * which write their own reports).  It is the last output renamed into
  * place and so marks a finished run. */
 #ifndef REPOSE_SUMMARY_H
 #define REPOSE_SUMMARY_H
@@ -33,5 +34,21 @@ typedef struct {
 /* Write summary.json to exactly `path` (RP_ERR_OUTPUT on failure). */
 rp_status rp_summary_write(const char *path, const rp_job *job,
                            const rp_summary *s, rp_error *err);
+
+/* One tile of a batch: a row of batch.csv and batch.json. */
+typedef struct {
+    const char *tile, *dem, *output_dir;
+    const char *status;          /* "ok", "failed", "not run" */
+    int exit_code;
+    const char *message;
+    int lake_count;
+    double lake_area_m2, lake_volume_m3, mass_error_max_abs;
+    long iterations;
+    double wall_seconds;
+} rp_batch_row;
+
+/* Write batch.json to exactly `path` (RP_ERR_OUTPUT on failure). */
+rp_status rp_batch_write_json(const char *path, const char *job_file, const rp_batch_row *rows,
+                              size_t n, rp_error *err);
 
 #endif

@@ -12,7 +12,7 @@ fails=0
 
 expect() { # name, expected exit code, message piece, command...
     name=$1; code=$2; piece=$3; shift 3
-    "$@" >"$T/out" 2>"$T/err"; rc=$?
+    "$@" >"$T/stdout" 2>"$T/err"; rc=$?
     if [ "$rc" -ne "$code" ]; then
         echo "FAIL $name: exit $rc, expected $code"; sed 's/^/  /' "$T/err"; fails=$((fails + 1)); return
     fi

@@ -1,7 +1,8 @@
 /* test_job.c - the job-file module: defaults, every duration form, every
  * class of error with its FILE:LINE:COL and key path, hostile documents
  * (billion laughs, deep nesting, long strings, binary junk), warnings,
- * relative paths, and the round trip rp_job_to_yaml -> rp_job_load.
+ * relative paths, the round trip rp_job_to_yaml -> rp_job_load, DEM lists
+ * and glob patterns, tiles, and --set overrides.
  * Job files are written under a mkdtemp folder, removed at the end.
  */
 #define _XOPEN_SOURCE 700 /* nftw */
@@ -325,8 +326,13 @@ static void test_type_errors(void **state)
     expect_error(BASE "solver:\n  r2: 1e400\n", RP_ERR_JOB, "solver.r2: <1e400> must be finite", NULL);
     expect_error(BASE "solver: [1, 2]\n", RP_ERR_JOB,
                  ":4:9: solver: expected a mapping (keys such as <method>), got a list", NULL);
-    expect_error("dem: [a]\ntime: {end: 1h}\n", RP_ERR_JOB,
-                 ":1:6: dem: expected a string, got a list", NULL);
+    expect_error("dem: [a, [b]]\ntime: {end: 1h}\n", RP_ERR_JOB,
+                 ":1:10: dem[1]: expected a string, got a list", NULL);
+    expect_error("dem: {a: 1}\ntime: {end: 1h}\n", RP_ERR_JOB,
+                 ":1:6: dem: expected a DEM name, a glob pattern or a list of them, got a mapping",
+                 NULL);
+    expect_error("dem: []\ntime: {end: 1h}\n", RP_ERR_JOB,
+                 ":1:6: dem: the list is empty: name at least one DEM", NULL);
     expect_error("dem: \"\"\ntime: {end: 1h}\n", RP_ERR_JOB, ":1:6: dem: must not be empty", NULL);
     expect_error(BASE "output:\n  rasters: depth\n", RP_ERR_JOB,
                  ":5:12: output.rasters: expected a list of depth, surface, flux, lakes", NULL);
@@ -515,15 +521,15 @@ static void test_file_errors(void **state)
     assert_int_equal(rp_job_load(tmp_dir, &job, &err), RP_ERR_INPUT);
     assert_has(err.msg, "cannot read job file <");
 
-    /* a valid job padded with a comment past 1 MiB */
-    size_t n = 1024 * 1024 + 10;
+    /* a valid job padded with a comment past 16 MiB */
+    size_t n = 16 * 1024 * 1024 + 10;
     char *big = malloc(n + 1);
     assert_non_null(big);
     memset(big, ' ', n);
     memcpy(big, BASE "#", sizeof BASE);
     big[n - 1] = '\n';
     big[n] = '\0';
-    expect_error(big, RP_ERR_JOB, "job.yaml: the job file is larger than 1 MiB", NULL);
+    expect_error(big, RP_ERR_JOB, "job.yaml: the job file is larger than 16 MiB", NULL);
     free(big);
 }
 
@@ -873,6 +879,352 @@ static void test_reference_yaml(void **state)
     rp_job_free(&job);
 }
 
+/* ---- DEM lists and patterns ---- */
+
+static void touch(const char *name)
+{
+    write_bytes(in_tmp(name), "x", 1);
+}
+
+static void make_dir(const char *name)
+{
+    assert_int_equal(mkdir(in_tmp(name), 0700), 0);
+}
+
+static void test_dem_patterns(void **state)
+{
+    (void)state;
+    rp_job job;
+    make_dir("tiles");
+    make_dir("other");
+    touch("tiles/b.tif");
+    touch("tiles/a.tif");
+    touch("tiles/c.asc");
+    touch("other/d.tif");
+    touch("other/a.tif");
+
+    /* one plain name: not a batch, need not exist */
+    load_ok(BASE, &job);
+    assert_int_equal(job.n_dems, 1);
+    assert_int_equal(job.dem_batch, 0);
+    assert_ptr_equal(job.dem, job.dems[0]);
+    rp_job_free(&job);
+
+    /* a pattern, relative to the job's folder, sorted */
+    load_ok("dem: tiles/*.tif\ntime: {end: 1h}\n", &job);
+    assert_int_equal(job.n_dems, 2);
+    assert_int_equal(job.dem_batch, 1);
+    assert_string_equal(job.dems[0], in_tmp("tiles/a.tif"));
+    assert_string_equal(job.dems[1], in_tmp("tiles/b.tif"));
+    assert_ptr_equal(job.dem, job.dems[0]);
+    rp_job_free(&job);
+
+    /* a list of names and patterns: sorted, duplicates dropped */
+    load_ok("dem: [other/d.tif, 'tiles/*.tif', ./tiles/a.tif, tiles/?.asc]\ntime: {end: 1h}\n",
+            &job);
+    assert_int_equal(job.n_dems, 4);
+    assert_string_equal(job.dems[0], in_tmp("other/d.tif"));
+    assert_string_equal(job.dems[1], in_tmp("tiles/a.tif"));
+    assert_string_equal(job.dems[2], in_tmp("tiles/b.tif"));
+    assert_string_equal(job.dems[3], in_tmp("tiles/c.asc"));
+    rp_job_free(&job);
+
+    /* a list of one is a batch too (outputs in output.dir/<stem>/) */
+    load_ok("dem: [x.tif]\ntime: {end: 1h}\n", &job);
+    assert_int_equal(job.n_dems, 1);
+    assert_int_equal(job.dem_batch, 1);
+    rp_job_free(&job);
+
+    /* a pattern that matches nothing names itself and its place */
+    expect_error("time: {end: 1h}\ndem: [tiles/a.tif, 'nope/*.tif']\n", RP_ERR_INPUT,
+                 "job.yaml:2:20: dem[1]: the pattern <nope/*.tif> matches no file", NULL);
+    expect_error("time: {end: 1h}\ndem: tiles/*.png\n", RP_ERR_INPUT,
+                 "job.yaml:2:6: dem: the pattern <tiles/*.png> matches no file", NULL);
+
+    /* two tiles with one stem would share an output folder */
+    expect_error("time: {end: 1h}\ndem: ['*/a.tif']\n", RP_ERR_JOB, "job.yaml:2:6: dem: the tiles <",
+                 "other/a.tif> and <", "tiles/a.tif> have the same stem <a>", NULL);
+    expect_error("time: {end: 1h}\ndem: [tiles/a.tif, tiles/a.asc]\n", RP_ERR_JOB,
+                 "have the same stem <a>", NULL);
+    /* ... but one DEM's stem is never used */
+    load_ok("dem: ..\ntime: {end: 1h}\n", &job);
+    rp_job_free(&job);
+    expect_error("dem: [.., b.tif]\ntime: {end: 1h}\n", RP_ERR_JOB,
+                 "has no file name to name its output folder", NULL);
+
+    /* an existing file whose name looks like a pattern is taken as it is */
+    make_dir("lit");
+    touch("lit/x[1].tif");
+    touch("lit/x1.tif");
+    load_ok("dem: 'lit/x[1].tif'\ntime: {end: 1h}\n", &job);
+    assert_int_equal(job.n_dems, 1);
+    assert_int_equal(job.dem_batch, 0);
+    assert_string_equal(job.dem, in_tmp("lit/x[1].tif"));
+    rp_job_free(&job);
+
+    /* a file name that YAML cannot hold */
+    make_dir("latin1");
+    touch("latin1/caf\xe9.tif");
+    expect_error("time: {end: 1h}\ndem: latin1/*.tif\n", RP_ERR_INPUT,
+                 "job.yaml:2:6: dem: the pattern <latin1/*.tif> matches a file whose name is not "
+                 "UTF-8", NULL);
+
+    /* GDAL's syntax is never globbed */
+    load_ok("dem: '/vsicurl/https://h.org/t.tif?sig=a*b'\ntime: {end: 1h}\n", &job);
+    assert_int_equal(job.n_dems, 1);
+    assert_string_equal(job.dem, "/vsicurl/https://h.org/t.tif?sig=a*b");
+    rp_job_free(&job);
+
+    /* the job's folder is a name, not a pattern */
+    char path[PATH_MAX];
+    rp_error err = {RP_OK, ""};
+    make_dir("odd[dir]*");
+    touch("odd[dir]*/p.tif");
+    job_file(path, sizeof path, "odd[dir]*/j.yaml", "dem: '*.tif'\ntime: {end: 1h}\n");
+    if (rp_job_load(path, &job, &err) != RP_OK)
+        fail_msg("%s", err.msg);
+    assert_int_equal(job.n_dems, 1);
+    assert_string_equal(job.dem, in_tmp("odd[dir]*/p.tif"));
+    rp_job_free(&job);
+}
+
+static void test_dem_round_trip_and_tiles(void **state)
+{
+    (void)state;
+    rp_job job, tile;
+    rp_error err = {RP_OK, ""};
+    /* the tiles exist from test_dem_patterns */
+    load_ok("dem: 'tiles/*'\ntime: {end: 1h}\noutput: {dir: res}\n", &job);
+    assert_int_equal(job.n_dems, 3);
+    char *text = rp_job_to_yaml(&job);
+    assert_non_null(text);
+    char want[2 * PATH_MAX + 32], a[PATH_MAX];
+    snprintf(a, sizeof a, "%s", in_tmp("tiles/a.tif"));
+    snprintf(want, sizeof want, "dem:\n- \"%s\"\n- \"%s\"\n", a, in_tmp("tiles/b.tif"));
+    assert_has(text, want);
+    free(text);
+    round_trip(&job, "rt_batch.yaml");
+
+    assert_int_equal(rp_job_for_tile(&job, 2, &tile, &err), RP_OK);
+    assert_int_equal(tile.n_dems, 1);
+    assert_int_equal(tile.dem_batch, 0);
+    assert_ptr_equal(tile.dem, tile.dems[0]);
+    assert_string_equal(tile.dem, in_tmp("tiles/c.asc"));
+    assert_string_equal(tile.output_dir, in_tmp("res/c"));
+    assert_true(tile.end_s == 3600.0);
+    text = rp_job_to_yaml(&tile);
+    assert_non_null(text);
+    snprintf(want, sizeof want, "dem: \"%s\"\n", in_tmp("tiles/c.asc"));
+    assert_has(text, want);
+    free(text);
+    rp_job_free(&tile);
+    assert_int_equal(rp_job_for_tile(&job, 3, &tile, &err), RP_ERR_INTERNAL);
+    rp_job_free(&job);
+
+    /* a single DEM's tile keeps output.dir */
+    load_ok(BASE "sources:\n  - {shape: raster, path: r.tif}\n", &job);
+    assert_int_equal(rp_job_for_tile(&job, 0, &tile, &err), RP_OK);
+    assert_string_equal(tile.output_dir, job.output_dir);
+    assert_string_equal(tile.sources[0].path, job.sources[0].path);
+    assert_ptr_not_equal(tile.sources[0].path, job.sources[0].path);
+    rp_job_free(&tile);
+    rp_job_free(&job);
+
+    /* a job built in code: dems sorted and checked by rp_job_finish */
+    rp_job_defaults(&job);
+    job.end_s = 10.0;
+    job.dems = malloc(3 * sizeof *job.dems);
+    assert_non_null(job.dems);
+    job.dems[0] = strdup("z/t2.tif");
+    job.dems[1] = strdup("z/t1.tif");
+    job.dems[2] = strdup("z/t2.tif");
+    job.n_dems = 3;
+    job.dem_batch = 1;
+    assert_int_equal(rp_job_finish(&job, &err), RP_OK);
+    assert_int_equal(job.n_dems, 2);
+    assert_string_equal(job.dem, "z/t1.tif");
+    rp_job_free(&job);
+}
+
+static void test_dem_stem(void **state)
+{
+    (void)state;
+    static const char *const cases[][2] = {
+        {"tiles/n45e006.tif", "n45e006"}, {"a.b.tif", "a.b"}, {".hidden", ".hidden"},
+        {"noext", "noext"}, {"dir/sub.SAFE/", "sub"}, {"NETCDF:\"/x/f.nc\":z", "f_z"},
+        {"HDF5:\"/x/g.h5\"", "g"}, {"/vsizip/a.zip/x.tif", "x"},
+        {"/vsicurl/https://h/y.tif?sig=1", "y"}, {"..tif", "..tif"}, {"/a/b c.tif", "b_c"},
+        {"..", ".."},
+    };
+    char buf[64];
+    for (size_t k = 0; k < sizeof cases / sizeof *cases; k++) {
+        size_t n = rp_job_dem_stem(cases[k][0], buf, sizeof buf);
+        if (strcmp(buf, cases[k][1]) != 0 || n != strlen(cases[k][1]))
+            fail_msg("stem of <%s> is <%s> (%zu), wanted <%s>", cases[k][0], buf, n, cases[k][1]);
+    }
+    assert_int_equal(rp_job_dem_stem("abcdef.tif", buf, 3), 6);
+    assert_string_equal(buf, "ab");
+    assert_int_equal(rp_job_dem_stem("abcdef.tif", NULL, 0), 6);
+}
+
+/* ---- --set overrides ---- */
+
+static rp_status load_sets(const char *text, const char *const *sets, size_t n, rp_job *job,
+                           rp_error *err)
+{
+    char path[PATH_MAX];
+    job_file(path, sizeof path, "job.yaml", text);
+    return rp_job_load_ex(path, sets, n, job, err);
+}
+
+static void sets_ok(const char *text, const char *const *sets, size_t n, rp_job *job)
+{
+    rp_error err = {RP_OK, ""};
+    if (load_sets(text, sets, n, job, &err) != RP_OK)
+        fail_msg("load with %zu overrides failed: %s\n--- job ---\n%s", n, err.msg, text);
+}
+
+static void sets_error(const char *text, const char *set, rp_status code, const char *needle)
+{
+    rp_job job;
+    rp_error err = {RP_OK, ""};
+    const char *sets[1] = {set};
+    rp_status st = load_sets(text, sets, 1, &job, &err);
+    if (st != code)
+        fail_msg("--set %s: status %d, wanted %d; message <%s>", set, st, code, err.msg);
+    assert_has(err.msg, needle);
+    rp_job_free(&job);
+}
+
+#define SRC_JOB BASE "sources:\n  - {shape: uniform, rate_mm_per_h: 10}\n"
+
+static void test_set_values(void **state)
+{
+    (void)state;
+    rp_job job;
+    const char *a[] = {"solver.r2=8", "time.step=30min", "dem=[a.tif,b.tif]",
+                       "sources[0].rate_mm_per_h=5", "output.lake_threshold_m=0.5",
+                       "solver.r1=2", "solver.r1=3", "solver.method=direct"};
+    sets_ok(SRC_JOB, a, sizeof a / sizeof *a, &job);
+    assert_true(job.solver.r2 == 8.0);
+    assert_true(job.step_s == 1800.0);
+    assert_int_equal(job.n_dems, 2);
+    assert_int_equal(job.dem_batch, 1);
+    assert_string_equal(job.dems[1], in_tmp("b.tif"));
+    assert_true(job.sources[0].rate_m_per_s == 5 / 3.6e6);
+    assert_true(job.lake_threshold_m == 0.5);
+    assert_true(job.solver.r1 == 3.0); /* the later override wins */
+    assert_int_equal(job.solver.method, RP_METHOD_DIRECT);
+    assert_int_equal(job.n_warnings, 0);
+    /* what the outputs record includes the overrides, and reads back */
+    char *text = rp_job_to_yaml(&job);
+    assert_non_null(text);
+    assert_has(text, "r2: 8\n");
+    assert_has(text, "step: 1800\n");
+    assert_has(text, "method: direct\n");
+    free(text);
+    round_trip(&job, "rt_sets.yaml");
+    rp_job_free(&job);
+
+    /* a source appended, a section given as null filled, an empty file
+     * completed, a whole section replaced */
+    const char *b[] = {"sources[1]={shape: disk, discharge_m3_per_s: 1, center: [5, 5], radius_m: 2}",
+                       "solver.r3=5"};
+    sets_ok(SRC_JOB "solver:\n", b, 2, &job);
+    assert_int_equal(job.n_sources, 2);
+    assert_int_equal(job.sources[1].shape, RP_SHAPE_DISK);
+    assert_int_equal(job.sources[1].line, 0); /* from an override: no line */
+    assert_int_equal(job.sources[0].line, 5);
+    assert_true(job.solver.r3 == 5.0);
+    rp_job_free(&job);
+    const char *c[] = {"dem=x.tif", "time={end: 2h}"};
+    sets_ok("", c, 2, &job);
+    assert_true(job.end_s == 7200.0);
+    rp_job_free(&job);
+    const char *d[] = {"dem='tiles/*.tif'", "output.dir=", "output.dir=elsewhere"};
+    sets_ok(BASE, d, 3, &job);
+    assert_int_equal(job.n_dems, 2); /* tiles/ from test_dem_patterns */
+    assert_string_equal(job.output_dir, in_tmp("elsewhere"));
+    rp_job_free(&job);
+
+    /* an anchor's other uses keep their value */
+    const char *e[] = {"sources[0].rate_mm_per_h=5"};
+    sets_ok(BASE "sources:\n  - &s {shape: uniform, rate_mm_per_h: 10}\n  - *s\n", e, 1, &job);
+    assert_true(job.sources[0].rate_m_per_s == 5 / 3.6e6);
+    assert_true(job.sources[1].rate_m_per_s == 10 / 3.6e6);
+    rp_job_free(&job);
+
+    /* a warning is located by its override */
+    const char *f[] = {"solver.r2=50"};
+    sets_ok(BASE, f, 1, &job);
+    assert_int_equal(job.n_warnings, 1);
+    assert_has(job.warnings[0], "--set solver.r2=50: solver.r2 = 50 is outside the paper's range");
+    rp_job_free(&job);
+
+    /* rp_job_load_buffer: text need not end in NUL, the file need not exist */
+    rp_error err = {RP_OK, ""};
+    static const char buf[] = BASE "XXXX: 1";
+    assert_int_equal(rp_job_load_buffer(buf, strlen(BASE), "/nowhere/j.yaml", f, 1, &job, &err),
+                     RP_OK);
+    assert_string_equal(job.dem, "/nowhere/bowl.tif");
+    assert_true(job.solver.r2 == 50.0);
+    rp_job_free(&job);
+    assert_int_equal(rp_job_load_buffer(buf, sizeof buf - 1, "/nowhere/j.yaml", NULL, 0, &job,
+                                        &err), RP_ERR_JOB);
+    assert_has(err.msg, "/nowhere/j.yaml:4:1: unknown key <XXXX>");
+}
+
+static void test_set_errors(void **state)
+{
+    (void)state;
+    /* the reader's own messages, located by the override */
+    sets_error(BASE, "solver.r9=8", RP_ERR_JOB,
+               "--set solver.r9=8: solver: unknown key <r9> (did you mean <r1>?)");
+    sets_error(BASE, "solvr.r1=3", RP_ERR_JOB,
+               "--set solvr.r1=3: unknown key <solvr> (did you mean <solver>?)");
+    sets_error(BASE, "solver.r1=-1", RP_ERR_JOB, "--set solver.r1=-1: solver.r1: must be > 0, got <-1>");
+    sets_error(BASE, "solver.r1=abc", RP_ERR_JOB, "--set solver.r1=abc: solver.r1: expected a number");
+    sets_error(BASE, "time.step=2h", RP_ERR_JOB,
+               "--set time.step=2h: time.step: 7200 s is longer than time.end (3600 s)");
+    sets_error("dem: a.tif\n", "time.step=1h", RP_ERR_JOB,
+               "--set time.step=1h: time: missing required key <end>");
+    sets_error(BASE, "dem=[]", RP_ERR_JOB, "--set dem=[]: dem: the list is empty");
+    sets_error(BASE, "dem=nope/*.tif", RP_ERR_INPUT,
+               "--set dem=nope/*.tif: dem: the pattern <nope/*.tif> matches no file");
+    sets_error(BASE, "dem.x=1", RP_ERR_JOB, "--set dem.x=1: dem: expected a DEM name");
+    sets_error(SRC_JOB, "sources[0].rate_m_per_s=1", RP_ERR_JOB,
+               "--set sources[0].rate_m_per_s=1: sources[0].rate_m_per_s: a source has one "
+               "intensity, and <rate_mm_per_h> is already given at line 5");
+    sets_error(BASE "solver: {r1: 1}\n", "solver.r1=", RP_ERR_JOB,
+               "--set solver.r1=: solver.r1: expected a number, got an empty value");
+    /* the value's syntax */
+    sets_error(BASE, "solver.r2=[8", RP_ERR_JOB, "--set solver.r2=[8 (at the end of the value)");
+    sets_error(BASE, "solver.r2=[8, ]]", RP_ERR_JOB, "--set solver.r2=[8, ]] (value, column 6)");
+    sets_error(BASE, "solver.r2=[8", RP_ERR_JOB, "YAML syntax error");
+    sets_error(BASE, "dem=*.tif", RP_ERR_JOB, "quote it, as in --set 'dem=\"*.tif\"'");
+    sets_error(BASE, "solver.r2=8\n---\n9", RP_ERR_JOB, "a job file holds one YAML document");
+    /* the shape of the path */
+    sets_error(SRC_JOB, "sources.rate_mm_per_h=1", RP_ERR_JOB,
+               "--set sources.rate_mm_per_h=1: <sources> is a list: name one of its items as sources[N]");
+    sets_error(SRC_JOB, "sources[5].rate_mm_per_h=1", RP_ERR_JOB,
+               "<sources> has 1 item: [5] is neither one of them nor the next");
+    sets_error(BASE "solver: {r1: 1}\n", "solver[0]=1", RP_ERR_JOB,
+               "<solver> is not a list, so it has no item [0]");
+    sets_error(BASE, "dem[0].x=1", RP_ERR_JOB, "<dem> is not a list, so it has no item [0]");
+    /* malformed overrides are usage errors */
+    sets_error(BASE, "solver.r2", RP_ERR_USAGE, "--set solver.r2: expected KEY=VALUE");
+    sets_error(BASE, "=5", RP_ERR_USAGE, "with a key before the '='");
+    sets_error(BASE, "solver..r2=1", RP_ERR_USAGE, "bad key path <solver..r2>");
+    sets_error(BASE, "solver.=1", RP_ERR_USAGE, "bad key path <solver.>");
+    sets_error(BASE, "sources[x]=1", RP_ERR_USAGE, "a list item is written [N]");
+    sets_error(BASE, "[0]=1", RP_ERR_USAGE, "bad key path <[0]>");
+    sets_error(BASE, "so lver=1", RP_ERR_USAGE, "bad key path <so lver>");
+    /* a document that is not a mapping is still refused as such */
+    sets_error("- a\n", "dem=a.tif", RP_ERR_JOB, "job.yaml:1:1: the job file is a list");
+    /* control bytes in a message are shown as '?' */
+    sets_error(BASE, "solver.r\x01=1", RP_ERR_USAGE, "--set solver.r?=1");
+}
+
 /* ---- fixture ---- */
 
 static int setup(void **state)
@@ -928,6 +1280,11 @@ int main(void)
         cmocka_unit_test(test_round_trip_fields),
         cmocka_unit_test(test_to_yaml_layout),
         cmocka_unit_test(test_reference_yaml),
+        cmocka_unit_test(test_dem_patterns),
+        cmocka_unit_test(test_dem_round_trip_and_tiles),
+        cmocka_unit_test(test_dem_stem),
+        cmocka_unit_test(test_set_values),
+        cmocka_unit_test(test_set_errors),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

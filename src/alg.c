@@ -1,0 +1,1000 @@
+/* alg.c - the seed paper's augmented Lagrangian method, eqs. (10)-(21)
+ * and its Appendix, in the water limit gamma = 0 (section V).
+ *
+ * This file is the document of the method: the discrete Lagrangian, its
+ * Euler equations, the scaling and the stopping rules are stated here,
+ * then the code follows them in the same order.  Operators D, G, M and
+ * the weight A = dx dy are those of stencil.h; cells are ACTIVE (set
+ * Act), OUTLET (Out) or WALL, faces open (set F) or closed (grid.h).
+ *
+ * 1. The discrete problem of one step
+ * -----------------------------------
+ * Given h_prev, the input rate w and dt, let f = h_prev + w dt on Act (the
+ * surface after the new water lands, eq. 8) and f = h0 on Out.  Unknowns:
+ * the face fluxes q (q = 0 on closed faces, eq. 15), the heights h on Act
+ * (on Out h = h0, Dirichlet: write h^ for h on Act and h0 on Out), and a
+ * slack zeta_f >= 0 per open face (eq. 17).  With gamma = 0 there is no
+ * p, no nu and no constraint (14) (section V).
+ *
+ *   (D10) Phi(q) = sum_{Act} A [dt/2 (Dq)^2] - sum_{Act+Out} A f (Dq)
+ *   (D11) phi1_k = h_k - f_k + dt (Dq)_k                      k in Act  [m]
+ *   (D12) phi2_f = q_f (G h^)_f + zeta_f                      f in F    [m^2/s]
+ *   (D13) phi3_k = (Mq)^y_k (MGh^)^x_k - (Mq)^x_k (MGh^)^y_k  k in Act
+ *   (D16) h >= h0 on Act,   (D17) zeta >= 0,
+ *   (D15') on a face between an ACTIVE and an OUTLET cell, q points into
+ *          the outlet (outlets take water, grid.h; they are no source).
+ *
+ * (D10) is (10) at gamma = 0 on the grid: by SBP, -sum A f Dq =
+ * sum A q.Gf, the continuum -int f div q after integration by parts.  Its
+ * OUTLET term -A h0 Dq is the potential energy, per unit time, of the
+ * water delivered to an outlet at the outlet's level: the boundary
+ * integral -int_Gamma h0 q.n that (9) carries on an open edge.  It makes
+ * Phi independent of the height datum (adding c to f adds
+ * -c sum_{Act+Out} A Dq = 0 by SBP), so a DEM below sea level drains as
+ * one above it does.
+ * (D12) is imposed face by face: q_f (Gh)_f is the flux of face f times
+ * the slope across it, so the downhill condition (7) (at gamma = 0,
+ * q.grad h <= 0) holds on every face, not only on a cell average where
+ * an uphill face could hide behind a downhill one, and an average of
+ * opposite faces cannot be blind to a checkerboard flux.  It is this
+ * constraint that keeps water from tunnelling under a sill (MATH.md 3.1).
+ * (D13) is the parallelism (6), q.e.grad h = 0 with e12 = -e21 = -1; it
+ * needs both components at one place, so q and G h^ are averaged to the
+ * cell centre with the same weights (M); where every face has
+ * q_f = -c (Gh)_f with one c, (Mq) = -c (MGh) and phi3 = 0 exactly.
+ *
+ * The augmented Lagrangian (18) with penalties r phi^2 and the r4 term
+ * of section V, qbar = q^{n-1} the previous outer iterate:
+ *
+ *   L = Phi + sum_{Act} A [lam phi1 + r1 phi1^2 + mu2 phi3 + r2 phi3^2]
+ *           + sum_{F}   A [mu1 phi2 + r2 phi2^2 + r4 (q - qbar)^2].     (D18)
+ *
+ * The paper's (18) has dt (1/2 + r1)(div q)^2 and 2 r1 h - (1 + 2 r1) f;
+ * expanding r1 phi1^2 gives dt (1/2 + r1 dt)(div q)^2 and
+ * 2 r1 dt h - (1 + 2 r1 dt) f, so the paper's form is (D18) with its r1
+ * standing for our r1 dt (MATH.md 5), and it drops the h-only terms
+ * r1 (h - f)^2 + lam (h - f) that the h step needs; (D18) keeps them.
+ *
+ * 2. Euler equations (what the code assembles; test_alg.c checks them
+ *    against finite differences of L)
+ * ---------------------------------------------------------------------
+ * q step (19), eq. (A1): for fixed h, zeta, multipliers, L is quadratic
+ * in q, L = 1/2 q^T Aq q - bq^T q + const, with
+ *   Aq = A { dt (1 + 2 r1 dt) D_Act^T D_Act + 2 r2 diag(G h^)^2
+ *            + 2 r2 sum_{k in Act} a_k a_k^T + 2 r4 I },
+ *   bq = A { D_{Act+Out}^T [f - dt lam - 2 r1 dt (h - f)]
+ *            - (2 r2 zeta + mu1) G h^ - sum_k mu2_k a_k + 2 r4 qbar },
+ * where D^T is row k of D spread to its faces (the adjoint of D, which is
+ * -G by SBP), the bracket vanishes on Out except for f = h0, and a_k is
+ * the gradient of phi3_k in q: -1/2 (MGh^)^y_k on the two x-faces of k,
+ * +1/2 (MGh^)^x_k on its two y-faces.  grad_q L = Aq q - bq reads
+ *   -dt (1 + 2 r1 dt) G D q + [mu1 + 2 r2 (q Gh + zeta)] G h
+ *   + M^T[(mu2 + 2 r2 phi3) (-(MGh)^y, (MGh)^x)] + 2 r4 (q - qbar)
+ *   - G[(1 + 2 r1 dt) f - 2 r1 dt h - dt lam] = 0,
+ * the corrected (A1) of MATH.md 5 (the paper's form is dt = 1 and has
+ * mu1 + 2 r2 and mu2 + 2 r2 where 2 r2 multiplies the constraint value).
+ * Closed faces are rows of the identity with q = 0; faces into an outlet
+ * carry the bound (D15').
+ *
+ * h step (20), eq. (A2): for fixed q, zeta, L is quadratic in h on Act,
+ * L = 1/2 h^T Ah h - bh^T h + const, with
+ *   Ah = A { 2 r1 I + 2 r2 sum_{f in F} s_f s_f^T + 2 r2 sum_{k in Act} t_k t_k^T },
+ *   bh = A { 2 r1 (f - dt Dq) - lam - sum_f (mu1_f + 2 r2 c_f) s_f
+ *            - sum_k (mu2_k + 2 r2 c3_k) t_k },
+ * where phi2_f = s_f^T h + c_f and phi3_k = t_k^T h + c3_k split each
+ * constraint into its part in the ACTIVE heights and the rest (zeta and
+ * the fixed outlet heights).  grad_h L = Ah h - bh reads
+ *   lam + 2 r1 phi1 - D[(mu1 + 2 r2 phi2) q] - D[M^T((mu2 + 2 r2 phi3) (Mq)^y, -(...)(Mq)^x)]_open = 0,
+ * the discrete (A2).  It is solved as the CONSTRAINED minimization over
+ * h >= h0 (projected point SOR): max(h~, h0) of the unconstrained
+ * solution is not the constrained minimizer, because Ah couples cells
+ * (MATH.md 5).  Ah is SPD (r1 > 0), Aq is SPD (r4 > 0).
+ *
+ * zeta step (21): each zeta_f enters only mu1 phi2 + r2 phi2^2, so
+ *   zeta_f = max(0, -q_f (Gh^)_f - mu1_f / (2 r2)),                     (A4 at gamma = 0)
+ * the seed's p = 0 branch; tested against brute-force minimization.
+ *
+ * Multipliers (method of multipliers, Glowinski & Le Tallec 1989 p. 402):
+ * with r phi^2 penalties the stationarity of L gives the multiplier
+ * estimate lam + 2 r phi, so the natural step is 2 r phi and
+ *   lam  += 2 theta r1 phi1,   mu2 += 2 theta r2 phi3,
+ *   mu1   = max(0, mu1 + 2 theta r2 phi2)   (an inequality multiplier;
+ *           for theta = 1 the max never acts, since zeta was just chosen),
+ * theta as given (paper [0.8, 1.2]).  The paper writes theta r, which is
+ * about half the natural step: our theta = 1 is its theta = 2.
+ *
+ * 3. Scaling (units: heights m, q m^2/s, cells 1-100 m, dt s)
+ * ------------------------------------------------------------
+ * L has units m^2/s per unit area.  The job's r1, r2, r4 are
+ * dimensionless numbers rho1, rho2, rho4, turned into penalties by
+ *   r1 = rho1 / dt,            r2 = rho2 dt / (dx dy),       r4 = rho4 dt / (dx dy).
+ * Why: the energy (D10) has curvature A/dt in a height (it is
+ * sum A h^2/(2 dt) up to a constant, h = f - dt Dq) and curvature about
+ * 2 A dt/dx^2 in one face flux (the grad-div term at the grid scale).
+ * r1 is measured against the first (r1 phi1^2 = rho1 phi1^2/dt; MATH.md 5:
+ * r1 must scale like 1/dt, rho in [1, 10]); r4 and r2 |Gh|^2 against the
+ * second, so that 2 rho4 / (1 + 2 rho1) is the weight of the anti-swirl
+ * anchor relative to grad-div, and rho2 |Gh|^2 that of the downhill
+ * penalty, on every grid.  Under the similarity x, h -> s x, s h and
+ * t -> tau t (unit square with N x N cells to a DEM of N x N cells of
+ * 30 m, any dt) every term of (D18) scales by the same factor, so the same
+ * rho mean the same iteration.  r3 is the penalty of (14), unused at
+ * gamma = 0.  The multipliers are stored as they enter (D18): lam in m/s
+ * (rescaled by dt_prev/dt when the step length changes, since dt lam is
+ * the height it stands for), mu1, mu2 dimensionless.
+ *
+ * 4. The iteration
+ * ----------------
+ *   warm start: q, zeta, lam, mu1, mu2 from the previous step; h from
+ *     mass conservation with that q, h = max(h0, f - dt Dq).
+ *   outer iteration n = 1, 2, ...:
+ *     qbar = q, hbar = h                      (section V: q^{n-1} <- q^n)
+ *     repeat: q = argmin L (line SOR, x rows and y columns: ADI),
+ *             h = argmin_{h >= h0} L (projected point SOR)
+ *       until neither changes by more than INNER_TOL times the
+ *       characteristic flux / depth over a cycle (or INNER_CYCLES);
+ *     zeta step; multiplier step; NaN/Inf check;
+ *     criterion and residuals; stop when both pass, or at max_iterations.
+ *
+ * 5. Stopping
+ * -----------
+ * Section V's criterion, made dimensionless:
+ *   C = sqrt( int_{Omega \ Omega1} |q^n - q^{n-1}|^2 / |Omega| ) / q_c
+ *     + 2 sqrt( int_{Omega1} (h^n - h^{n-1})^2 / |Omega| ) / d_c,
+ * Omega the ACTIVE and OUTLET cells, |Omega| its area, Omega1 the lakes
+ * (ACTIVE cells with h - h0 > lake_threshold_m, default 1e-3 m), |q|^2 of
+ * a cell the MAC quadrature (qx_w^2 + qx_e^2 + qy_s^2 + qy_n^2)/2,
+ *   d_c = max(Qin dt / |Omega|, 1e-6 m)  (the mean depth that lands in one step),
+ *   q_c = d_c sqrt(|Omega|) / dt       (= total input rate / width).
+ * On the paper's unit square (|Omega| = 1, w = 1) q_c = 1 and C is the
+ * paper's left side with the height change in units of w dt; both terms
+ * are invariant under the similarity of section 3, so tolerance 1e-3 means
+ * the same on a metre DEM.  The exponent is 1/2 (section IV prints a
+ * square: a slip, MATH.md 5).
+ * Because that test measures how little the iterates move, not whether
+ * the constraints hold (MATH.md 5), a step also needs
+ *   mass residual  max_{Act} |phi1|                         <= 1e-3 d_c,
+ *     i.e. a volume error below 0.1 % of the step's input even if every
+ *     cell erred by the maximum;
+ *   uphill residual max_{k in Act} U_k                      <= 1e-2, where
+ *     U_k = sum_f 1/2 (q_f g_f)^+ / ( sqrt(sum_f 1/2 q_f^2) sqrt(sum_f 1/2 g_f^2) )
+ *     over the faces f of cell k (g = G h^) that are not tiny,
+ *     |q_f| > 1e-6 q_c and |g_f| > 1e-3 d_c / (dx or dy): the MAC
+ *     quadrature of max(0, q.grad h)/(|q||grad h|), in [0, 1] by
+ *     Cauchy-Schwarz, 0 iff no face runs uphill; faces flatter than a
+ *     thousandth of the step's depth per cell (a lake surface) do not count.
+ * The outer loop stops when C <= tolerance AND both residuals pass;
+ * converged = 1 then, 0 when max_iterations ran out first.
+ */
+#include "alg_internal.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "repose/stencil.h"
+
+/* Inner (q, h) cycles per outer iteration, and their tolerance relative
+ * to the characteristic flux and depth; sweeps per sub-solve.  Chosen on
+ * the bowl and two-basin tests of test_alg.c: more cycles did not lower
+ * the outer iteration count there. */
+enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
+#define INNER_TOL 1e-6
+
+#define MASS_TOL 1e-3       /* of d_c, section 5 */
+#define UPHILL_TOL 1e-2     /* section 5 */
+#define DEPTH_FLOOR_M 1e-6  /* d_c when nothing falls in the step */
+#define LAKE_THRESHOLD_M 1e-3
+#define SLOPE_FLOOR 1e-3    /* S_c of a flat support, section 3 */
+
+static int is_act(const rp_alg *a, size_t k) { return a->d->type[k] == RP_CELL_ACTIVE; }
+
+/* ---- geometry of faces ------------------------------------------------ */
+
+/* Face fa of the combined array (x-faces first): is it open, its two
+ * cells L (west/south) and R (east/north), and its spacing dx or dy. */
+static int face_open(const rp_alg *a, size_t fa)
+{
+    return fa < a->nfx ? a->d->open_fx[fa] : a->d->open_fy[fa - a->nfx];
+}
+
+static void face_cells(const rp_alg *a, size_t fa, size_t *L, size_t *R, double *delta)
+{
+    const rp_grid *g = &a->d->g;
+    if (fa < a->nfx) {
+        size_t j = fa / (size_t)(g->nx + 1), i = fa % (size_t)(g->nx + 1);
+        *R = rp_idx(g, (int)i, (int)j);
+        *L = *R - 1; /* only read for open faces, where i >= 1 */
+        *delta = g->dx;
+    } else {
+        size_t f = fa - a->nfx;
+        *R = f;      /* rp_fy(g, i, j) == rp_idx(g, i, j) */
+        *L = f - (size_t)g->nx;
+        *delta = g->dy;
+    }
+}
+
+/* The four faces of cell (i, j) (W, E, S, N) and their coefficients in
+ * (D q)_k: -1/dx, +1/dx, -1/dy, +1/dy. */
+static void cell_faces(const rp_alg *a, int i, int j, size_t fa[4], double dc[4])
+{
+    const rp_grid *g = &a->d->g;
+    fa[0] = rp_fx(g, i, j);
+    fa[1] = rp_fx(g, i + 1, j);
+    fa[2] = a->nfx + rp_fy(g, i, j);
+    fa[3] = a->nfx + rp_fy(g, i, j + 1);
+    dc[0] = -1.0 / g->dx;
+    dc[1] = 1.0 / g->dx;
+    dc[2] = -1.0 / g->dy;
+    dc[3] = 1.0 / g->dy;
+}
+
+/* ---- creation --------------------------------------------------------- */
+
+static rp_status build_q_pattern(rp_alg *a, rp_error *err)
+{
+    const rp_grid *g = &a->d->g;
+    rp_status st = rp_csr_init(&a->Aq, a->nf, a->nf * 7, err);
+    for (size_t fa = 0; !st && fa < a->nf; fa++) {
+        if (face_open(a, fa)) {
+            size_t L, R;
+            double delta;
+            face_cells(a, fa, &L, &R, &delta);
+            size_t side[2] = {L, R};
+            for (int s = 0; s < 2 && !st; s++) {
+                if (!is_act(a, side[s]))
+                    continue;
+                int i = (int)(side[s] % (size_t)g->nx), j = (int)(side[s] / (size_t)g->nx);
+                size_t cf[4];
+                double dc[4];
+                cell_faces(a, i, j, cf, dc);
+                for (int e = 0; e < 4 && !st; e++)
+                    if (face_open(a, cf[e]))
+                        st = rp_csr_push(&a->Aq, cf[e], err);
+            }
+        }
+        if (!st)
+            st = rp_csr_end_row(&a->Aq, err);
+    }
+    return st;
+}
+
+static rp_status build_h_pattern(rp_alg *a, rp_error *err)
+{
+    /* (D12) couples face neighbours; (D13) couples any two cells of the
+     * plus-shaped stencil of M G: offsets (1,0), (2,0), (1,1) and their
+     * reflections. */
+    static const int off[13][2] = {{0, 0},  {1, 0},  {-1, 0}, {0, 1},  {0, -1},
+                                   {2, 0},  {-2, 0}, {0, 2},  {0, -2}, {1, 1},
+                                   {1, -1}, {-1, 1}, {-1, -1}};
+    const rp_grid *g = &a->d->g;
+    rp_status st = rp_csr_init(&a->Ah, a->nc, a->nc * 13, err);
+    for (int j = 0; !st && j < g->ny; j++)
+        for (int i = 0; !st && i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (is_act(a, k))
+                for (int o = 0; o < 13 && !st; o++) {
+                    int ii = i + off[o][0], jj = j + off[o][1];
+                    if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny)
+                        continue;
+                    if (is_act(a, rp_idx(g, ii, jj)))
+                        st = rp_csr_push(&a->Ah, rp_idx(g, ii, jj), err);
+                }
+            if (!st)
+                st = rp_csr_end_row(&a->Ah, err);
+        }
+    return st;
+}
+
+/* Bounds of q (D15') and the line blocks of the q step: maximal runs of
+ * consecutive faces between two ACTIVE cells along x-face rows and
+ * y-face columns.  Closed faces and faces into outlets (bounded) are
+ * relaxed point by point. */
+static void build_q_bounds_lines(rp_alg *a)
+{
+    const rp_grid *g = &a->d->g;
+    const uint8_t *type = a->d->type;
+    size_t nl = 0, ni = 0;
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        a->qlo[fa] = -INFINITY;
+        a->qhi[fa] = INFINITY;
+        a->ql_member[fa] = 0;
+        if (!face_open(a, fa)) {
+            a->qlo[fa] = a->qhi[fa] = 0.0;
+            continue;
+        }
+        size_t L, R;
+        double delta;
+        face_cells(a, fa, &L, &R, &delta);
+        if (type[R] == RP_CELL_OUTLET)
+            a->qlo[fa] = 0.0;
+        if (type[L] == RP_CELL_OUTLET)
+            a->qhi[fa] = 0.0;
+        a->ql_member[fa] = type[L] == RP_CELL_ACTIVE && type[R] == RP_CELL_ACTIVE;
+    }
+    a->ql_start[0] = 0;
+    for (int pass = 0; pass < 2; pass++) {
+        int nlines = pass == 0 ? g->ny : g->nx;
+        int len = pass == 0 ? g->nx + 1 : g->ny + 1;
+        for (int l = 0; l < nlines; l++) {
+            size_t run = 0;
+            for (int p = 0; p <= len; p++) {
+                size_t fa = 0;
+                int in = 0;
+                if (p < len) {
+                    fa = pass == 0 ? rp_fx(g, p, l) : a->nfx + rp_fy(g, l, p);
+                    in = a->ql_member[fa];
+                }
+                if (in) {
+                    a->ql_idx[ni++] = fa;
+                    run++;
+                } else if (run) {
+                    a->ql_start[++nl] = ni;
+                    run = 0;
+                }
+            }
+        }
+    }
+    a->qlines.n_lines = nl;
+    a->qlines.start = a->ql_start;
+    a->qlines.idx = a->ql_idx;
+    a->qlines.member = a->ql_member;
+}
+
+/* S_c of section 3: the RMS of |G h0| over the open faces, at least
+ * SLOPE_FLOOR so that a flat table still has a finite r2. */
+static double support_slope(rp_alg *a)
+{
+    rp_stencil_grad(a->d, a->d->h0, a->g, a->g + a->nfx);
+    double s = 0.0;
+    size_t n = 0;
+    for (size_t fa = 0; fa < a->nf; fa++)
+        if (face_open(a, fa)) {
+            s += a->g[fa] * a->g[fa];
+            n++;
+        }
+    double rms = n ? sqrt(s / (double)n) : 0.0;
+    return fmax(rms, SLOPE_FLOOR);
+}
+
+static rp_status check_params(const rp_alg_params *p, rp_error *err)
+{
+    if (!(p->r1 > 0.0 && isfinite(p->r1)) || !(p->r2 > 0.0 && isfinite(p->r2)))
+        return rp_fail(err, RP_ERR_JOB, "alg: penalties r1, r2 must be > 0 (got %g, %g)", p->r1,
+                       p->r2);
+    if (!(p->r4 > 0.0 && isfinite(p->r4)))
+        return rp_fail(err, RP_ERR_JOB,
+                       "alg: penalty r4 must be > 0 (got %g): without it the q step is singular "
+                       "on the swirl of a lake (section V)", p->r4);
+    if (!(p->theta > 0.0 && p->theta <= 2.0))
+        return rp_fail(err, RP_ERR_JOB, "alg: theta must be in (0, 2] (got %g)", p->theta);
+    if (!(p->omega > 0.0 && p->omega < 2.0))
+        return rp_fail(err, RP_ERR_JOB, "alg: omega must be in (0, 2) (got %g)", p->omega);
+    if (!(p->tolerance > 0.0 && isfinite(p->tolerance)))
+        return rp_fail(err, RP_ERR_JOB, "alg: tolerance must be > 0 (got %g)", p->tolerance);
+    if (p->max_iterations < 1)
+        return rp_fail(err, RP_ERR_JOB, "alg: max_iterations must be >= 1 (got %d)",
+                       p->max_iterations);
+    if (!(p->lake_threshold_m >= 0.0 && isfinite(p->lake_threshold_m)))
+        return rp_fail(err, RP_ERR_JOB, "alg: lake threshold must be >= 0 m (got %g)",
+                       p->lake_threshold_m);
+    return RP_OK;
+}
+
+rp_status rp_alg_create(rp_alg **out, const rp_domain *d, const rp_alg_params *p, rp_error *err)
+{
+    *out = NULL;
+    rp_status st = check_params(p, err);
+    if (st)
+        return st;
+    rp_alg *a = calloc(1, sizeof *a);
+    if (!a)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg solver");
+    const rp_grid *g = &d->g;
+    a->d = d;
+    a->p = *p;
+    if (a->p.lake_threshold_m == 0.0)
+        a->p.lake_threshold_m = LAKE_THRESHOLD_M;
+    a->nc = rp_ncells(g);
+    a->nfx = rp_nfx(g);
+    a->nf = rp_stencil_nfaces(g);
+    a->area = g->dx * g->dy;
+    size_t nc = a->nc, nf = a->nf;
+    double **cellv[] = {&a->lam, &a->mu2, &a->f, &a->w, &a->h, &a->hbar, &a->div,
+                        &a->cqx, &a->cqy, &a->cgx, &a->cgy, &a->th, &a->bh, &a->hlo};
+    double **facev[] = {&a->q, &a->zeta, &a->mu1, &a->qbar, &a->g, &a->tq, &a->bq,
+                        &a->qlo, &a->qhi};
+    int oom = 0;
+    for (size_t v = 0; v < sizeof cellv / sizeof *cellv; v++)
+        oom |= !(*cellv[v] = calloc(nc, sizeof(double)));
+    for (size_t v = 0; v < sizeof facev / sizeof *facev; v++)
+        oom |= !(*facev[v] = calloc(nf, sizeof(double)));
+    size_t maxline = (size_t)(g->nx > g->ny ? g->nx : g->ny) + 1;
+    a->ql_start = calloc(nf + 1, sizeof *a->ql_start);
+    a->ql_idx = calloc(nf, sizeof *a->ql_idx);
+    a->ql_member = calloc(nf, 1);
+    a->out = calloc(nc, 1);
+    oom |= !a->ql_start || !a->ql_idx || !a->ql_member || !a->out;
+    if (oom) {
+        rp_alg_free(a);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg solver on %d x %d cells",
+                       g->nx, g->ny);
+    }
+    if ((st = build_q_pattern(a, err)) || (st = build_h_pattern(a, err)) ||
+        (st = rp_inner_sor_create(&a->inner, maxline, err))) {
+        rp_alg_free(a);
+        return st;
+    }
+    build_q_bounds_lines(a);
+    for (size_t k = 0; k < nc; k++)
+        a->hlo[k] = d->h0[k];
+    a->omega_area = (double)(d->n_active + d->n_outlet) * a->area;
+    a->slope_c = support_slope(a);
+    *out = a;
+    return RP_OK;
+}
+
+void rp_alg_free(rp_alg *a)
+{
+    if (!a)
+        return;
+    double *v[] = {a->lam, a->mu2, a->f, a->w, a->h, a->hbar, a->div, a->cqx, a->cqy, a->cgx,
+                   a->cgy, a->th, a->bh, a->hlo, a->q, a->zeta, a->mu1, a->qbar, a->g, a->tq,
+                   a->bq, a->qlo, a->qhi};
+    for (size_t i = 0; i < sizeof v / sizeof *v; i++)
+        free(v[i]);
+    free(a->ql_start);
+    free(a->ql_idx);
+    free(a->ql_member);
+    free(a->out);
+    rp_csr_free(&a->Aq);
+    rp_csr_free(&a->Ah);
+    rp_inner_destroy(a->inner);
+    free(a);
+}
+
+/* ---- step data and derived fields -------------------------------------- */
+
+rp_status rp_alg_prepare(rp_alg *a, double dt, const double *h_prev, const double *w,
+                         rp_error *err)
+{
+    const rp_domain *d = a->d;
+    if (!(dt > 0.0 && isfinite(dt)))
+        return rp_fail(err, RP_ERR_INTERNAL, "alg step: time step %g s is not > 0", dt);
+    double qin = 0.0;
+    for (size_t k = 0; k < a->nc; k++) {
+        if (d->type[k] == RP_CELL_WALL) {
+            a->w[k] = 0.0;
+            a->f[k] = 0.0;
+            continue;
+        }
+        if (!isfinite(h_prev[k]) || !isfinite(w[k]) || w[k] < 0.0)
+            return rp_fail(err, RP_ERR_INPUT,
+                           "alg step: cell (%zu, %zu): h_prev %g m, input rate %g m/s (need finite, "
+                           "rate >= 0)", k % (size_t)d->g.nx, k / (size_t)d->g.nx, h_prev[k], w[k]);
+        a->w[k] = w[k];
+        a->f[k] = d->type[k] == RP_CELL_ACTIVE ? h_prev[k] + w[k] * dt : d->h0[k];
+        qin += w[k] * a->area;
+    }
+    double omega_area = a->omega_area;
+    a->dt = dt;
+    a->r1 = a->p.r1 / dt;
+    a->r2 = a->p.r2 * dt / (a->area * a->slope_c * a->slope_c);
+    a->r4 = a->p.r4 * dt / omega_area;
+    a->depth_c = fmax(qin * dt / omega_area, DEPTH_FLOOR_M);
+    a->flux_c = a->depth_c * sqrt(omega_area) / dt;
+    if (a->dt_prev > 0.0 && a->dt_prev != dt)
+        for (size_t k = 0; k < a->nc; k++)
+            a->lam[k] *= a->dt_prev / dt;
+    a->dt_prev = dt;
+    return RP_OK;
+}
+
+/* A face is flat when h changes across it by no more than the lake
+ * threshold (section 5): the outflow faces of (D13) and the uphill
+ * residual ignore flat faces, so a lake surface has none. */
+static double flat_slope(const rp_alg *a, int s)
+{
+    return a->p.lake_threshold_m / (s < 2 ? a->d->g.dx : a->d->g.dy);
+}
+
+/* g = G h^; the outflow faces of each ACTIVE cell and (cgx, cgy) = Gamma,
+ * the sum of g over its outflow x-faces and y-faces. */
+static void derive_h(rp_alg *a)
+{
+    const rp_grid *g = &a->d->g;
+    rp_stencil_grad(a->d, a->h, a->g, a->g + a->nfx);
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j), cf[4];
+            double dc[4], G[2] = {0.0, 0.0};
+            uint8_t m = 0;
+            if (is_act(a, k)) {
+                cell_faces(a, i, j, cf, dc);
+                for (int s = 0; s < 4; s++) {
+                    /* outward slope: -g on W/S faces, +g on E/N (dc has that sign) */
+                    double down = dc[s] > 0.0 ? -a->g[cf[s]] : a->g[cf[s]];
+                    if (face_open(a, cf[s]) && down > flat_slope(a, s)) {
+                        m |= (uint8_t)(1u << s);
+                        G[s / 2] += a->g[cf[s]];
+                    }
+                }
+            }
+            a->out[k] = m;
+            a->cgx[k] = G[0];
+            a->cgy[k] = G[1];
+        }
+}
+
+/* div = D q and (cqx, cqy) = O, the sum of q over the outflow x-faces
+ * and y-faces of each ACTIVE cell (derive_h first: it sets the faces). */
+static void derive_q(rp_alg *a)
+{
+    const rp_grid *g = &a->d->g;
+    rp_stencil_div(g, a->q, a->q + a->nfx, a->div);
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j), cf[4];
+            double dc[4], O[2] = {0.0, 0.0};
+            cell_faces(a, i, j, cf, dc);
+            for (int s = 0; s < 4; s++)
+                if (a->out[k] & (1u << s))
+                    O[s / 2] += a->q[cf[s]];
+            a->cqx[k] = O[0];
+            a->cqy[k] = O[1];
+        }
+}
+
+/* ---- the Lagrangian (D18), evaluated from its definition --------------- */
+
+double rp_alg_lagrangian(rp_alg *a)
+{
+    const rp_domain *d = a->d;
+    derive_h(a);
+    derive_q(a);
+    const double A = a->area, dt = a->dt;
+    double L = 0.0;
+    for (size_t k = 0; k < a->nc; k++) {
+        if (d->type[k] == RP_CELL_WALL)
+            continue;
+        L -= A * a->f[k] * a->div[k];
+        if (d->type[k] != RP_CELL_ACTIVE)
+            continue;
+        double p1 = a->h[k] - a->f[k] + dt * a->div[k];
+        double p3 = a->cqy[k] * a->cgx[k] - a->cqx[k] * a->cgy[k];
+        L += A * (0.5 * dt * a->div[k] * a->div[k] + a->lam[k] * p1 + a->r1 * p1 * p1 +
+                  a->mu2[k] * p3 + a->r2 * p3 * p3);
+    }
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        if (!face_open(a, fa))
+            continue;
+        double p2 = a->q[fa] * a->g[fa] + a->zeta[fa];
+        double dq = a->q[fa] - a->qbar[fa];
+        L += A * (a->mu1[fa] * p2 + a->r2 * p2 * p2 + a->r4 * dq * dq);
+    }
+    return L;
+}
+
+/* ---- assembly of the two subproblems ----------------------------------- */
+
+/* M += w c c^T over the n entries (idx, c); counts pattern misses. */
+static int add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w)
+{
+    int miss = 0;
+    for (int r = 0; r < n; r++)
+        for (int s = 0; s < n; s++)
+            miss |= rp_csr_add(m, idx[r], idx[s], w * c[r] * c[s]);
+    return miss;
+}
+
+rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
+{
+    const rp_domain *d = a->d;
+    const rp_grid *g = &d->g;
+    const double A = a->area, dt = a->dt, r1 = a->r1, r2 = a->r2, r4 = a->r4;
+    rp_csr *M = &a->Aq;
+    double *b = a->bq;
+    int miss = 0;
+    derive_h(a);
+    rp_csr_zero(M);
+    memset(b, 0, a->nf * sizeof *b);
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (d->type[k] == RP_CELL_WALL)
+                continue;
+            size_t cf[4], e[4];
+            double dc[4], de[4], ae[4];
+            int n = 0;
+            cell_faces(a, i, j, cf, dc);
+            for (int s = 0; s < 4; s++)
+                if (face_open(a, cf[s])) {
+                    e[n] = cf[s];
+                    de[n] = dc[s];
+                    /* grad of phi3_k in q: -Gamma^y on outflow x-faces,
+                     * +Gamma^x on outflow y-faces, 0 on the others */
+                    ae[n] = !(a->out[k] & (1u << s)) ? 0.0 : s < 2 ? -a->cgy[k] : a->cgx[k];
+                    n++;
+                }
+            if (d->type[k] != RP_CELL_ACTIVE) { /* outlet: -A h0 Dq in (D10) */
+                for (int s = 0; s < n; s++)
+                    b[e[s]] += A * a->f[k] * de[s];
+                continue;
+            }
+            /* dt/2 (Dq)^2 + r1 phi1^2: curvature dt (1 + 2 r1 dt) */
+            miss |= add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
+            double c = a->f[k] - dt * a->lam[k] - 2.0 * r1 * dt * (a->h[k] - a->f[k]);
+            for (int s = 0; s < n; s++)
+                b[e[s]] += A * c * de[s];
+            /* mu2 phi3 + r2 phi3^2, phi3 = ae . q */
+            miss |= add_outer(M, n, e, ae, 2.0 * A * r2);
+            for (int s = 0; s < n; s++)
+                b[e[s]] -= A * a->mu2[k] * ae[s];
+        }
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        size_t dg = M->diag[fa];
+        if (!face_open(a, fa)) {
+            M->val[dg] = 1.0; /* q = 0 (eq. 15) */
+            b[fa] = 0.0;
+            continue;
+        }
+        double gf = a->g[fa];
+        /* mu1 phi2 + r2 phi2^2, phi2 = g q + zeta; r4 (q - qbar)^2 */
+        M->val[dg] += 2.0 * A * (r2 * gf * gf + r4);
+        b[fa] += -A * (2.0 * r2 * gf * a->zeta[fa] + a->mu1[fa] * gf) + 2.0 * A * r4 * a->qbar[fa];
+    }
+    if (miss)
+        return rp_fail(err, RP_ERR_INTERNAL, "alg: q-step entry outside its sparse pattern");
+    return RP_OK;
+}
+
+/* Append (cell, coefficient) to a small list, merging repeats. */
+static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
+{
+    for (int s = 0; s < *n; s++)
+        if (idx[s] == cell) {
+            c[s] += v;
+            return;
+        }
+    idx[*n] = cell;
+    c[*n] = v;
+    (*n)++;
+}
+
+rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
+{
+    const rp_domain *d = a->d;
+    const rp_grid *g = &d->g;
+    const double A = a->area, dt = a->dt, r1 = a->r1, r2 = a->r2;
+    rp_csr *M = &a->Ah;
+    double *b = a->bh;
+    int miss = 0;
+    derive_q(a);
+    rp_csr_zero(M);
+    for (size_t k = 0; k < a->nc; k++) {
+        if (is_act(a, k)) {
+            /* lam phi1 + r1 phi1^2, phi1 = h - (f - dt Dq) */
+            M->val[M->diag[k]] += 2.0 * A * r1;
+            b[k] = A * (2.0 * r1 * (a->f[k] - dt * a->div[k]) - a->lam[k]);
+        } else {
+            M->val[M->diag[k]] = 1.0; /* h = h0 */
+            b[k] = d->h0[k];
+        }
+    }
+    /* mu1 phi2 + r2 phi2^2 per open face, phi2 = s . h + c */
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        if (!face_open(a, fa))
+            continue;
+        size_t L, R, idx[2];
+        double delta, s[2];
+        int n = 0;
+        face_cells(a, fa, &L, &R, &delta);
+        double qd = a->q[fa] / delta, c = a->zeta[fa];
+        if (is_act(a, R)) {
+            idx[n] = R;
+            s[n++] = qd;
+        } else {
+            c += qd * d->h0[R];
+        }
+        if (is_act(a, L)) {
+            idx[n] = L;
+            s[n++] = -qd;
+        } else {
+            c -= qd * d->h0[L];
+        }
+        miss |= add_outer(M, n, idx, s, 2.0 * A * r2);
+        for (int t = 0; t < n; t++)
+            b[idx[t]] -= A * (a->mu1[fa] + 2.0 * r2 * c) * s[t];
+    }
+    /* mu2 phi3 + r2 phi3^2 per active cell, phi3 = Oy Gamma^x - Ox Gamma^y = t . h + c3 */
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (!is_act(a, k))
+                continue;
+            size_t cf[4], cell[5], idx[5];
+            double dc[4], cc[5], t[5];
+            int nc = 0, n = 0;
+            cell_faces(a, i, j, cf, dc);
+            const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
+            const double wq[4] = {a->cqy[k], a->cqy[k], -a->cqx[k], -a->cqx[k]};
+            for (int s = 0; s < 4; s++) {
+                if (!(a->out[k] & (1u << s)))
+                    continue;
+                /* face gradient (u_R - u_L)/delta; W and S faces have the
+                 * neighbour on the L side */
+                double v = wq[s] * fabs(dc[s]);
+                if (s == 0 || s == 2) {
+                    push_term(cell, cc, &nc, k, v);
+                    push_term(cell, cc, &nc, nb[s], -v);
+                } else {
+                    push_term(cell, cc, &nc, nb[s], v);
+                    push_term(cell, cc, &nc, k, -v);
+                }
+            }
+            double c3 = 0.0;
+            for (int s = 0; s < nc; s++) {
+                if (is_act(a, cell[s])) {
+                    idx[n] = cell[s];
+                    t[n++] = cc[s];
+                } else {
+                    c3 += cc[s] * d->h0[cell[s]];
+                }
+            }
+            miss |= add_outer(M, n, idx, t, 2.0 * A * r2);
+            for (int s = 0; s < n; s++)
+                b[idx[s]] -= A * (a->mu2[k] + 2.0 * r2 * c3) * t[s];
+        }
+    if (miss)
+        return rp_fail(err, RP_ERR_INTERNAL, "alg: h-step entry outside its sparse pattern");
+    return RP_OK;
+}
+
+/* ---- zeta and multipliers ---------------------------------------------- */
+
+void rp_alg_update_zeta(rp_alg *a)
+{
+    derive_h(a);
+    for (size_t fa = 0; fa < a->nf; fa++)
+        a->zeta[fa] = face_open(a, fa)
+                          ? fmax(0.0, -a->q[fa] * a->g[fa] - a->mu1[fa] / (2.0 * a->r2))
+                          : 0.0;
+}
+
+static void update_multipliers(rp_alg *a)
+{
+    const double th = a->p.theta, dt = a->dt;
+    derive_h(a);
+    derive_q(a);
+    for (size_t k = 0; k < a->nc; k++) {
+        if (!is_act(a, k))
+            continue;
+        double p1 = a->h[k] - a->f[k] + dt * a->div[k];
+        double p3 = a->cqy[k] * a->cgx[k] - a->cqx[k] * a->cgy[k];
+        a->lam[k] += 2.0 * th * a->r1 * p1;
+        a->mu2[k] += 2.0 * th * a->r2 * p3;
+    }
+    for (size_t fa = 0; fa < a->nf; fa++)
+        if (face_open(a, fa))
+            a->mu1[fa] =
+                fmax(0.0, a->mu1[fa] + 2.0 * th * a->r2 * (a->q[fa] * a->g[fa] + a->zeta[fa]));
+}
+
+/* ---- criterion, residuals, outflow (section 5) ------------------------- */
+
+/* C of section 5: q change off the lakes, h change on them, both as RMS
+ * over |Omega| in units of q_c and d_c. */
+static double criterion(const rp_alg *a)
+{
+    const rp_domain *d = a->d;
+    const rp_grid *g = &d->g;
+    double sq = 0.0, sh = 0.0;
+    size_t nomega = 0;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (d->type[k] == RP_CELL_WALL)
+                continue;
+            nomega++;
+            if (d->type[k] == RP_CELL_ACTIVE && a->h[k] - d->h0[k] > a->p.lake_threshold_m) {
+                double dh = a->h[k] - a->hbar[k];
+                sh += dh * dh;
+                continue;
+            }
+            size_t cf[4];
+            double dc[4], s = 0.0;
+            cell_faces(a, i, j, cf, dc);
+            for (int e = 0; e < 4; e++) {
+                double dq = a->q[cf[e]] - a->qbar[cf[e]];
+                s += 0.5 * dq * dq;
+            }
+            sq += s;
+        }
+    /* A cancels between the integrals and |Omega| = nomega A */
+    return sqrt(sq / (double)nomega) / a->flux_c + 2.0 * sqrt(sh / (double)nomega) / a->depth_c;
+}
+
+static double mass_residual(const rp_alg *a)
+{
+    double m = 0.0;
+    for (size_t k = 0; k < a->nc; k++)
+        if (is_act(a, k))
+            m = fmax(m, fabs(a->h[k] - a->f[k] + a->dt * a->div[k]));
+    return m;
+}
+
+static double uphill_residual(const rp_alg *a)
+{
+    const rp_grid *g = &a->d->g;
+    /* a flux that moves less than the mass tolerance per cell and step */
+    const double qtiny[2] = {MASS_TOL * a->depth_c * g->dx / a->dt,
+                             MASS_TOL * a->depth_c * g->dy / a->dt};
+    double worst = 0.0;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            if (!is_act(a, rp_idx(g, i, j)))
+                continue;
+            size_t cf[4];
+            double dc[4], up = 0.0, nq = 0.0, ng = 0.0;
+            cell_faces(a, i, j, cf, dc);
+            for (int e = 0; e < 4; e++) {
+                double qf = a->q[cf[e]], gf = a->g[cf[e]];
+                if (fabs(qf) <= qtiny[e / 2] || fabs(gf) <= flat_slope(a, e))
+                    continue;
+                up += 0.5 * fmax(0.0, qf * gf);
+                nq += 0.5 * qf * qf;
+                ng += 0.5 * gf * gf;
+            }
+            if (up > 0.0)
+                worst = fmax(worst, up / (sqrt(nq) * sqrt(ng)));
+        }
+    return worst;
+}
+
+/* Largest height step across a face between two lake cells: the discrete
+ * |grad h| = gamma = 0 where h > h0 (section III), metres. */
+static double repose_residual(const rp_alg *a)
+{
+    const rp_domain *d = a->d;
+    const double thr = a->p.lake_threshold_m;
+    double m = 0.0;
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        if (!face_open(a, fa))
+            continue;
+        size_t L, R;
+        double delta;
+        face_cells(a, fa, &L, &R, &delta);
+        if (is_act(a, L) && is_act(a, R) && a->h[L] - d->h0[L] > thr && a->h[R] - d->h0[R] > thr)
+            m = fmax(m, fabs(a->h[R] - a->h[L]));
+    }
+    return m;
+}
+
+/* Flux from ACTIVE into OUTLET cells over the step, plus the input that
+ * falls on outlets (it leaves at once). */
+static double volume_out(const rp_alg *a)
+{
+    const rp_domain *d = a->d;
+    const rp_grid *g = &d->g;
+    double v = 0.0;
+    for (size_t fa = 0; fa < a->nf; fa++) {
+        if (!face_open(a, fa))
+            continue;
+        size_t L, R;
+        double delta;
+        face_cells(a, fa, &L, &R, &delta);
+        double len = fa < a->nfx ? g->dy : g->dx;
+        if (d->type[R] == RP_CELL_OUTLET && d->type[L] == RP_CELL_ACTIVE)
+            v += a->q[fa] * len * a->dt;
+        else if (d->type[L] == RP_CELL_OUTLET && d->type[R] == RP_CELL_ACTIVE)
+            v -= a->q[fa] * len * a->dt;
+    }
+    for (size_t k = 0; k < a->nc; k++)
+        if (d->type[k] == RP_CELL_OUTLET)
+            v += a->w[k] * a->area * a->dt;
+    return v;
+}
+
+static int all_finite(const double *x, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(x[i]))
+            return 0;
+    return 1;
+}
+
+static double max_change(const double *x, const double *y, size_t n)
+{
+    double m = 0.0;
+    for (size_t i = 0; i < n; i++)
+        m = fmax(m, fabs(x[i] - y[i]));
+    return m;
+}
+
+/* Forget the warm start (after NaN/Inf: nothing of it can be trusted). */
+static void reset_state(rp_alg *a)
+{
+    memset(a->q, 0, a->nf * sizeof *a->q);
+    memset(a->zeta, 0, a->nf * sizeof *a->zeta);
+    memset(a->mu1, 0, a->nf * sizeof *a->mu1);
+    memset(a->lam, 0, a->nc * sizeof *a->lam);
+    memset(a->mu2, 0, a->nc * sizeof *a->mu2);
+    a->dt_prev = 0.0;
+}
+
+/* ---- one step ------------------------------------------------------------ */
+
+rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double *w_m_per_s,
+                      double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err)
+{
+    const rp_domain *d = a->d;
+    memset(rep, 0, sizeof *rep);
+    rp_status st = rp_alg_prepare(a, dt_s, h_prev, w_m_per_s, err);
+    if (st)
+        return st;
+
+    /* Warm start: h from mass conservation with the carried q. */
+    derive_q(a);
+    for (size_t k = 0; k < a->nc; k++)
+        a->h[k] = is_act(a, k) ? fmax(d->h0[k], a->f[k] - dt_s * a->div[k]) : d->h0[k];
+
+    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * a->flux_c, a->p.omega};
+    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * a->depth_c, a->p.omega};
+    const rp_inner_problem pq = {&a->Aq, a->bq, a->qlo, a->qhi, &a->qlines, &d->g, RP_INNER_FACES};
+    const rp_inner_problem ph = {&a->Ah, a->bh, a->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
+    double crit = INFINITY, mres = INFINITY, ures = INFINITY, fres = INFINITY;
+    int n;
+    for (n = 1; n <= a->p.max_iterations; n++) {
+        memcpy(a->qbar, a->q, a->nf * sizeof *a->q);
+        memcpy(a->hbar, a->h, a->nc * sizeof *a->h);
+        for (int cyc = 0; cyc < INNER_CYCLES; cyc++) {
+            rp_inner_result r;
+            memcpy(a->tq, a->q, a->nf * sizeof *a->q);
+            memcpy(a->th, a->h, a->nc * sizeof *a->h);
+            if ((st = rp_alg_assemble_q(a, err)) ||
+                (st = rp_inner_solve(a->inner, &pq, &cq, a->q, &r, err)))
+                return st;
+            rep->inner_iterations += r.sweeps;
+            if ((st = rp_alg_assemble_h(a, err)) ||
+                (st = rp_inner_solve(a->inner, &ph, &ch, a->h, &r, err)))
+                return st;
+            rep->inner_iterations += r.sweeps;
+            rp_alg_update_zeta(a); /* (21), inside the loop as the paper has it */
+            if (!(max_change(a->q, a->tq, a->nf) > INNER_TOL * a->flux_c) &&
+                !(max_change(a->h, a->th, a->nc) > INNER_TOL * a->depth_c))
+                break;
+        }
+        update_multipliers(a); /* leaves g, div, O, Gamma current */
+        if (!all_finite(a->q, a->nf) || !all_finite(a->h, a->nc) || !all_finite(a->lam, a->nc) ||
+            !all_finite(a->mu1, a->nf) || !all_finite(a->mu2, a->nc) ||
+            !all_finite(a->zeta, a->nf)) {
+            rep->iterations = n;
+            rep->nonfinite = 1;
+            rep->nonfinite_iteration = n;
+            memcpy(h, h_prev, a->nc * sizeof *h);
+            memset(qx, 0, a->nfx * sizeof *qx);
+            memset(qy, 0, (a->nf - a->nfx) * sizeof *qy);
+            reset_state(a);
+            return rp_fail(err, RP_ERR_NUMERIC, "alg step: NaN or Inf at outer iteration %d", n);
+        }
+        crit = criterion(a);
+        mres = mass_residual(a);
+        ures = uphill_residual(a);
+        fres = repose_residual(a);
+        if (crit <= a->p.tolerance && mres <= MASS_TOL * a->depth_c && ures <= UPHILL_TOL &&
+            fres <= a->p.lake_threshold_m) {
+            rep->converged = 1;
+            break;
+        }
+    }
+    rep->iterations = n > a->p.max_iterations ? a->p.max_iterations : n;
+    rep->criterion = crit;
+    rep->mass_residual_m = mres;
+    rep->uphill_residual = ures;
+    rep->volume_out_m3 = volume_out(a);
+    for (size_t k = 0; k < a->nc; k++)
+        h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : a->h[k];
+    memcpy(qx, a->q, a->nfx * sizeof *qx);
+    memcpy(qy, a->q + a->nfx, (a->nf - a->nfx) * sizeof *qy);
+    return RP_OK;
+}
