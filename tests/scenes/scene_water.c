@@ -65,14 +65,24 @@ static int setup(void **state) { (void)state; scene_setup_dir(); return 0; }
 static int teardown(void **state) { (void)state; scene_cleanup_dir(); return 0; }
 
 /* ---- the bowl ---- */
+/* alg runs on coarser grids than direct (it iterates; MATH.md 3.8): the
+ * exact answers are computed from whatever DEM the test made. */
+#define ALG_JOB_EXTRA "solver: {method: alg, max_iterations: 150}\n"
+
+static const char *solver_line(const char *method)
+{
+    return !strcmp(method, "alg") ? ALG_JOB_EXTRA : "solver: {method: direct}\n";
+}
+
 static void bowl(const char *method, int expect_exact)
 {
-    const char *dem = make_dem("bowl", 0);
+    const char *dem = make_dem("bowl", expect_exact ? 0 : 12);
     char out[1024];
     snprintf(out, sizeof out, "%s/bowl-%s", scene_dir, method);
     const char *job = write_job(method,
         "dem: %s\nboundary: closed\nsources:\n  - shape: uniform\n    rate_mm_per_h: 20\n"
-        "time: {end: 12h, step: 1h}\nsolver: {method: %s}\noutput: {dir: %s}\n", dem, method, out);
+        "time: {end: 12h, step: %s}\n%soutput: {dir: %s}\n", dem, expect_exact ? "1h" : "4h",
+        solver_line(method), out);
     int rc = run_job(job);
     assert_int_equal(rc, 0);
     raster d0, depth, surf;
@@ -169,14 +179,14 @@ static void basin(const raster *d, double x_lo, double x_hi, uint8_t *in, double
 
 static void two_reservoirs(const char *method, int expect_exact)
 {
-    const char *dem = make_dem("two-reservoirs", 0);
-    const double Q = 10.0, dt = 900.0, tend = 48 * 3600.0;
+    const char *dem = make_dem("two-reservoirs", expect_exact ? 0 : 30);
+    const double Q = 10.0, dt = expect_exact ? 900.0 : 4 * 3600.0, tend = 48 * 3600.0;
     char out[1024];
     snprintf(out, sizeof out, "%s/two-%s", scene_dir, method);
     const char *job = write_job(method,
         "dem: %s\nboundary: closed\nsources:\n  - shape: disk\n    center: [405, 145]\n"
         "    radius_m: 0\n    discharge_m3_per_s: %g\ntime: {end: %g, step: %g, output_every: %g}\n"
-        "solver: {method: %s}\noutput: {dir: %s}\n", dem, Q, tend, dt, dt, method, out);
+        "%soutput: {dir: %s}\n", dem, Q, tend, dt, dt, solver_line(method), out);
     int rc = run_job(job);
     assert_int_equal(rc, 0);
     raster d0;
@@ -238,8 +248,26 @@ static void two_reservoirs(const char *method, int expect_exact)
         assert_true(spill_ok);
         assert_true(end_ok);
         assert_true(summary_num(out, "volumes.mass_error_max_abs") < 1e-9);
-    } else {
-        assert_true((spill_ok && end_ok) || notconv > 0);
+    } else if (!(spill_ok && end_ok)) {
+        /* Not exact: the step where water first crossed the sill too
+         * early (or, failing that, some step) must be flagged as not
+         * converged in the log. */
+        assert_true(notconv > 0);
+        if (early_leak) {
+            char pat[128], logp[1100];
+            snprintf(pat, sizeof pat, "warning: step %d (", first_b + 1);
+            snprintf(logp, sizeof logp, "%s.log", job);
+            FILE *f = fopen(logp, "r");
+            assert_non_null(f);
+            char line[4096];
+            int flagged = 0;
+            while (fgets(line, sizeof line, f))
+                flagged |= strstr(line, pat) != NULL && strstr(line, "did not converge") != NULL;
+            fclose(f);
+            print_message("two reservoirs %s: the first leaking step %d is %s\n", method,
+                          first_b + 1, flagged ? "reported as not converged" : "NOT reported");
+            assert_true(flagged);
+        }
     }
     free(depth);
     free(si.in_a);
@@ -254,13 +282,13 @@ static void test_two_reservoirs_alg_exact_or_reported(void **s) { (void)s; two_r
 /* ---- the plane ---- */
 static void plane(const char *method, int expect_exact)
 {
-    const char *dem = make_dem("plane", 0);
+    const char *dem = make_dem("plane", expect_exact ? 0 : 20);
     char out[1024];
     snprintf(out, sizeof out, "%s/plane-%s", scene_dir, method);
     const double w = 10e-3 / 3600.0;
     const char *job = write_job(method,
         "dem: %s\nboundary: open\nsources:\n  - shape: uniform\n    rate_mm_per_h: 10\n"
-        "time: {end: 2h, step: 30min}\nsolver: {method: %s}\noutput: {dir: %s}\n", dem, method, out);
+        "time: {end: 2h, step: 30min}\n%soutput: {dir: %s}\n", dem, solver_line(method), out);
     assert_int_equal(run_job(job), 0);
     char p[1100];
     snprintf(p, sizeof p, "%s/flux.tif", out);
