@@ -21,7 +21,7 @@ SCENE_BIN := $(SCENE_SRC:tests/scenes/%.c=$(BUILD)/tests/%)
 TOOL_SRC := $(wildcard tools/*.c)
 TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean
+.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -90,8 +90,38 @@ asan:
 valgrind: all $(SCENE_BIN) data
 	@BUILD=$(BUILD) VALGRIND=1 sh tests/run_all.sh --scenes-only
 
+# make fuzz: libFuzzer targets for the job parser and the DEM reader, built
+# with clang (ASan + UBSan) in build-fuzz/, each run FUZZ_SECONDS on the seed
+# corpus in tests/fuzz/corpus/ (new inputs go to build-fuzz/corpus-*/,
+# crashes to build-fuzz/crash-*).  Not part of make test.
+FUZZ_CC      ?= clang
+FUZZ_BUILD   ?= build-fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_CFLAGS  ?= -O1 -g -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined \
+                -fno-sanitize-recover=undefined -DRP_JOB_GLOB_MAX_ENTRIES=5000
+FUZZ_JOB_SRC := src/job.c src/job_yaml.c src/job_print.c src/job_dem.c src/job_set.c src/status.c
+FUZZ_DEM_SRC := src/raster_gdal.c src/status.c
+
+$(FUZZ_BUILD)/fuzz_job: tests/fuzz/fuzz_job.c $(FUZZ_JOB_SRC) $(wildcard src/job*.h include/repose/*.h)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) -fsanitize=fuzzer tests/fuzz/fuzz_job.c \
+	    $(FUZZ_JOB_SRC) $(LDLIBS) -o $@
+
+$(FUZZ_BUILD)/fuzz_dem: tests/fuzz/fuzz_dem.c $(FUZZ_DEM_SRC) $(wildcard include/repose/*.h)
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) -fsanitize=fuzzer tests/fuzz/fuzz_dem.c \
+	    $(FUZZ_DEM_SRC) $(LDLIBS) -o $@
+
+fuzz: $(FUZZ_BUILD)/fuzz_job $(FUZZ_BUILD)/fuzz_dem
+	@mkdir -p $(FUZZ_BUILD)/corpus-job $(FUZZ_BUILD)/corpus-dem
+	$(FUZZ_BUILD)/fuzz_job -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
+	    -dict=tests/fuzz/job.dict -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus-job \
+	    tests/fuzz/corpus/job
+	$(FUZZ_BUILD)/fuzz_dem -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
+	    -max_len=65536 -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus-dem tests/fuzz/corpus/dem
+
 clean:
-	rm -rf build build-asan
+	rm -rf build build-asan build-fuzz
 
 -include $(LIB_OBJ:.o=.d) $(BUILD)/obj/main.d $(wildcard $(BUILD)/obj/tests/*.d) \
          $(wildcard $(BUILD)/obj/tools/*.d) $(wildcard $(BUILD)/obj/scenes/*.d)

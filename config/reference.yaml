@@ -5,6 +5,10 @@
 # Conventions
 #   - Unknown keys, wrong types and impossible values are errors, reported
 #     as FILE:LINE:COL: key.path: what is wrong.  List indices count from 0.
+#   - Any key can be overridden from the command line with
+#     --set key.path=value (solver.r2=8, time.step=30min, dem=[a.tif,b.tif],
+#     sources[0].rate_mm_per_h=5); the value is read as YAML and checked like
+#     a value in the file, and errors name the override instead of a line.
 #   - Durations are a number of seconds (3600) or a number with a unit:
 #     s, min, h, d (90s, 10min, 1.5h, "30 s", 2d).
 #   - Relative paths are resolved against the folder of the job file.
@@ -16,6 +20,13 @@
 # dem: REQUIRED.  The terrain: any GDAL dataset name.  A relative file path
 # is taken from this file's folder; GDAL's own names (/vsicurl/...,
 # NETCDF:"f.nc":z) are passed through untouched.  Elevations in metres.
+# A batch: a glob pattern (dem: tiles/*.tif) or a list of names and
+# patterns (dem: [a.tif, "b/*.tif"]; quote a pattern that starts with '*',
+# which YAML reads as an alias).  Patterns are expanded with glob(3) from
+# this file's folder, and one that matches nothing is an error; the tiles
+# are sorted by name, duplicates dropped, and each tile's outputs go to
+# output.dir/<stem>/ (the file name without its extension), so two tiles
+# must not share a stem.
 dem: ../data/bowl.tif
 
 # band: band of the DEM to read.  Integer >= 1.  Default 1.

@@ -183,6 +183,7 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
 
 #define MASS_TOL 1e-3       /* of d_c, section 5 */
 #define UPHILL_TOL 1e-2     /* section 5 */
+#define REPOSE_TOL 1e-3     /* of d_c: lakes flat to the mass tolerance, section 5 */
 #define DEPTH_FLOOR_M 1e-6  /* d_c when nothing falls in the step */
 #define LAKE_THRESHOLD_M 1e-3
 #define SLOPE_FLOOR 1e-3    /* S_c of a flat support, section 3 */
@@ -982,7 +983,7 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
         ures = uphill_residual(a);
         fres = repose_residual(a);
         if (crit <= a->p.tolerance && mres <= MASS_TOL * a->depth_c && ures <= UPHILL_TOL &&
-            fres <= a->p.lake_threshold_m) {
+            fres <= REPOSE_TOL * a->depth_c) {
             rep->converged = 1;
             break;
         }
@@ -996,5 +997,43 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
         h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : a->h[k];
     memcpy(qx, a->q, a->nfx * sizeof *qx);
     memcpy(qy, a->q + a->nfx, (a->nf - a->nfx) * sizeof *qy);
+    return RP_OK;
+}
+
+/* ---- the warm start as a flat array (checkpoints) ------------------------ */
+
+size_t rp_alg_state_size(const rp_alg *a)
+{
+    return 3 * a->nf + 2 * a->nc + 1;
+}
+
+void rp_alg_state_get(const rp_alg *a, double *s)
+{
+    memcpy(s, a->q, a->nf * sizeof *s);
+    memcpy(s + a->nf, a->zeta, a->nf * sizeof *s);
+    memcpy(s + 2 * a->nf, a->mu1, a->nf * sizeof *s);
+    memcpy(s + 3 * a->nf, a->lam, a->nc * sizeof *s);
+    memcpy(s + 3 * a->nf + a->nc, a->mu2, a->nc * sizeof *s);
+    s[3 * a->nf + 2 * a->nc] = a->dt_prev;
+}
+
+rp_status rp_alg_state_set(rp_alg *a, const double *s, rp_error *err)
+{
+    size_t n = rp_alg_state_size(a);
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(s[i]))
+            return rp_fail(err, RP_ERR_INPUT, "alg state: value %zu of %zu is not finite", i, n);
+    for (size_t i = a->nf; i < 3 * a->nf; i++)
+        if (s[i] < 0.0)
+            return rp_fail(err, RP_ERR_INPUT, "alg state: negative slack or multiplier at %zu", i);
+    if (s[n - 1] < 0.0)
+        return rp_fail(err, RP_ERR_INPUT, "alg state: negative time step %g s", s[n - 1]);
+    memcpy(a->q, s, a->nf * sizeof *s);
+    memcpy(a->zeta, s + a->nf, a->nf * sizeof *s);
+    memcpy(a->mu1, s + 2 * a->nf, a->nf * sizeof *s);
+    memcpy(a->lam, s + 3 * a->nf, a->nc * sizeof *s);
+    memcpy(a->mu2, s + 3 * a->nf + a->nc, a->nc * sizeof *s);
+    a->dt_prev = s[n - 1];
+    rp_stencil_mask(a->d, a->q, a->q + a->nfx); /* eq. 15, whatever the file says */
     return RP_OK;
 }

@@ -30,6 +30,13 @@
 #include <string.h>
 #include <sys/stat.h>
 
+/* glibc's glob recurses once per folder level of a pattern, each level
+ * with a copy of the pattern on the stack: a pattern of 3000 slashes
+ * overflows an 8 MiB stack (found by fuzz_job).  Runs of '/' are one
+ * separator; past that, a real tile path has a few dozen levels. */
+#define RP_JOB_GLOB_MAX_LEVELS 64
+#define RP_JOB_GLOB_MAX_BYTES 4096
+
 /* Overridable so that the fuzz build can keep each input fast. */
 #ifndef RP_JOB_GLOB_MAX_ENTRIES
 #define RP_JOB_GLOB_MAX_ENTRIES 1000000L
@@ -148,14 +155,31 @@ static rp_status push_dem(rp_job *job, char *name, rp_error *err)
 }
 
 /* keep_if_none: an entry that may also be GDAL syntax is kept as a
- * literal name when it matches nothing. */
+ * literal name when it matches nothing.  Messages show at most the first
+ * 200 bytes of the entry. */
 static rp_status expand_pattern(rp_job *job, const char *entry, const char *where,
                                 const char *path, int keep_if_none, rp_error *err)
 {
     const char *dir = job->job_dir ? job->job_dir : ".";
+    const char *more = strlen(entry) > 200 ? "..." : "";
     char *pattern = entry[0] == '/' ? strdup(entry) : escaped_join(dir, entry);
     if (!pattern)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory expanding <%s>", entry);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory expanding <%.200s%s>", entry, more);
+    size_t levels = 0, len = 0;
+    for (size_t k = 0; pattern[k]; k++) {
+        if (pattern[k] == '/' && len > 0 && pattern[len - 1] == '/')
+            continue; /* "a//b" is "a/b" */
+        levels += pattern[k] == '/';
+        pattern[len++] = pattern[k];
+    }
+    pattern[len] = '\0';
+    if (levels > RP_JOB_GLOB_MAX_LEVELS || len > RP_JOB_GLOB_MAX_BYTES) {
+        free(pattern);
+        return rp_fail(err, RP_ERR_JOB, "%s: %s: the pattern <%.200s%s> has %zu folder levels "
+                       "and %zu bytes once joined to the job's folder; the limits are %d and %d",
+                       where, path, entry, more, levels, len, RP_JOB_GLOB_MAX_LEVELS,
+                       RP_JOB_GLOB_MAX_BYTES);
+    }
     glob_t g;
     memset(&g, 0, sizeof g);
     g.gl_opendir = glob_opendir;
@@ -165,36 +189,34 @@ static rp_status expand_pattern(rp_job *job, const char *entry, const char *wher
     g.gl_stat = glob_stat;
     glob_entries_left = RP_JOB_GLOB_MAX_ENTRIES;
     int rc = glob(pattern, GLOB_ALTDIRFUNC, NULL, &g);
+    int none = rc == GLOB_NOMATCH || (rc == 0 && g.gl_pathc == 0);
     rp_status st = RP_OK;
     if (glob_entries_left <= 0)
-        st = rp_fail(err, RP_ERR_JOB, "%s: %s: the pattern <%s> reads more than %ld directory "
-                     "entries; name the tiles' folder more narrowly", where, path, entry,
-                     (long)RP_JOB_GLOB_MAX_ENTRIES);
+        st = rp_fail(err, RP_ERR_JOB, "%s: %s: the pattern <%.200s%s> reads more than %ld "
+                     "directory entries; name the tiles' folder more narrowly", where, path,
+                     entry, more, (long)RP_JOB_GLOB_MAX_ENTRIES);
     else if (rc == GLOB_NOSPACE)
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory expanding <%s>", entry);
-    else if ((rc == GLOB_NOMATCH || (rc == 0 && g.gl_pathc == 0)) && keep_if_none) {
-        if (rc == 0)
-            globfree(&g);
-        free(pattern);
-        return push_dem(job, rp_job_dataset_in_dir(job->job_dir, entry), err);
-    } else if (rc == GLOB_NOMATCH || (rc == 0 && g.gl_pathc == 0))
-        st = rp_fail(err, RP_ERR_INPUT, "%s: %s: the pattern <%s> matches no file (looked in "
-                     "<%s>)", where, path, entry, entry[0] == '/' ? "/" : dir);
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory expanding <%.200s%s>", entry, more);
+    else if (none && keep_if_none)
+        st = push_dem(job, rp_job_dataset_in_dir(job->job_dir, entry), err);
+    else if (none)
+        st = rp_fail(err, RP_ERR_INPUT, "%s: %s: the pattern <%.200s%s> matches no file (looked "
+                     "in <%s>)", where, path, entry, more, entry[0] == '/' ? "/" : dir);
     else if (rc != 0)
-        st = rp_fail(err, RP_ERR_INPUT, "%s: %s: cannot read the folders of the pattern <%s>",
-                     where, path, entry);
-    for (size_t k = 0; st == RP_OK && k < g.gl_pathc; k++) {
+        st = rp_fail(err, RP_ERR_INPUT, "%s: %s: cannot read the folders of the pattern "
+                     "<%.200s%s>", where, path, entry, more);
+    else
+        job->dem_batch = 1;
+    for (size_t k = 0; rc == 0 && st == RP_OK && k < g.gl_pathc; k++) {
         if (!is_utf8((const unsigned char *)g.gl_pathv[k]))
-            st = rp_fail(err, RP_ERR_INPUT, "%s: %s: the pattern <%s> matches a file whose name "
-                         "is not UTF-8, which a job cannot name; rename it", where, path, entry);
+            st = rp_fail(err, RP_ERR_INPUT, "%s: %s: the pattern <%.200s%s> matches a file whose "
+                         "name is not UTF-8, which a job cannot name; rename it", where, path,
+                         entry, more);
         else
             st = push_dem(job, strdup(g.gl_pathv[k]), err);
     }
-    if (rc == 0 || rc == GLOB_NOMATCH)
-        globfree(&g);
+    globfree(&g);
     free(pattern);
-    if (st == RP_OK)
-        job->dem_batch = 1;
     return st;
 }
 

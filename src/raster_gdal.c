@@ -16,9 +16,12 @@
 #include "repose/raster.h"
 
 #include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include <cpl_conv.h>
 #include <cpl_error.h>
@@ -32,6 +35,16 @@
  * alg method; used only to tell a user how much memory a refused DEM
  * would need. */
 #define RP_BYTES_PER_CELL 120.0
+
+/* Cell sizes and heights a DEM may have (metres).  Outside, the
+ * geotransform or the values are broken: cells of 10^-300 m make areas
+ * underflow to 0, and an undeclared nodata of -3.4e38 (float32's lowest,
+ * common in DEMs without a nodata tag) would be a pit that swallows all
+ * water, with volumes lost to rounding.  Earth's surface spans -11 km to
+ * 9 km; 10^6 m leaves room for any planet and any datum offset. */
+#define RP_MIN_CELL_M 1e-6
+#define RP_MAX_CELL_M 1e7
+#define RP_MAX_ABS_HEIGHT_M 1e6
 
 /* WGS84 ellipsoid (NIMA TR8350.2), used when a geographic CRS does not
  * state its own ellipsoid. */
@@ -190,6 +203,40 @@ static void georef_init(rp_georef *ref)
     memset(ref, 0, sizeof *ref);
 }
 
+/* Append a sentence to ref->note ("; " between sentences). */
+static void add_note(rp_georef *ref, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void add_note(rp_georef *ref, const char *fmt, ...)
+{
+    size_t used = strlen(ref->note);
+    if (used > 0 && used + 2 < sizeof ref->note) {
+        memcpy(ref->note + used, "; ", 3);
+        used += 2;
+    }
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(ref->note + used, sizeof ref->note - used, fmt, ap);
+    va_end(ap);
+}
+
+/* Metres per unit of a band's height unit (GDALGetRasterUnitType), 1 for
+ * metres and for no unit (the documented assumption), 0 for a unit we do
+ * not know (taken as metres, with a note).  Feet: international 0.3048 m exactly, US survey 1200/3937 m
+ * (NIST Handbook 44, Appendix C). */
+static double height_unit_m(const char *u)
+{
+    static const struct { const char *name; double m; } units[] = {
+        {"", 1.0}, {"m", 1.0}, {"metre", 1.0}, {"metres", 1.0}, {"meter", 1.0},
+        {"meters", 1.0}, {"ft", 0.3048}, {"foot", 0.3048}, {"feet", 0.3048},
+        {"international foot", 0.3048}, {"us-ft", 1200.0 / 3937.0},
+        {"us survey foot", 1200.0 / 3937.0}, {"ftus", 1200.0 / 3937.0},
+        {"cm", 0.01}, {"mm", 0.001}, {"dm", 0.1},
+    };
+    for (size_t k = 0; k < sizeof units / sizeof *units; k++)
+        if (strcasecmp(u, units[k].name) == 0)
+            return units[k].m;
+    return 0.0;
+}
+
 rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
                              double **dem, uint8_t **valid, rp_georef *ref,
                              rp_error *err)
@@ -224,6 +271,10 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
         goto done;
     }
     size_t n = (size_t)nx * (size_t)ny;
+    /* a limit raised past what size_t can count in bytes (n doubles, the
+     * mask, the solver's arrays) is no limit: cap it */
+    if (max_cells > SIZE_MAX / 64)
+        max_cells = SIZE_MAX / 64;
     if (n > max_cells) {
         char need[32];
         format_bytes((double)n * RP_BYTES_PER_CELL, need, sizeof need);
@@ -241,9 +292,15 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
          * as north, with 1 m cells, and say so. */
         double def[6] = {0.0, 1.0, 0.0, (double)ny, 0.0, -1.0};
         memcpy(gt, def, sizeof def);
-        snprintf(ref->note, sizeof ref->note,
-                 "DEM <%s> has no geotransform: assuming 1 m cells, first row north", name);
+        add_note(ref, "DEM <%s> has no geotransform: assuming 1 m cells, first row north", name);
     }
+    for (int k = 0; k < 6; k++)
+        if (!isfinite(gt[k])) {
+            st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has a geotransform with a non-finite term "
+                         "(%g, %g, %g, %g, %g, %g)", name, gt[0], gt[1], gt[2], gt[3], gt[4],
+                         gt[5]);
+            goto done;
+        }
     if (gt[2] != 0.0 || gt[4] != 0.0) {
         st = rp_fail(err, RP_ERR_INPUT,
                      "DEM <%s> has a rotated geotransform (row/column terms %g, %g); "
@@ -251,10 +308,21 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
                      name, gt[2], gt[4]);
         goto done;
     }
-    if (!(gt[1] > 0.0) || gt[5] == 0.0 || !isfinite(gt[5])) {
+    if (!(gt[1] > 0.0) || gt[5] == 0.0) {
         st = rp_fail(err, RP_ERR_INPUT,
                      "DEM <%s> has an unusable geotransform (cell size %g x %g; columns "
                      "must run east)", name, gt[1], gt[5]);
+        goto done;
+    }
+    /* Cell centres must be told apart in double precision, with room to
+     * spare: 2^40 cells' widths from 0 to the far edge leaves 12 bits for
+     * positions inside a cell (a source's centre, a resampled raster). */
+    if ((fabs(gt[0]) + nx * gt[1]) / gt[1] > 0x1p40
+        || (fabs(gt[3]) + ny * fabs(gt[5])) / fabs(gt[5]) > 0x1p40) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has cells of %g x %g at coordinates up to %g, %g: too small to "
+                     "tell apart in double precision; its geotransform is broken", name, gt[1],
+                     fabs(gt[5]), fabs(gt[0]) + nx * gt[1], fabs(gt[3]) + ny * fabs(gt[5]));
         goto done;
     }
 
@@ -297,10 +365,16 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
         }
         /* How far the constant dx_m is off at the tile's edge parallels. */
         double lat_far = fmax(fabs(lat_top), fabs(lat_bot)) * rad_per_unit;
+        if (lat_far > M_PI / 2 * (1.0 + 1e-12)) {
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "DEM <%s> is in geographic coordinates and reaches latitude %g, "
+                         "beyond the pole; its geotransform is broken", name,
+                         lat_far / rad_per_unit);
+            goto done;
+        }
         double off = lat_far < M_PI / 2 ? fabs(1.0 - cos(lat_far) / cos(lat_c)) : 1.0;
         ref->geographic = 1;
-        snprintf(ref->note, sizeof ref->note,
-                 "DEM <%s> is in geographic coordinates: cells of %g x %g (CRS units) "
+        add_note(ref, "DEM <%s> is in geographic coordinates: cells of %g x %g (CRS units) "
                  "taken as %.3f x %.3f m at the central latitude %.6f (radii of the %s "
                  "ellipsoid, a = %.1f m, 1/f = %.6f); east-west distances are off by up "
                  "to %.2f%% at the edges",
@@ -308,6 +382,28 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
                  own_ellipsoid ? "CRS's" : "WGS84", a, inv_f, 100.0 * off);
         ref->g.dx = dx_m;
         ref->g.dy = dy_m;
+    } else if (srs && OSRIsProjected(srs)) {
+        /* A projected CRS in feet (US State Plane, ...): cell sizes to
+         * metres; map coordinates stay as they are. */
+        const char *unit = NULL;
+        double m_per_unit = OSRGetLinearUnits(srs, (char **)&unit);
+        if (m_per_unit > 0.0 && fabs(m_per_unit - 1.0) > 1e-12) {
+            add_note(ref, "DEM <%s> has map units of %s (%.10g m): cells of %g x %g units "
+                     "taken as %.6g x %.6g m", name, unit ? unit : "?", m_per_unit, ref->g.dx,
+                     ref->g.dy, ref->g.dx * m_per_unit, ref->g.dy * m_per_unit);
+            ref->g.dx *= m_per_unit;
+            ref->g.dy *= m_per_unit;
+        }
+    }
+    /* 1 um to 10^4 km: anything outside is a broken geotransform, and
+     * would make cell areas underflow or volumes overflow. */
+    if (!(ref->g.dx >= RP_MIN_CELL_M && ref->g.dy >= RP_MIN_CELL_M
+          && ref->g.dx <= RP_MAX_CELL_M && ref->g.dy <= RP_MAX_CELL_M)) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has cells of %g x %g m; repose takes cells from %g m to %g m "
+                     "(is the geotransform broken?)", name, ref->g.dx, ref->g.dy,
+                     RP_MIN_CELL_M, RP_MAX_CELL_M);
+        goto done;
     }
 
     GDALRasterBandH b = GDALGetRasterBand(ds, band);
@@ -320,6 +416,15 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
     double nd = GDALGetRasterNoDataValue(b, &has_nd);
     ref->has_nodata = has_nd != 0;
     ref->nodata = has_nd ? nd : 0.0;
+    const char *zunit = GDALGetRasterUnitType(b);
+    double z_m = height_unit_m(zunit ? zunit : "");
+    if (z_m == 0.0) {
+        add_note(ref, "DEM <%s>: band %d gives its heights in <%s>, a unit repose does not "
+                 "know: taken as metres", name, band, zunit);
+        z_m = 1.0;
+    } else if (z_m != 1.0)
+        add_note(ref, "DEM <%s>: heights in %s converted to metres (x %.10g); the output "
+                 "rasters are in metres", name, zunit, z_m);
 
     z = malloc(n * sizeof *z);
     ok = malloc(n);
@@ -354,8 +459,22 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
             is_nd = single ? (float)v == ndf : v == nd;
         if (is_nd)
             ok[k] = 0;
-        if (!ok[k])
+        if (!ok[k]) {
             z[k] = NAN; /* never read: the domain looks at valid first */
+            continue;
+        }
+        z[k] = v * z_m;
+        if (!(fabs(z[k]) <= RP_MAX_ABS_HEIGHT_M)) {
+            /* k is in grid order: report the file's column and row */
+            size_t i = k % (size_t)nx, j = k / (size_t)nx;
+            size_t row = north_up(gt) ? (size_t)ny - 1 - j : j;
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "DEM <%s> has a height of %g m at column %zu, row %zu (counted from "
+                         "0 in the file), beyond +-%g m; if it marks missing data, declare it "
+                         "as the band's nodata value (gdal_edit.py -a_nodata %g)", name, z[k],
+                         i, row, RP_MAX_ABS_HEIGHT_M, v);
+            goto done;
+        }
     }
     *dem = z;
     *valid = ok;

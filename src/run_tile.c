@@ -181,9 +181,14 @@ static rp_status write_raster(run_state *r, const char *name, rp_band_type type,
                             {"REPOSE_JOB", job->job_path},
                             {"REPOSE_DEM", r->dem},
                             {"REPOSE_METHOD", method}};
+    /* A DEM without a declared nodata value can still have invalid cells
+     * (NaN heights): they are written as -9999, declared as nodata. */
+    size_t n = rp_ncells(&r->dom.g), invalid = 0;
+    for (size_t k = 0; k < n && !invalid; k++)
+        invalid += !r->valid[k];
     float nod = (float)(r->ref.has_nodata ? r->ref.nodata : -9999.0);
     return rp_raster_write(path, job->format, &r->ref, type, nb, bands, names, meta, 4, nod,
-                           nodata && r->ref.has_nodata, err);
+                           nodata && (r->ref.has_nodata || invalid), err);
 }
 
 /* The final rasters, into the staging folder. */

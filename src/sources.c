@@ -4,7 +4,12 @@
  * centre lies within radius_m of its centre, a ring those with
  * inner_m <= r < outer_m.  A disk with a radius under one cell
  * (radius_m < min(dx, dy)) is a point source on the cell holding its
- * centre.  A discharge (m^3/s) is spread evenly over the selected cells. */
+ * centre.  A discharge (m^3/s) is spread evenly over the selected cells.
+ * Centres are in map units, radii in metres: distances are measured in
+ * metres, with the reader's metres per map unit on each axis (1 for a
+ * metric CRS; the local scale at the tile's latitude for degrees, the
+ * unit's length for feet), so that a 100 m disk on a geographic DEM is
+ * 100 m wide and not 100 degrees. */
 #include "repose/sources.h"
 
 #include <math.h>
@@ -62,6 +67,7 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
             count = 1;
         }
     } else {
+        double mx = g->dx / fabs(ref->geotransform[1]), my = g->dy / fabs(ref->geotransform[5]);
         for (int j = 0; j < g->ny; j++) {
             double y = rp_georef_y(ref, j);
             for (int i = 0; i < g->nx; i++) {
@@ -69,7 +75,7 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
                 if (d->type[k] == RP_CELL_WALL)
                     continue;
                 double x = rp_georef_x(ref, i);
-                double r = hypot(x - src->center_x, y - src->center_y);
+                double r = hypot((x - src->center_x) * mx, (y - src->center_y) * my);
                 int in = src->shape == RP_SHAPE_UNIFORM ||
                          (src->shape == RP_SHAPE_DISK && r <= src->radius_m) ||
                          (src->shape == RP_SHAPE_RING && r >= src->inner_m && r < src->outer_m);

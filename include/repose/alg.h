@@ -9,6 +9,8 @@
 #ifndef REPOSE_ALG_H
 #define REPOSE_ALG_H
 
+#include <stddef.h>
+
 #include "repose/grid.h"
 #include "repose/status.h"
 #include "repose/step.h"
@@ -37,12 +39,36 @@ rp_status rp_alg_create(rp_alg **a, const rp_domain *d, const rp_alg_params *p,
  * carried over from the previous step (warm start).  Returns RP_OK even
  * when the step did not converge: rep says so, and the caller decides.
  * Returns RP_ERR_NUMERIC (with rep->nonfinite set) when NaN/Inf appears;
- * h is then left as h_prev. */
+ * h is then left as h_prev, qx = qy = 0, and the warm start is dropped.
+ * RP_ERR_INPUT: h_prev or w not finite, or w < 0, on a non-WALL cell.
+ *
+ * rep->converged = 1 iff, at one outer iteration, all of
+ *   criterion (section V, dimensionless, alg.c section 5) <= tolerance,
+ *   mass_residual_m = max over ACTIVE cells |h - h_prev - (w - div q) dt|
+ *                     <= 1e-3 d_c, d_c = max(mean input depth of the step, 1e-6 m),
+ *   uphill_residual = max over ACTIVE cells of the MAC quadrature of
+ *                     max(0, q.grad h)/(|q||grad h|) over faces that are not
+ *                     flat (height step > lake threshold) and carry more than
+ *                     1e-3 d_c dx/dt: <= 1e-2,
+ *   repose residual (not in rep) = largest height step across a face between
+ *                     two lake cells (|grad h| = gamma = 0 on water, section III)
+ *                     <= 1e-3 d_c;
+ * else the step stops at max_iterations with converged = 0.
+ * rep->volume_out_m3: flux from ACTIVE into OUTLET cells times face length
+ * times dt, plus the input that falls on OUTLET cells. */
 rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev,
                       const double *w_m_per_s, double *h, double *qx,
                       double *qy, rp_step_report *rep, rp_error *err);
 
 void rp_alg_free(rp_alg *a);
+
+/* The warm start carried between steps (q, zeta, multipliers, the last dt)
+ * as a flat array of rp_alg_state_size(a) doubles, for checkpoints: get
+ * copies it out; set restores it (RP_ERR_INPUT when a value is not
+ * finite, or dt <= 0, or a slack/mu1 is negative). */
+size_t rp_alg_state_size(const rp_alg *a);
+void rp_alg_state_get(const rp_alg *a, double *state);
+rp_status rp_alg_state_set(rp_alg *a, const double *state, rp_error *err);
 
 /* The warm-start state (flux, slack, multipliers) as one vector of
  * rp_alg_state_size values, for checkpoints (alg_state.c). */

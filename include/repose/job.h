@@ -64,9 +64,11 @@ typedef struct {
      * both.  Invariants after a successful load or rp_job_finish:
      * n_dems >= 1; relative names joined to job_dir; patterns expanded
      * with glob(3); the list sorted (strcmp) with duplicates removed; the
-     * stems (rp_job_dem_stem) pairwise distinct.  dem == dems[0], the
-     * same pointer, not a copy (rp_job_free frees dems[] and never a dem
-     * that points into it). */
+     * stems (rp_job_dem_stem) pairwise distinct when there are several
+     * or dem_batch; at most 50000 DEMs.  dem == dems[0], the same
+     * pointer, not a copy (rp_job_free frees dems[] and never a dem that
+     * points into it): do not free dem on its own; to run one tile, use
+     * rp_job_for_tile. */
     char *dem;             /* = dems[0], for single-DEM code */
     char **dems;
     size_t n_dems;
@@ -103,7 +105,9 @@ typedef struct {
  * line:column and key, e.g.
  *   "job.yaml:7:3: unknown key <solvr> (did you mean <solver>?)"
  * and the status is RP_ERR_JOB (or RP_ERR_INPUT when the file cannot be
- * read).  On success *job owns all its strings; free with rp_job_free.
+ * read, or a `dem:` pattern matches no file: "job.yaml:1:6: dem[1]: the
+ * pattern <b/x*.tif> matches no file (looked in </jobs>)").  On success
+ * *job owns all its strings; free with rp_job_free.
  * On failure *job is left as rp_job_defaults makes it (nothing to free,
  * freeing is harmless).  rp_job_load(p, j, e) = rp_job_load_ex(p, NULL, 0, j, e). */
 rp_status rp_job_load(const char *path, rp_job *job, rp_error *err);
@@ -126,7 +130,7 @@ rp_status rp_job_load(const char *path, rp_job *job, rp_error *err);
  * RP_ERR_USAGE.  The resolved job (rp_job_to_yaml) includes the
  * overrides. */
 rp_status rp_job_load_ex(const char *path, const char *const *sets, size_t n_sets,
-                         rp_job *job, rp_error *err);
+                         rp_job *job, rp_error *err); /* sets may be NULL when n_sets is 0 */
 
 /* The same from memory: text[0..n) is the job file's content (at most
  * 16 MiB; need not be NUL-terminated), path names it in messages and gives

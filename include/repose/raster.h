@@ -23,8 +23,9 @@ typedef struct {
     double nodata;           /* the band's nodata value, when has_nodata */
     int geographic;          /* CRS in degrees: dx, dy converted to metres
                                 at the tile's central latitude */
-    char note[512];          /* what the reader decided that a user should
-                                be told (e.g. the degree conversion), or "" */
+    char note[1024];         /* what the reader decided that a user should
+                                be told (the degree or feet conversion, a
+                                missing geotransform), or "" */
 } rp_georef;
 
 /* Default limit on cells read (--max-cells raises it): 2^28 cells, at
@@ -36,7 +37,13 @@ typedef struct {
  * heights in grid order, *valid 1 for data and 0 for nodata (the band's
  * nodata value, NaN, +-Inf and cells outside the mask).  Refuses, before
  * allocating, a raster of more than max_cells cells (the message names
- * the memory it would need and the limit), and a rotated geotransform.
+ * the memory it would need and the limit), a rotated or broken
+ * geotransform (non-finite terms, cells outside 1 um .. 10^4 km once in
+ * metres, cells too small for their coordinates' precision), and heights
+ * beyond +-10^6 m (an undeclared nodata value).  Cell sizes come out in
+ * metres: degrees converted at the tile's central latitude, feet by the
+ * CRS's unit; heights in feet or cm (the band's unit type) are converted
+ * to metres; each conversion is said in ref->note.
  * Errors are RP_ERR_INPUT with a message naming <name>. */
 rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
                              double **dem, uint8_t **valid, rp_georef *ref,

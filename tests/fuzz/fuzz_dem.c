@@ -30,18 +30,24 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 {
     (void)argc, (void)argv;
     static const char *const keep[] = {"GTiff", "AAIGrid", "VRT", "MEM", "ENVI", "EHdr", "XYZ"};
+    /* GDAL_SKIP is applied by GDALAllRegister, which deletes the skipped
+     * drivers properly; the first call only lists the names. */
+    static char skip[16384];
+    size_t used = 0;
     GDALAllRegister();
-    for (int k = GDALGetDriverCount() - 1; k >= 0; k--) {
-        GDALDriverH d = GDALGetDriver(k);
-        const char *name = GDALGetDriverShortName(d);
+    for (int k = 0; k < GDALGetDriverCount(); k++) {
+        const char *name = GDALGetDriverShortName(GDALGetDriver(k));
         int wanted = 0;
         for (size_t j = 0; j < sizeof keep / sizeof *keep; j++)
             wanted |= strcmp(name, keep[j]) == 0;
-        if (!wanted)
-            GDALDeregisterDriver(d);
+        if (!wanted && used + strlen(name) + 2 < sizeof skip)
+            used += (size_t)snprintf(skip + used, sizeof skip - used, "%s ", name);
     }
+    CPLSetConfigOption("GDAL_SKIP", skip);
+    GDALAllRegister();
     /* no side files, no network (a VRT may name /vsicurl/...) */
     CPLSetConfigOption("GDAL_PAM_ENABLED", "NO");
+    CPLSetConfigOption("GDAL_CACHEMAX", "64");
     CPLSetConfigOption("GDAL_HTTP_PROXY", "127.0.0.1:9");
     CPLSetConfigOption("GDAL_HTTP_TIMEOUT", "1");
     CPLSetConfigOption("GDAL_DISABLE_READDIR_ON_OPEN", "EMPTY_DIR");
