@@ -8,6 +8,7 @@
 BUILD=${BUILD:-build}
 R="$BUILD/repose"
 OUT=${BENCH_OUT:-$BUILD/bench}
+mkdir -p "$OUT" && OUT=$(cd "$OUT" && pwd)   # job files take paths from their folder
 CSV="$OUT/water.csv"
 RUNS=${RUNS:-3}
 mkdir -p "$OUT"
@@ -25,14 +26,14 @@ print(o)
 PY
 }
 
-scene() { # name, dem path, job body (without dem/solver/output)
-    name=$1; dem=$2; body=$3
-    for method in direct alg; do
+scene() { # name, dem path, job body (without dem/solver/output), alg max_iterations
+    name=$1; dem=$2; body=$3; alg_it=${4:-300}
+    for method in ${METHODS:-direct alg}; do
         dir="$OUT/$name-$method"
         job="$OUT/$name-$method.yaml"
         printf 'dem: %s\n%s\nsolver: {method: %s, max_iterations: %s}\noutput: {dir: %s, rasters: [depth]}\n' \
-            "$dem" "$body" "$method" "${ALG_MAX_IT:-300}" "$dir" > "$job"
-        : > "$OUT/times"
+            "$dem" "$body" "$method" "$alg_it" "$dir" > "$job"
+        : > "$OUT/times"; : > "$OUT/$name-$method.log"
         for r in $(seq "$RUNS"); do
             "$R" run "$job" --quiet --log "$OUT/$name-$method.log" 2>/dev/null || true
             [ -f "$dir/summary.json" ] && num "$dir/summary.json" wall_seconds >> "$OUT/times"
@@ -49,20 +50,21 @@ scene() { # name, dem path, job body (without dem/solver/output)
         err="0 0"
         [ "$method" != direct ] && err=$("$BUILD/rasterdiff" "$dir/depth.tif" "$OUT/$name-direct/depth.tif" 2>/dev/null || echo "nan nan")
         cells=$((nx * ny))
-        awk -v n="$name" -v m="$method" -v c="$cells" -v s="$steps" -v w="$wall" -v it="$it" -v in="$inner" \
+        awk -v n="$name" -v m="$method" -v c="$cells" -v s="$steps" -v w="$wall" -v it="$it" -v inn="$inner" \
             -v rss="$rss" -v nc="$nc" -v e="$err" -v me="$merr" 'BEGIN {
                 split(e, E, " ");
                 printf "%s,%s,%d,%d,%.4g,%.4g,%.4g,%.4g,%s,%s,%s,%s,%s\n", n, m, c, s, w,
-                    (w > 0 ? c * s / w : 0), it / s, in / s, rss, nc, E[1], E[2], me }' >> "$CSV"
+                    (w > 0 ? c * s / w : 0), it / s, inn / s, rss, nc, E[1], E[2], me }' >> "$CSV"
     done
 }
 
 rain='sources:
   - shape: uniform
     rate_mm_per_h: 20'
+# Few steps each: alg spends seconds to minutes on a step (see README).
 scene bowl "$(pwd)/data/bowl.tif" "boundary: closed
 $rain
-time: {end: 12h, step: 1h}"
+time: {end: 12h, step: 4h}"
 scene plane "$(pwd)/data/plane.tif" "$rain
 time: {end: 2h, step: 30min}"
 scene two-reservoirs "$(pwd)/data/two-reservoirs.tif" "boundary: closed
@@ -71,14 +73,18 @@ sources:
     center: [405, 145]
     radius_m: 0
     discharge_m3_per_s: 10
-time: {end: 48h, step: 1h}"
+time: {end: 48h, step: 12h}"
 scene demo "$(pwd)/data/demo.tif" "$rain
-time: {end: 24h, step: 1h}"
+time: {end: 24h, step: 6h}" 50
 if [ -f "$shared/SainteHelens.tif" ]; then
+    # alg on 153,036 cells: a few iterations per step only, to measure its
+    # cost per iteration and how far from direct it is after them
     scene SainteHelens "$shared/SainteHelens.tif" "$rain
-time: {end: 6h, step: 1h}"
+time: {end: 3h, step: 1h}" 20
 else
     echo "bench: $shared/SainteHelens.tif absent; skipped" >&2
 fi
 column -s, -t < "$CSV" 2>/dev/null || cat "$CSV"
 echo "bench: CSV in $CSV"
+# repose fill against richdem's Priority-Flood (issue 4)
+[ -n "${NO_FILL_BENCH:-}" ] || BUILD=$BUILD sh "$(dirname "$0")/fill.sh"
