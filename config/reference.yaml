@@ -134,5 +134,12 @@ output:
   # rasters: which rasters to write, a list of depth, surface, flux,
   # lakes.  Default all four; [] writes none.
   rasters: [depth, surface, flux, lakes]
-  # format: GDAL driver short name of the rasters.  Default GTiff.
+  # format: GDAL driver short name of the rasters.  Default GTiff;
+  # AAIGrid writes ESRI ASCII that landlab's read_esri_ascii loads.
   format: GTiff
+  # compare_with: a reference lake raster (a depth raster, a lake mask, a
+  # landlab .asc/.nc file: what `repose compare` reads), resolved against
+  # this file's folder.  The final depth is compared with it and the
+  # metrics (IoU, per-lake matching, depth and volume errors) go into
+  # summary.json under "compare".  Default: none.
+  # compare_with: ../refs/lakes.tif

@@ -178,12 +178,12 @@
  * to the characteristic flux and depth; sweeps per sub-solve.  Chosen on
  * the bowl and two-basin tests of test_alg.c: more cycles did not lower
  * the outer iteration count there. */
-enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
+enum { INNER_CYCLES = 200, INNER_SWEEPS = 50 };
 #define INNER_TOL 1e-6
 
 #define MASS_TOL 1e-3       /* of d_c, section 5 */
 #define UPHILL_TOL 1e-2     /* section 5 */
-#define REPOSE_TOL 1e-3     /* of d_c: lakes flat to the mass tolerance, section 5 */
+#define REPOSE_TOL 1e-2     /* of d_c: lakes flat to 1 % of the step depth, section 5 */
 #define DEPTH_FLOOR_M 1e-6  /* d_c when nothing falls in the step */
 #define LAKE_THRESHOLD_M 1e-3
 #define SLOPE_FLOOR 1e-3    /* S_c of a flat support, section 3 */

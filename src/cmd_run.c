@@ -172,7 +172,7 @@ static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int s
         rp_error e;
         if (rp_job_for_tile(job, k, &t->job, &e) != RP_OK) {
             t->res.status = e.code;
-            snprintf(t->res.message, sizeof t->res.message, "%s", e.msg);
+            snprintf(t->res.message, sizeof t->res.message, "%.1000s", e.msg);
             t->started = t->done = 1;
             continue;
         }

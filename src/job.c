@@ -93,6 +93,7 @@ void rp_job_free(rp_job *job)
     free(job->sources);
     free(job->output_dir);
     free(job->format);
+    free(job->compare_with);
     for (size_t k = 0; k < job->n_warnings; k++)
         free(job->warnings[k]);
     free(job->warnings);
@@ -382,6 +383,7 @@ rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error 
     /* the scalars at once, then every pointer replaced by a copy */
     *tile = *batch;
     tile->job_path = tile->job_dir = tile->dem = tile->output_dir = tile->format = NULL;
+    tile->compare_with = NULL;
     tile->dems = NULL;
     tile->n_dems = 0;
     tile->sources = NULL;
@@ -391,7 +393,8 @@ rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error 
     tile->dem_batch = 0;
 
     int ok = dup_str(&tile->job_path, batch->job_path) && dup_str(&tile->job_dir, batch->job_dir)
-          && dup_str(&tile->format, batch->format);
+          && dup_str(&tile->format, batch->format)
+          && (!batch->compare_with || dup_str(&tile->compare_with, batch->compare_with));
     if (ok && (tile->dems = malloc(sizeof *tile->dems)) != NULL) {
         ok = dup_str(&tile->dems[0], batch->dems[k]);
         tile->n_dems = ok ? 1 : 0;

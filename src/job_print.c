@@ -207,6 +207,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
             ok = pr_scalar(e, rp_job_raster_names[k], YAML_PLAIN_SCALAR_STYLE);
     ok = ok && pr_seq_end(e)
         && pr_string(e, "format", job->format)
+        && (!job->compare_with || pr_string(e, "compare_with", job->compare_with))
         && pr_map_end(e);
 
     return ok && pr_map_end(e)

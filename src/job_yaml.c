@@ -842,9 +842,9 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
     return RP_OK;
 }
 
-enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, N_OUTPUT_KEYS };
+enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, N_OUTPUT_KEYS };
 static const char *const output_keys[N_OUTPUT_KEYS] = {
-    "dir", "lake_threshold_m", "rasters", "format"
+    "dir", "lake_threshold_m", "rasters", "format", "compare_with"
 };
 
 static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
@@ -869,6 +869,12 @@ static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
             return st;
         job->format = strdup(s);
         return job->format ? RP_OK : rd_oom(r);
+    case O_COMPARE_WITH:
+        if ((st = rd_string(r, v, path, &s)) != RP_OK)
+            return st;
+        free(job->compare_with);
+        job->compare_with = rp_job_path_in_dir(job->job_dir, s);
+        return job->compare_with ? RP_OK : rd_oom(r);
     }
     return RP_OK;
 }

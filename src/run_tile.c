@@ -23,6 +23,7 @@
 #include "repose/alg.h"
 #include "repose/checkpoint.h"
 #include "repose/cmd.h"
+#include "repose/compare_io.h"
 #include "repose/direct.h"
 #include "repose/fill.h"
 #include "repose/outdir.h"
@@ -137,6 +138,8 @@ typedef struct {
     float *f1, *f2, *f3;
     int32_t *labels;
     rp_outdir out;
+    rp_compare_input cmp_ref; /* output.compare_with */
+    int have_cmp;
 } run_state;
 
 static void run_state_free(run_state *r, int keep_stage)
@@ -164,6 +167,8 @@ static void run_state_free(run_state *r, int keep_stage)
     free(r->f2);
     free(r->f3);
     free(r->labels);
+    if (r->have_cmp)
+        rp_compare_input_free(&r->cmp_ref);
     if (!keep_stage)
         rp_outdir_discard(&r->out);
     rp_outdir_close(&r->out);
@@ -284,6 +289,25 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     size_t n = rp_ncells(g);
     if ((st = rp_sources_init(&r.src, job, &r.dom, &r.ref, &err)))
         goto fail;
+    /* The reference of output.compare_with, read and checked now so that
+     * a bad one fails before the run, not after it. */
+    if (job->compare_with) {
+        rp_compare_kind kind = rp_compare_guess_kind(job->compare_with, 0);
+        if (kind == RP_KIND_AUTO)
+            kind = RP_KIND_DEPTH;
+        if ((st = rp_compare_input_read(job->compare_with, kind, NULL, 0, o->max_cells,
+                                        &r.cmp_ref, &err))) {
+            rp_error_prefix(&err, "%s: output.compare_with", job->job_path);
+            goto fail;
+        }
+        r.have_cmp = 1;
+        char why[1024];
+        if (!rp_compare_same_grid(&r.cmp_ref.ref, &r.ref, why, sizeof why, NULL, 0)) {
+            st = rp_fail(&err, RP_ERR_INPUT, "%s: output.compare_with <%s> is not on the DEM's grid: %s",
+                         job->job_path, job->compare_with, why);
+            goto fail;
+        }
+    }
     /* The output folder, once the inputs are known to be good. */
     if ((st = rp_outdir_open(&r.out, out_dir, o->resume, &err)))
         goto fail;
@@ -500,10 +524,32 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     if ((st = write_rasters(&r, method, &err)))
         goto fail;
 
+    char *cmp_json = NULL;
+    if (r.have_cmp) {
+        rp_compare_input cand;
+        rp_compare_report rep;
+        rp_compare_opts co = {.threshold_m = job->lake_threshold_m, .connectivity = 4};
+        for (size_t c = 0; c < n; c++)
+            r.depth[c] = r.valid[c] ? r.h[c] - r.dom.h0[c] : NAN;
+        if ((st = rp_compare_input_from_arrays("this run's depth", &r.ref, r.depth, r.valid, &cand,
+                                               &err)))
+            goto fail;
+        st = rp_compare_inputs(&r.cmp_ref, &cand, 0, &co, &rep, &err);
+        if (st == RP_OK) {
+            cmp_json = rp_compare_report_json(&rep, &r.cmp_ref, &cand, 20);
+            run_log(o, 0, "compared with <%s>: IoU %.6f, precision %.6f, recall %.6f",
+                    job->compare_with, rep.lakes.iou, rep.lakes.precision, rep.lakes.recall);
+            rp_compare_report_free(&rep);
+        }
+        rp_compare_input_free(&cand);
+        if (st)
+            goto fail;
+    }
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
     rp_summary sm;
     memset(&sm, 0, sizeof sm);
+    sm.compare_json = cmp_json;
     sm.version = REPOSE_VERSION;
     sm.method = method;
     sm.method_reason = reason;
@@ -531,7 +577,9 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     sm.warnings = (const char *const *)job->warnings;
     sm.n_warnings = job->n_warnings;
     rp_outdir_path(&r.out, "summary.json", path, sizeof path);
-    if ((st = rp_summary_write(path, job, &sm, &err)))
+    st = rp_summary_write(path, job, &sm, &err);
+    free(cmp_json);
+    if (st)
         goto fail;
     if (o->resume)
         unlink(ckpt);

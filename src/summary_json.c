@@ -255,6 +255,10 @@ static json_object *summary_json(const rp_job *job, const rp_summary *s, int *po
         }
     }
     put(root, "warnings", w, &oom);
+    if (s->compare_json) {
+        json_object *c = json_tokener_parse(s->compare_json);
+        put(root, "compare", need(c, &oom), &oom);
+    }
     if (oom)
         *poom = 1;
     return root;

@@ -94,6 +94,10 @@ typedef struct {
     double lake_threshold_m; /* default 1e-3 */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
     char *format;          /* GDAL driver short name, default GTiff */
+    char *compare_with;    /* output.compare_with: a reference lake raster
+                              (resolved against job_dir) whose comparison
+                              with the final depth goes into summary.json;
+                              NULL when not given */
 
     /* Warnings found while reading (out-of-range but allowed values),
      * each a located message; the command layer prints them. */

@@ -29,6 +29,7 @@ typedef struct {
     double wall_seconds;
     const char *const *warnings;
     size_t n_warnings;
+    const char *compare_json;    /* output.compare_with: the report as JSON text, or NULL */
 } rp_summary;
 
 /* Write summary.json to exactly `path` (RP_ERR_OUTPUT on failure). */
