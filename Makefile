@@ -21,6 +21,9 @@ SCENE_BIN := $(SCENE_SRC:tests/scenes/%.c=$(BUILD)/tests/%)
 TOOL_SRC := $(wildcard tools/*.c)
 TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 
+# keep the objects of test and tool binaries (make deletes intermediates)
+.SECONDARY:
+
 .PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz
 
 all: $(BUILD)/repose $(TOOL_BIN)
@@ -61,6 +64,7 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/librepose.a
 
 # The scene DEMs are generated, not stored: data/ is rebuilt from tools/.
 data: $(BUILD)/mkdem
+	@mkdir -p data
 	$(BUILD)/mkdem all data
 
 # make test: cmocka unit tests, then the scene and error tests that drive
