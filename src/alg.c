@@ -2,10 +2,12 @@
  * and its Appendix, in the water limit gamma = 0 (section V).
  *
  * This file is the document of the method: the discrete Lagrangian, its
- * Euler equations, the scaling and the stopping rules are stated here,
- * then the code follows them in the same order.  Operators D, G, M and
- * the weight A = dx dy are those of stencil.h; cells are ACTIVE (set
- * Act), OUTLET (Out) or WALL, faces open (set F) or closed (grid.h).
+ * Euler equations, the scaling, the iteration and the stopping rules are
+ * stated here, then the code follows them in the same order.  Operators
+ * D and G and the weight A = dx dy are those of stencil.h; cells are
+ * ACTIVE (set Act), OUTLET (Out) or WALL, faces open (set F) or closed
+ * (grid.h).  A face is FLAT when h changes across it by no more than the
+ * lake threshold (default 1e-3 m): below that no direction is resolved.
  *
  * 1. The discrete problem of one step
  * -----------------------------------
@@ -17,9 +19,11 @@
  * p, no nu and no constraint (14) (section V).
  *
  *   (D10) Phi(q) = sum_{Act} A [dt/2 (Dq)^2] - sum_{Act+Out} A f (Dq)
- *   (D11) phi1_k = h_k - f_k + dt (Dq)_k                      k in Act  [m]
- *   (D12) phi2_f = q_f (G h^)_f + zeta_f                      f in F    [m^2/s]
- *   (D13) phi3_k = (Mq)^y_k (MGh^)^x_k - (Mq)^x_k (MGh^)^y_k  k in Act
+ *   (D11) phi1_k = h_k - f_k + dt (Dq)_k                       k in Act  [m]
+ *   (D12) phi2_f = q_f (G h^)_f + zeta_f                       f in F    [m^2/s]
+ *   (D13) phi3_k = O^y_k Gam^x_k - O^x_k Gam^y_k                k in Act
+ *         O^x_k, O^y_k = sum of q, Gam^x_k, Gam^y_k = sum of G h^, over the
+ *         OUTFLOW x-faces and y-faces of k: open, not flat, h falling away
  *   (D16) h >= h0 on Act,   (D17) zeta >= 0,
  *   (D15') on a face between an ACTIVE and an OUTLET cell, q points into
  *          the outlet (outlets take water, grid.h; they are no source).
@@ -35,13 +39,24 @@
  * (D12) is imposed face by face: q_f (Gh)_f is the flux of face f times
  * the slope across it, so the downhill condition (7) (at gamma = 0,
  * q.grad h <= 0) holds on every face, not only on a cell average where
- * an uphill face could hide behind a downhill one, and an average of
- * opposite faces cannot be blind to a checkerboard flux.  It is this
- * constraint that keeps water from tunnelling under a sill (MATH.md 3.1).
- * (D13) is the parallelism (6), q.e.grad h = 0 with e12 = -e21 = -1; it
- * needs both components at one place, so q and G h^ are averaged to the
- * cell centre with the same weights (M); where every face has
- * q_f = -c (Gh)_f with one c, (Mq) = -c (MGh) and phi3 = 0 exactly.
+ * an uphill face could hide behind a downhill one or a checkerboard flux
+ * average to zero.  It is what keeps water from running under a sill
+ * (MATH.md 3.1).
+ * (D13) is the parallelism (6), q.e.grad h = 0 (e12 = -e21 = -1), with q
+ * and grad h brought to the cell from its OUTFLOW faces (upwind): the water
+ * leaving a cell splits among its downhill faces in proportion to their
+ * slopes, q_f = -m_k (Gh)_f (multiple-flow-direction routing with
+ * exponent 1, Quinn et al., Hydrol. Process. 5 (1991)).  The centred
+ * average of the two opposite faces, tried first, is infeasible on dry
+ * land: with h = h0 fixed, mass (D11) and (D13) give 2 nx ny equations
+ * for 2 nx ny - nx - ny face fluxes on a closed grid (the edge row of a
+ * bowl is over-determined and ends in an uphill flux), and in a valley
+ * cell the average mixes the inflows from both sides, which are not
+ * parallel to the local gradient.  Measured on the bowl of test_alg.c:
+ * the angle error stayed O(1) while mu2 grew linearly and the step never
+ * converged.  The outflow form is exactly determined (one equation per
+ * extra outflow face) and feasible with every sign; it is 0 in a lake
+ * (all faces flat) and where a cell drains through one face.
  *
  * The augmented Lagrangian (18) with penalties r phi^2 and the r4 term
  * of section V, qbar = q^{n-1} the previous outer iterate:
@@ -54,9 +69,12 @@
  * 2 r1 dt h - (1 + 2 r1 dt) f, so the paper's form is (D18) with its r1
  * standing for our r1 dt (MATH.md 5), and it drops the h-only terms
  * r1 (h - f)^2 + lam (h - f) that the h step needs; (D18) keeps them.
+ * The outflow faces of (D13) are fixed from h at the start of each
+ * sub-step that uses them, so L is a smooth function of (q, h, zeta)
+ * between changes of that set.
  *
  * 2. Euler equations (what the code assembles; test_alg.c checks them
- *    against finite differences of L)
+ *    against finite differences of L, relative error 3e-10)
  * ---------------------------------------------------------------------
  * q step (19), eq. (A1): for fixed h, zeta, multipliers, L is quadratic
  * in q, L = 1/2 q^T Aq q - bq^T q + const, with
@@ -64,15 +82,15 @@
  *            + 2 r2 sum_{k in Act} a_k a_k^T + 2 r4 I },
  *   bq = A { D_{Act+Out}^T [f - dt lam - 2 r1 dt (h - f)]
  *            - (2 r2 zeta + mu1) G h^ - sum_k mu2_k a_k + 2 r4 qbar },
- * where D^T is row k of D spread to its faces (the adjoint of D, which is
- * -G by SBP), the bracket vanishes on Out except for f = h0, and a_k is
- * the gradient of phi3_k in q: -1/2 (MGh^)^y_k on the two x-faces of k,
- * +1/2 (MGh^)^x_k on its two y-faces.  grad_q L = Aq q - bq reads
+ * where D^T spreads row k of D to its faces (the adjoint of D, which is
+ * -G by SBP), the bracket is just f = h0 on Out, and a_k is the gradient
+ * of phi3_k in q: -Gam^y_k on the outflow x-faces of k, +Gam^x_k on its
+ * outflow y-faces.  grad_q L = Aq q - bq = 0 reads
  *   -dt (1 + 2 r1 dt) G D q + [mu1 + 2 r2 (q Gh + zeta)] G h
- *   + M^T[(mu2 + 2 r2 phi3) (-(MGh)^y, (MGh)^x)] + 2 r4 (q - qbar)
+ *   + sum_k (mu2_k + 2 r2 phi3_k) a_k + 2 r4 (q - qbar)
  *   - G[(1 + 2 r1 dt) f - 2 r1 dt h - dt lam] = 0,
- * the corrected (A1) of MATH.md 5 (the paper's form is dt = 1 and has
- * mu1 + 2 r2 and mu2 + 2 r2 where 2 r2 multiplies the constraint value).
+ * the corrected (A1) of MATH.md 5 (the paper's form is dt = 1, and it
+ * writes mu1 + 2 r2 and mu2 + 2 r2 where 2 r2 multiplies the constraint).
  * Closed faces are rows of the identity with q = 0; faces into an outlet
  * carry the bound (D15').
  *
@@ -82,13 +100,14 @@
  *   bh = A { 2 r1 (f - dt Dq) - lam - sum_f (mu1_f + 2 r2 c_f) s_f
  *            - sum_k (mu2_k + 2 r2 c3_k) t_k },
  * where phi2_f = s_f^T h + c_f and phi3_k = t_k^T h + c3_k split each
- * constraint into its part in the ACTIVE heights and the rest (zeta and
- * the fixed outlet heights).  grad_h L = Ah h - bh reads
- *   lam + 2 r1 phi1 - D[(mu1 + 2 r2 phi2) q] - D[M^T((mu2 + 2 r2 phi3) (Mq)^y, -(...)(Mq)^x)]_open = 0,
- * the discrete (A2).  It is solved as the CONSTRAINED minimization over
- * h >= h0 (projected point SOR): max(h~, h0) of the unconstrained
- * solution is not the constrained minimizer, because Ah couples cells
- * (MATH.md 5).  Ah is SPD (r1 > 0), Aq is SPD (r4 > 0).
+ * constraint into its part in the ACTIVE heights and the rest (zeta, the
+ * fixed outlet heights).  grad_h L = Ah h - bh = 0 reads
+ *   lam + 2 r1 phi1 - D[(mu1 + 2 r2 phi2) q] + (phi3 terms) = 0,
+ * the discrete (A2) (the paper's boundary term is the closed faces here).
+ * It is solved as the CONSTRAINED minimization over h >= h0 by projected
+ * point SOR (Cryer): max(h~, h0) of the unconstrained solution is not the
+ * constrained minimizer, because Ah couples cells (MATH.md 5).  Ah is SPD
+ * (r1 > 0), Aq is SPD (r4 > 0).
  *
  * zeta step (21): each zeta_f enters only mu1 phi2 + r2 phi2^2, so
  *   zeta_f = max(0, -q_f (Gh^)_f - mu1_f / (2 r2)),                     (A4 at gamma = 0)
@@ -100,28 +119,39 @@
  *   lam  += 2 theta r1 phi1,   mu2 += 2 theta r2 phi3,
  *   mu1   = max(0, mu1 + 2 theta r2 phi2)   (an inequality multiplier;
  *           for theta = 1 the max never acts, since zeta was just chosen),
- * theta as given (paper [0.8, 1.2]).  The paper writes theta r, which is
- * about half the natural step: our theta = 1 is its theta = 2.
+ * theta as given (paper [0.8, 1.2]).  The paper writes theta r, about half
+ * the natural step: our theta = 1 is its theta = 2.
  *
  * 3. Scaling (units: heights m, q m^2/s, cells 1-100 m, dt s)
  * ------------------------------------------------------------
  * L has units m^2/s per unit area.  The job's r1, r2, r4 are
  * dimensionless numbers rho1, rho2, rho4, turned into penalties by
- *   r1 = rho1 / dt,            r2 = rho2 dt / (dx dy),       r4 = rho4 dt / (dx dy).
- * Why: the energy (D10) has curvature A/dt in a height (it is
- * sum A h^2/(2 dt) up to a constant, h = f - dt Dq) and curvature about
- * 2 A dt/dx^2 in one face flux (the grad-div term at the grid scale).
- * r1 is measured against the first (r1 phi1^2 = rho1 phi1^2/dt; MATH.md 5:
- * r1 must scale like 1/dt, rho in [1, 10]); r4 and r2 |Gh|^2 against the
- * second, so that 2 rho4 / (1 + 2 rho1) is the weight of the anti-swirl
- * anchor relative to grad-div, and rho2 |Gh|^2 that of the downhill
- * penalty, on every grid.  Under the similarity x, h -> s x, s h and
- * t -> tau t (unit square with N x N cells to a DEM of N x N cells of
- * 30 m, any dt) every term of (D18) scales by the same factor, so the same
- * rho mean the same iteration.  r3 is the penalty of (14), unused at
- * gamma = 0.  The multipliers are stored as they enter (D18): lam in m/s
- * (rescaled by dt_prev/dt when the step length changes, since dt lam is
- * the height it stands for), mu1, mu2 dimensionless.
+ *   r1 = rho1 / dt,     r2 = rho2 dt / (dx dy S_c^2),     r4 = rho4 dt / |Omega|,
+ * S_c the RMS slope of h0 over the open faces (at least 1e-3), |Omega|
+ * the area of the ACTIVE and OUTLET cells.  Why: the energy (D10) is
+ * sum A h^2/(2 dt) up to a constant (h = f - dt Dq), so its curvature is
+ * A/dt in a height and about 2 A dt/dx^2 in one face flux (grad-div at
+ * the grid scale), and dt/|Omega| in the smoothest flux mode of the
+ * domain.  r1 is measured against the first (MATH.md 5: r1 must scale like
+ * 1/dt); r2 |Gh|^2 against the second at the typical slope of the support,
+ * so that rho2 is the weight of the downhill penalty on a 1 % DEM as on a
+ * steep one (with r2 = rho2 dt/(dx dy) the penalty weighed rho2 |Gh|^2 =
+ * 0.01 against the grad-div term on a 5 % slope, and the two-basin test
+ * leaked into B from step 2); r4 against the third: the anchor only has to stop
+ * the swirl of section V, and weighed per cell it slowed the lake-scale
+ * modes that flatten a lake (on the bowl, 4x more iterations).  Under the
+ * similarity x, h -> s x, s h, t -> tau t (the paper's unit square with N
+ * x N cells to a DEM of N x N cells of 30 m) every term of (D18) scales by
+ * the same factor and S_c is unchanged, so the same rho mean the same
+ * iteration.  r3 is the penalty of (14), unused at gamma = 0.  lam is
+ * stored in m/s and rescaled by dt_prev/dt when the step changes (dt lam
+ * is the height it stands for); mu1, mu2 are dimensionless.
+ * Recommended: rho1 = 30, rho2 = 400, rho4 = 0.075, theta = 1, omega =
+ * 1.4.  On the two-basin test (spill at step 23) the job defaults (4, 4)
+ * stop converging from step 5 and give a wrong step from step 7 (A 1.1 m
+ * below its sill); (30, 400) converge and are exact through step 19 and
+ * fail from step 20 (A 0.19 m below); the bowl converges in 9-21 outer
+ * iterations with either.  Every converged step was right with both.
  *
  * 4. The iteration
  * ----------------
@@ -129,21 +159,28 @@
  *     mass conservation with that q, h = max(h0, f - dt Dq).
  *   outer iteration n = 1, 2, ...:
  *     qbar = q, hbar = h                      (section V: q^{n-1} <- q^n)
- *     repeat: q = argmin L (line SOR, x rows and y columns: ADI),
- *             h = argmin_{h >= h0} L (projected point SOR)
- *       until neither changes by more than INNER_TOL times the
- *       characteristic flux / depth over a cycle (or INNER_CYCLES);
- *     zeta step; multiplier step; NaN/Inf check;
- *     criterion and residuals; stop when both pass, or at max_iterations.
+ *     repeat: q = argmin L (line SOR: x-face rows and y-face columns,
+ *                the paper's alternating directions),
+ *             h = argmin_{h >= h0} L (projected point SOR),
+ *             zeta = argmin_{zeta >= 0} L (closed form)
+ *       until neither q nor h changes by more than INNER_TOL times the
+ *       characteristic flux / depth in a cycle (or INNER_CYCLES cycles).
+ *       Section IV: "(19) and (20) are solved repeatedly with the new
+ *       values of p and zeta, etc., until convergence"; updating zeta only
+ *       after the (q, h) loop froze a lake's tilt to the slack and took 10x
+ *       more iterations on the bowl.
+ *     multiplier step; NaN/Inf check; criterion and residuals;
+ *     stop when all pass, or at max_iterations.
+ * The inner solves go through inner.h (one interface; SOR now, multigrid
+ * later) with omega from the job, at most INNER_SWEEPS sweeps each.
  *
  * 5. Stopping
  * -----------
  * Section V's criterion, made dimensionless:
  *   C = sqrt( int_{Omega \ Omega1} |q^n - q^{n-1}|^2 / |Omega| ) / q_c
  *     + 2 sqrt( int_{Omega1} (h^n - h^{n-1})^2 / |Omega| ) / d_c,
- * Omega the ACTIVE and OUTLET cells, |Omega| its area, Omega1 the lakes
- * (ACTIVE cells with h - h0 > lake_threshold_m, default 1e-3 m), |q|^2 of
- * a cell the MAC quadrature (qx_w^2 + qx_e^2 + qy_s^2 + qy_n^2)/2,
+ * Omega1 the lakes (ACTIVE cells with h - h0 > lake threshold), |q|^2 of a
+ * cell the MAC quadrature (qx_w^2 + qx_e^2 + qy_s^2 + qy_n^2)/2,
  *   d_c = max(Qin dt / |Omega|, 1e-6 m)  (the mean depth that lands in one step),
  *   q_c = d_c sqrt(|Omega|) / dt       (= total input rate / width).
  * On the paper's unit square (|Omega| = 1, w = 1) q_c = 1 and C is the
@@ -151,20 +188,41 @@
  * are invariant under the similarity of section 3, so tolerance 1e-3 means
  * the same on a metre DEM.  The exponent is 1/2 (section IV prints a
  * square: a slip, MATH.md 5).
- * Because that test measures how little the iterates move, not whether
- * the constraints hold (MATH.md 5), a step also needs
- *   mass residual  max_{Act} |phi1|                         <= 1e-3 d_c,
- *     i.e. a volume error below 0.1 % of the step's input even if every
- *     cell erred by the maximum;
- *   uphill residual max_{k in Act} U_k                      <= 1e-2, where
+ * That test measures how little the iterates move, not whether the
+ * constraints hold (MATH.md 5), so a step also needs
+ *   mass residual  max_{Act} |phi1| <= 1e-4 d_c: a volume error below 1e-4
+ *     of the step's input even if every cell erred by the maximum (1e-3
+ *     let a dry plane pass 1.4e-4 more water than fell; at 1e-5 the bowl
+ *     stalled on the floor that the inner alternation leaves at rho1 = 30,
+ *     about 1e-4 d_c);
+ *   uphill residual max_{k in Act} U_k <= 1e-2, where
  *     U_k = sum_f 1/2 (q_f g_f)^+ / ( sqrt(sum_f 1/2 q_f^2) sqrt(sum_f 1/2 g_f^2) )
- *     over the faces f of cell k (g = G h^) that are not tiny,
- *     |q_f| > 1e-6 q_c and |g_f| > 1e-3 d_c / (dx or dy): the MAC
- *     quadrature of max(0, q.grad h)/(|q||grad h|), in [0, 1] by
- *     Cauchy-Schwarz, 0 iff no face runs uphill; faces flatter than a
- *     thousandth of the step's depth per cell (a lake surface) do not count.
- * The outer loop stops when C <= tolerance AND both residuals pass;
+ *     over the faces f of k that are not flat and carry more than
+ *     1e-3 d_c dx/dt (a flux that moves less than a thousandth of the
+ *     step's depth per cell is not counted): the MAC quadrature of max(0, q.grad h)/(|q||grad h|),
+ *     in [0, 1] by Cauchy-Schwarz, 0 iff no resolved face runs uphill;
+ *   repose residual: the largest height step across a face between two
+ *     lake cells <= 1e-2 d_c.  It is the paper's own equilibrium condition
+ *     |grad h| = gamma where h > h0 (section III), at gamma = 0: standing
+ *     water is flat.  See section 6 for why it is needed.
+ * The outer loop stops when C <= tolerance AND the three residuals pass;
  * converged = 1 then, 0 when max_iterations ran out first.
+ *
+ * 6. What the method does (test_alg.c; MATH.md 5 found the same in 1D)
+ * ------------------------------------------------------------------------
+ * Exact (to 2e-4 m of the direct step) while a lake is more than a few
+ * steps' rise below its sill; near the sill and at the spill step it does
+ * not converge, and says so.  Converged steps always matched the exact
+ * step.  The failure is in the model as much as in the iteration: in 2D
+ * the constraints (12)-(13) forbid uphill flux but do not make water
+ * spread, so the step's own input can raise a flat causeway at the sill
+ * level from the source to the sill (every face flat or downhill) and run
+ * over it into the lower basin.  Measured: such a state satisfies (11)-(17)
+ * to round-off and has lower energy than filling A flat (about 400 against
+ * 850 in the units of (D10)); only the repose residual rejects it.  In 1D no
+ * causeway can bypass the lake, which is why the prototype was exact up
+ * to the spill.  Exempting lake faces from (12) made lakes converge 10x
+ * faster but let converged steps tunnel; it was dropped.
  */
 #include "alg_internal.h"
 
@@ -174,14 +232,18 @@
 
 #include "repose/stencil.h"
 
-/* Inner (q, h) cycles per outer iteration, and their tolerance relative
- * to the characteristic flux and depth; sweeps per sub-solve.  Chosen on
- * the bowl and two-basin tests of test_alg.c: more cycles did not lower
- * the outer iteration count there. */
-enum { INNER_CYCLES = 200, INNER_SWEEPS = 50 };
+/* Inner (q, h, zeta) cycles per outer iteration, their tolerance relative
+ * to the characteristic flux and depth, and sweeps per sub-solve.  The
+ * block alternation contracts by about 2 rho1 / (1 + 2 rho1) per cycle
+ * (q and h are tied by the r1 penalty), so at rho1 = 30 a column of
+ * water from a point source needs tens of cycles to spread; 50 took the
+ * fewest sweeps over the bowl and two-basin tests of test_alg.c (20 and
+ * 200 tried). */
+enum { INNER_CYCLES = 50, INNER_SWEEPS = 50 };
 #define INNER_TOL 1e-6
 
-#define MASS_TOL 1e-3       /* of d_c, section 5 */
+#define MASS_TOL 1e-4       /* of d_c, section 5 */
+#define FLUX_TINY 1e-3      /* of d_c dx/dt: a flux the uphill residual ignores, section 5 */
 #define UPHILL_TOL 1e-2     /* section 5 */
 #define REPOSE_TOL 1e-2     /* of d_c: lakes flat to 1 % of the step depth, section 5 */
 #define DEPTH_FLOOR_M 1e-6  /* d_c when nothing falls in the step */
@@ -263,7 +325,8 @@ static rp_status build_q_pattern(rp_alg *a, rp_error *err)
 static rp_status build_h_pattern(rp_alg *a, rp_error *err)
 {
     /* (D12) couples face neighbours; (D13) couples any two cells of the
-     * plus-shaped stencil of M G: offsets (1,0), (2,0), (1,1) and their
+     * plus-shaped stencil of the cell and its four neighbours (the outflow
+     * faces of one cell): offsets (1,0), (2,0), (1,1) and their
      * reflections. */
     static const int off[13][2] = {{0, 0},  {1, 0},  {-1, 0}, {0, 1},  {0, -1},
                                    {2, 0},  {-2, 0}, {0, 2},  {0, -2}, {1, 1},
@@ -827,9 +890,9 @@ static double mass_residual(const rp_alg *a)
 static double uphill_residual(const rp_alg *a)
 {
     const rp_grid *g = &a->d->g;
-    /* a flux that moves less than the mass tolerance per cell and step */
-    const double qtiny[2] = {MASS_TOL * a->depth_c * g->dx / a->dt,
-                             MASS_TOL * a->depth_c * g->dy / a->dt};
+    /* a flux that moves less than 1e-3 of the step's depth per cell */
+    const double qtiny[2] = {FLUX_TINY * a->depth_c * g->dx / a->dt,
+                             FLUX_TINY * a->depth_c * g->dy / a->dt};
     double worst = 0.0;
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {

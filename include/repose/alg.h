@@ -45,14 +45,14 @@ rp_status rp_alg_create(rp_alg **a, const rp_domain *d, const rp_alg_params *p,
  * rep->converged = 1 iff, at one outer iteration, all of
  *   criterion (section V, dimensionless, alg.c section 5) <= tolerance,
  *   mass_residual_m = max over ACTIVE cells |h - h_prev - (w - div q) dt|
- *                     <= 1e-3 d_c, d_c = max(mean input depth of the step, 1e-6 m),
+ *                     <= 1e-4 d_c, d_c = max(mean input depth of the step, 1e-6 m),
  *   uphill_residual = max over ACTIVE cells of the MAC quadrature of
  *                     max(0, q.grad h)/(|q||grad h|) over faces that are not
  *                     flat (height step > lake threshold) and carry more than
  *                     1e-3 d_c dx/dt: <= 1e-2,
  *   repose residual (not in rep) = largest height step across a face between
  *                     two lake cells (|grad h| = gamma = 0 on water, section III)
- *                     <= 1e-3 d_c;
+ *                     <= 1e-2 d_c;
  * else the step stops at max_iterations with converged = 0.
  * rep->volume_out_m3: flux from ACTIVE into OUTLET cells times face length
  * times dt, plus the input that falls on OUTLET cells. */

@@ -101,6 +101,28 @@ static void test_constant_flux_and_exact_values(void **state)
     rp_stencil_div(&g, qx, qy, div);
     for (size_t k = 0; k < n; k++)
         assert_true(fabs(div[k]) <= 1e-15);
+    /* On a domain with walls and an open edge, after masking the closed
+     * faces: zero exactly in every cell whose four faces are open, and
+     * not zero next to a closed face (the mask acts). */
+    rp_domain dm;
+    make_domain(&dm, 1);
+    rp_stencil_mask(&dm, qx, qy);
+    rp_stencil_div(&g, qx, qy, div);
+    int interior = 0, edge = 0;
+    for (int j = 0; j < g.ny; j++)
+        for (int i = 0; i < g.nx; i++) {
+            int all = dm.open_fx[rp_fx(&g, i, j)] && dm.open_fx[rp_fx(&g, i + 1, j)] &&
+                      dm.open_fy[rp_fy(&g, i, j)] && dm.open_fy[rp_fy(&g, i, j + 1)];
+            if (all) {
+                assert_true(div[rp_idx(&g, i, j)] == 0.0);
+                interior++;
+            } else if (dm.type[rp_idx(&g, i, j)] != RP_CELL_WALL &&
+                       fabs(div[rp_idx(&g, i, j)]) > 0.1) {
+                edge++;
+            }
+        }
+    assert_true(interior >= 6 && edge > 0);
+    rp_domain_free(&dm);
 
     /* qx = x-face index i, qy = 10 * y-face index j: (Dq) = 1/dx + 10/dy
      * everywhere, and a swap of dx and dy (3 vs 2) gives 1/2 + 10/3. */
