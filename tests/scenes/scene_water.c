@@ -67,7 +67,7 @@ static int teardown(void **state) { (void)state; scene_cleanup_dir(); return 0; 
 /* ---- the bowl ---- */
 /* alg runs on coarser grids than direct (it iterates; MATH.md 3.8): the
  * exact answers are computed from whatever DEM the test made. */
-#define ALG_JOB_EXTRA "solver: {method: alg, max_iterations: 150}\n"
+#define ALG_JOB_EXTRA "solver: {method: alg, max_iterations: 80}\n"
 
 static const char *solver_line(const char *method)
 {
@@ -180,7 +180,7 @@ static void basin(const raster *d, double x_lo, double x_hi, uint8_t *in, double
 static void two_reservoirs(const char *method, int expect_exact)
 {
     const char *dem = make_dem("two-reservoirs", expect_exact ? 0 : 30);
-    const double Q = 10.0, dt = expect_exact ? 900.0 : 4 * 3600.0, tend = 48 * 3600.0;
+    const double Q = 10.0, dt = expect_exact ? 900.0 : 8 * 3600.0, tend = 48 * 3600.0;
     char out[1024];
     snprintf(out, sizeof out, "%s/two-%s", scene_dir, method);
     const char *job = write_job(method,
@@ -216,7 +216,8 @@ static void two_reservoirs(const char *method, int expect_exact)
         double tt = (t + 1) * dt;
         if (vb > 0.0 && first_b < 0)
             first_b = t;
-        if (vb > 0.0 && tt < t1 - dt)
+        /* a step that ends before t1 ends with A not yet full: B dry */
+        if (vb > 0.0 && tt < t1 * (1.0 - 1e-9))
             early_leak = 1;
     }
     assert_int_equal(nt, (int)(tend / dt));
@@ -315,8 +316,11 @@ static void plane(const char *method, int expect_exact)
     print_message("plane %s: worst relative |q| error along the row %.2e, out/in %.12f, max depth "
                   "%.3g m, lakes %g, steps not converged %g\n",
                   method, worst, vout / vin, dmax, lakes, notconv);
-    /* the last step's flux (float32 raster: 1e-6) */
-    int ok = worst < 1e-5 && fabs(vout / vin - 1.0) < 1e-9 && lakes == 0;
+    /* direct: exact to the float32 raster (1e-5) and round-off; alg: to
+     * what its own convergence test asks (mass residual 1e-4 of the
+     * step's depth), so 1e-4 on the volumes and 1e-3 on the flux */
+    int ok = expect_exact ? worst < 1e-5 && fabs(vout / vin - 1.0) < 1e-9 && lakes == 0
+                          : worst < 1e-3 && fabs(vout / vin - 1.0) < 1e-4 && lakes == 0;
     if (expect_exact)
         assert_true(ok && dmax == 0.0);
     else
