@@ -70,10 +70,4 @@ size_t rp_alg_state_size(const rp_alg *a);
 void rp_alg_state_get(const rp_alg *a, double *state);
 rp_status rp_alg_state_set(rp_alg *a, const double *state, rp_error *err);
 
-/* The warm-start state (flux, slack, multipliers) as one vector of
- * rp_alg_state_size values, for checkpoints (alg_state.c). */
-size_t rp_alg_state_size(const rp_alg *a);
-void rp_alg_state_get(const rp_alg *a, double *v);
-rp_status rp_alg_state_set(rp_alg *a, const double *v, rp_error *err);
-
 #endif
