@@ -45,7 +45,7 @@ void run_log(const run_opts *o, int always, const char *fmt, ...)
     strftime(ts, sizeof ts, "%Y-%m-%dT%H:%M:%SZ", &tm);
     const char *sep = o->tile ? ": " : "";
     const char *tile = o->tile ? o->tile : "";
-    if (always || !o->quiet) {
+    if (always > 0 || (always == 0 && !o->quiet)) {
         if (o->progress)
             fputs("\r\033[K", stderr); /* clear the progress bar's line */
         fprintf(stderr, "%s repose: %s%s%s\n", ts, tile, sep, line);
@@ -452,11 +452,11 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             cm.iterations_max = rep.iterations;
         double wall = now_s() - t0s;
         if (r.direct)
-            run_log(o, o->progress, "step %ld/%ld t=%gs in=%.6gm3 stored=%.6gm3 out=%.6gm3 "
+            run_log(o, o->progress ? -1 : 0, "step %ld/%ld t=%gs in=%.6gm3 stored=%.6gm3 out=%.6gm3 "
                     "mass_error=%.2e lakes=%d (%.3fs)", k, nsteps, t1, cm.volume_in, stored,
                     cm.volume_out, mass_err, ls.count, wall);
         else
-            run_log(o, o->progress,
+            run_log(o, o->progress ? -1 : 0,
                     "step %ld/%ld t=%gs iterations=%d inner=%ld criterion=%.3g mass_residual=%.3gm "
                     "uphill=%.3g in=%.6gm3 stored=%.6gm3 out=%.6gm3 mass_error=%.2e lakes=%d (%.3fs)",
                     k, nsteps, t1, rep.iterations, rep.inner_iterations, rep.criterion,

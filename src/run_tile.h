@@ -32,8 +32,9 @@ typedef struct {
  * makes one per tile with rp_job_for_tile).  Prints the log; fills res. */
 rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res);
 
-/* A log line: "TIMESTAMP repose: [tile: ]text" to stderr (unless quiet and
- * not always) and to the log file. */
+/* A log line: "TIMESTAMP repose: [tile: ]text" to the log file, and to
+ * stderr when always > 0 (warnings, errors) or always == 0 and not quiet;
+ * always < 0: the log file only (step lines under a progress bar). */
 void run_log(const run_opts *o, int always, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 

@@ -105,4 +105,15 @@ cmp -s "$T/covered" "$T/all" && echo "ok   3 shards cover the 6 tiles exactly on
 "$R" run "$T/ref.yaml" --quiet --set time.end=3h --set time.output_every=1h --set output.dir=setrun || fail "--set run"
 grep -q '"end_s": 10800' "$T/setrun/summary.json" && echo "ok   --set recorded in summary.json" || fail "--set not recorded"
 
+# The progress bar only on a terminal: step lines otherwise.
+"$R" run "$T/ref.yaml" --set time.end=3h --set time.output_every=1h --set output.dir=bar 2>"$T/plain"
+grep -q 'step 1/3' "$T/plain" && ! grep -q 'ETA' "$T/plain" && echo "ok   no terminal: step lines, no bar" \
+    || fail "without a terminal"
+if command -v script >/dev/null 2>&1; then
+    script -qc "'$R' run '$T/ref.yaml' --set time.end=3h --set time.output_every=1h --set output.dir=bar" \
+        /dev/null > "$T/tty" 2>&1
+    grep -q 'step 3/3 100% ETA' "$T/tty" && ! grep -q 'in=.*stored=' "$T/tty" \
+        && echo "ok   terminal: a progress bar instead of step lines" || { fail "progress bar"; cat "$T/tty"; }
+fi
+
 [ $fails -eq 0 ]
