@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "repose/cmd.h"
+#include "cmd_args.h"
 #include "repose/compare.h"
 #include "repose/compare_io.h"
 #include "repose/raster.h"
@@ -67,27 +68,6 @@ static void usage(FILE *f)
             RP_COMPARE_EXIT_BELOW);
 }
 
-static int parse_double(const char *s, double *v)
-{
-    char *end;
-    errno = 0;
-    double x = strtod(s, &end);
-    if (end == s || *end || errno || !isfinite(x))
-        return -1;
-    *v = x;
-    return 0;
-}
-
-static int parse_long(const char *s, long long *v)
-{
-    char *end;
-    errno = 0;
-    long long x = strtoll(s, &end, 10);
-    if (end == s || *end || errno)
-        return -1;
-    *v = x;
-    return 0;
-}
 
 /* 0 ok, -1 help printed, else RP_ERR_USAGE after printing why. */
 static int parse_args(int argc, char **argv, cmp_opts *o)
@@ -152,7 +132,7 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
         }
         long long l;
         if (!strcmp(name, "--threshold-m")) {
-            if (parse_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
+            if (rp_arg_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
                 fprintf(stderr, PFX "--threshold-m <%s>: expected metres >= 0\n", val);
                 return RP_ERR_USAGE;
             }
@@ -167,12 +147,12 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
         } else if (!strcmp(name, "--dem")) {
             o->dem = val;
         } else if (!strcmp(name, "--fail-below-iou")) {
-            if (parse_double(val, &o->fail_below) || o->fail_below < 0.0 || o->fail_below > 1.0) {
+            if (rp_arg_double(val, &o->fail_below) || o->fail_below < 0.0 || o->fail_below > 1.0) {
                 fprintf(stderr, PFX "--fail-below-iou <%s>: expected a number in [0, 1]\n", val);
                 return RP_ERR_USAGE;
             }
         } else if (!strcmp(name, "--connectivity")) {
-            if (parse_long(val, &l) || (l != 4 && l != 8)) {
+            if (rp_arg_long(val, &l) || (l != 4 && l != 8)) {
                 fprintf(stderr, PFX "--connectivity <%s>: expected 4 or 8\n", val);
                 return RP_ERR_USAGE;
             }
@@ -187,13 +167,13 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
             if (name[2] == 'r') o->ref_kind = k;
             else o->cand_kind = k;
         } else if (!strcmp(name, "--max-cells")) {
-            if (parse_long(val, &l) || l < 1) {
+            if (rp_arg_long(val, &l) || l < 1) {
                 fprintf(stderr, PFX "--max-cells <%s>: expected a number of cells >= 1\n", val);
                 return RP_ERR_USAGE;
             }
             o->max_cells = (size_t)l;
         } else if (!strcmp(name, "--list")) {
-            if (parse_long(val, &l) || l < 0 || l > 1000000) {
+            if (rp_arg_long(val, &l) || l < 0 || l > 1000000) {
                 fprintf(stderr, PFX "--list <%s>: expected a count >= 0\n", val);
                 return RP_ERR_USAGE;
             }

@@ -31,6 +31,7 @@
 #include <json.h>
 
 #include "repose/cmd.h"
+#include "cmd_args.h"
 #include "repose/fill.h"
 #include "repose/outdir.h"
 #include "repose/grid.h"
@@ -81,27 +82,6 @@ static void usage(FILE *f)
 
 /* ---- options -------------------------------------------------------- */
 
-static int parse_double(const char *s, double *v)
-{
-    char *end;
-    errno = 0;
-    double x = strtod(s, &end);
-    if (end == s || *end || errno || !isfinite(x))
-        return -1;
-    *v = x;
-    return 0;
-}
-
-static int parse_long(const char *s, long long *v)
-{
-    char *end;
-    errno = 0;
-    long long x = strtoll(s, &end, 10);
-    if (end == s || *end || errno)
-        return -1;
-    *v = x;
-    return 0;
-}
 
 /* Parse argv into o; 0 on success, RP_ERR_USAGE after printing why, or
  * -1 after printing help (exit 0). */
@@ -164,7 +144,7 @@ static int parse_args(int argc, char **argv, fill_opts *o)
         }
         long long l;
         if (!strcmp(name, "--repose-angle-deg")) {
-            if (parse_double(val, &o->repose_angle_deg) || o->repose_angle_deg < 0.0 ||
+            if (rp_arg_double(val, &o->repose_angle_deg) || o->repose_angle_deg < 0.0 ||
                 o->repose_angle_deg >= 90.0) {
                 fprintf(stderr, PFX "--repose-angle-deg <%s>: expected degrees in [0, 90) "
                         "(0 = water)\n", val);
@@ -185,19 +165,19 @@ static int parse_args(int argc, char **argv, fill_opts *o)
                 return RP_ERR_USAGE;
             }
         } else if (!strcmp(name, "--connectivity")) {
-            if (parse_long(val, &l) || (l != 4 && l != 8)) {
+            if (rp_arg_long(val, &l) || (l != 4 && l != 8)) {
                 fprintf(stderr, PFX "--connectivity <%s>: expected 4 or 8\n", val);
                 return RP_ERR_USAGE;
             }
             o->connectivity = (int)l;
             o->connectivity_given = 1;
         } else if (!strcmp(name, "--threshold-m")) {
-            if (parse_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
+            if (rp_arg_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
                 fprintf(stderr, PFX "--threshold-m <%s>: expected metres >= 0\n", val);
                 return RP_ERR_USAGE;
             }
         } else if (!strcmp(name, "--band")) {
-            if (parse_long(val, &l) || l < 1 || l > 1000000) {
+            if (rp_arg_long(val, &l) || l < 1 || l > 1000000) {
                 fprintf(stderr, PFX "--band <%s>: expected a band number >= 1\n", val);
                 return RP_ERR_USAGE;
             }
@@ -205,7 +185,7 @@ static int parse_args(int argc, char **argv, fill_opts *o)
         } else if (!strcmp(name, "--format")) {
             o->format = val;
         } else if (!strcmp(name, "--max-cells")) {
-            if (parse_long(val, &l) || l < 1) {
+            if (rp_arg_long(val, &l) || l < 1) {
                 fprintf(stderr, PFX "--max-cells <%s>: expected a number of cells >= 1\n", val);
                 return RP_ERR_USAGE;
             }

@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include "repose/cmd.h"
+#include "cmd_args.h"
 #include "repose/job.h"
 #include "repose/raster.h"
 #include "repose/summary.h"
@@ -287,18 +288,16 @@ int rp_cmd_run(int argc, char **argv)
         else if (!strncmp(v, "--set=", 6))
             sets[n_sets++] = v + 6;
         else if (!strcmp(v, "--max-cells") && more) {
-            char *end;
-            double x = strtod(argv[++a], &end);
-            if (*end || !(x >= 1) || x > 1e18) {
+            double x;
+            if (rp_arg_double(argv[++a], &x) || !(x >= 1) || x > 1e18) {
                 fprintf(stderr, "repose run: --max-cells wants a positive number, not <%s>\n", argv[a]);
                 free(sets);
                 return RP_ERR_USAGE;
             }
             o.max_cells = (size_t)x;
         } else if (!strcmp(v, "--jobs") && more) {
-            char *end;
-            long x = strtol(argv[++a], &end, 10);
-            if (*end || x < 1 || x > 256) {
+            long long x;
+            if (rp_arg_long(argv[++a], &x) || x < 1 || x > 256) {
                 fprintf(stderr, "repose run: --jobs wants a number from 1 to 256, not <%s>\n", argv[a]);
                 free(sets);
                 return RP_ERR_USAGE;
