@@ -300,6 +300,27 @@ static int flood_improved(flood *F, rp_pq *q, fifo *pit)
     return 0;
 }
 
+/* The unseen neighbours of cell c, seen now: those no higher than level
+ * are raised to it and join the depression (pit); higher ones go to the
+ * trace queue. */
+static int spread_from(flood *F, size_t c, double level, fifo *pit, fifo *trace)
+{
+    size_t nb[8];
+    int m = unseen_neighbours(F, c, nb);
+    for (int s = 0; s < m; s++) {
+        size_t n = nb[s];
+        F->fl[n] |= F_SEEN;
+        if (F->z[n] <= level) {
+            F->z[n] = level;
+            if (fifo_push(pit, n) != 0)
+                return -1;
+        } else if (fifo_push(trace, n) != 0) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* Zhou, Sun & Fu 2016: as Algorithm 2, plus the trace queue of cells on
  * slopes that are final at their own height. */
 static int flood_zhou(flood *F, rp_pq *q, fifo *pit, fifo *trace)
@@ -311,36 +332,15 @@ static int flood_zhou(flood *F, rp_pq *q, fifo *pit, fifo *trace)
         size_t c = rp_pq_pop(q).cell;
         fl[c] &= (uint8_t)~F_QUEUED;
         double level = z[c];
-        int m = unseen_neighbours(F, c, nb);
-        for (int s = 0; s < m; s++) {
-            size_t n = nb[s];
-            fl[n] |= F_SEEN;
-            if (z[n] <= level) {
-                z[n] = level;
-                if (fifo_push(pit, n) != 0)
-                    return -1;
-            } else if (fifo_push(trace, n) != 0) {
+        int m;
+        /* c, then the depression reached from it, all at `level`: its
+         * cells are final by the argument of Algorithm 2; higher rim cells
+         * are final at their own height and go to the trace. */
+        if (spread_from(F, c, level, pit, trace) != 0)
+            return -1;
+        while (!fifo_empty(pit))
+            if (spread_from(F, fifo_pop(pit), level, pit, trace) != 0)
                 return -1;
-            }
-        }
-        /* The depression reached from c, all at `level`: its cells are
-         * final by the argument of Algorithm 2; higher rim cells are final
-         * at their own height and go to the trace. */
-        while (!fifo_empty(pit)) {
-            size_t p = fifo_pop(pit);
-            m = unseen_neighbours(F, p, nb);
-            for (int s = 0; s < m; s++) {
-                size_t n = nb[s];
-                fl[n] |= F_SEEN;
-                if (z[n] <= level) {
-                    z[n] = level;
-                    if (fifo_push(pit, n) != 0)
-                        return -1;
-                } else if (fifo_push(trace, n) != 0) {
-                    return -1;
-                }
-            }
-        }
         /* Slopes: a neighbour at least as high as a final cell t is final
          * at its own height (the path through t never rises above it).  A
          * lower unvisited neighbour may still find a lower way out, so t
