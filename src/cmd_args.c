@@ -26,3 +26,12 @@ int rp_arg_long(const char *s, long long *v)
     *v = x;
     return 0;
 }
+
+const char *rp_arg_value(int argc, char **argv, int *a, const char *eq)
+{
+    if (eq)
+        return eq + 1;
+    if (*a + 1 < argc)
+        return argv[++*a];
+    return NULL;
+}

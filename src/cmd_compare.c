@@ -121,12 +121,8 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
             fprintf(stderr, PFX "unknown option <%s>; try `repose compare --help`\n", name);
             return RP_ERR_USAGE;
         }
-        const char *val;
-        if (eq) {
-            val = eq + 1;
-        } else if (a + 1 < argc) {
-            val = argv[++a];
-        } else {
+        const char *val = rp_arg_value(argc, argv, &a, eq);
+        if (!val) {
             fprintf(stderr, PFX "option <%s> needs a value\n", name);
             return RP_ERR_USAGE;
         }

@@ -134,11 +134,7 @@ static int parse_args(int argc, char **argv, fill_opts *o)
             fprintf(stderr, PFX "unknown option <%s>; try `repose fill --help`\n", name);
             return RP_ERR_USAGE;
         }
-        if (eq) {
-            val = eq + 1;
-        } else if (a + 1 < argc) {
-            val = argv[++a];
-        } else {
+        if (!(val = rp_arg_value(argc, argv, &a, eq))) {
             fprintf(stderr, PFX "option <%s> needs a value\n", name);
             return RP_ERR_USAGE;
         }
