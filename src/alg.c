@@ -225,6 +225,7 @@
  * faster but let converged steps tunnel; it was dropped.
  */
 #include "alg_internal.h"
+#include "mac_internal.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -256,154 +257,19 @@ static int is_act(const rp_alg *a, size_t k) { return a->d->type[k] == RP_CELL_A
 
 /* Face fa of the combined array (x-faces first): is it open, its two
  * cells L (west/south) and R (east/north), and its spacing dx or dy. */
-static int face_open(const rp_alg *a, size_t fa)
-{
-    return fa < a->nfx ? a->d->open_fx[fa] : a->d->open_fy[fa - a->nfx];
-}
+static int face_open(const rp_alg *a, size_t fa) { return rp_mac_face_open(a->d, fa); }
 
 static void face_cells(const rp_alg *a, size_t fa, size_t *L, size_t *R, double *delta)
 {
-    const rp_grid *g = &a->d->g;
-    if (fa < a->nfx) {
-        size_t j = fa / (size_t)(g->nx + 1), i = fa % (size_t)(g->nx + 1);
-        *R = rp_idx(g, (int)i, (int)j);
-        *L = *R - 1; /* only read for open faces, where i >= 1 */
-        *delta = g->dx;
-    } else {
-        size_t f = fa - a->nfx;
-        *R = f;      /* rp_fy(g, i, j) == rp_idx(g, i, j) */
-        *L = f - (size_t)g->nx;
-        *delta = g->dy;
-    }
+    rp_mac_face_cells(&a->d->g, fa, L, R, delta);
 }
 
-/* The four faces of cell (i, j) (W, E, S, N) and their coefficients in
- * (D q)_k: -1/dx, +1/dx, -1/dy, +1/dy. */
 static void cell_faces(const rp_alg *a, int i, int j, size_t fa[4], double dc[4])
 {
-    const rp_grid *g = &a->d->g;
-    fa[0] = rp_fx(g, i, j);
-    fa[1] = rp_fx(g, i + 1, j);
-    fa[2] = a->nfx + rp_fy(g, i, j);
-    fa[3] = a->nfx + rp_fy(g, i, j + 1);
-    dc[0] = -1.0 / g->dx;
-    dc[1] = 1.0 / g->dx;
-    dc[2] = -1.0 / g->dy;
-    dc[3] = 1.0 / g->dy;
+    rp_mac_cell_faces(&a->d->g, i, j, fa, dc);
 }
 
 /* ---- creation --------------------------------------------------------- */
-
-static rp_status build_q_pattern(rp_alg *a, rp_error *err)
-{
-    const rp_grid *g = &a->d->g;
-    rp_status st = rp_csr_init(&a->Aq, a->nf, a->nf * 7, err);
-    for (size_t fa = 0; !st && fa < a->nf; fa++) {
-        if (face_open(a, fa)) {
-            size_t L, R;
-            double delta;
-            face_cells(a, fa, &L, &R, &delta);
-            size_t side[2] = {L, R};
-            for (int s = 0; s < 2 && !st; s++) {
-                if (!is_act(a, side[s]))
-                    continue;
-                int i = (int)(side[s] % (size_t)g->nx), j = (int)(side[s] / (size_t)g->nx);
-                size_t cf[4];
-                double dc[4];
-                cell_faces(a, i, j, cf, dc);
-                for (int e = 0; e < 4 && !st; e++)
-                    if (face_open(a, cf[e]))
-                        st = rp_csr_push(&a->Aq, cf[e], err);
-            }
-        }
-        if (!st)
-            st = rp_csr_end_row(&a->Aq, err);
-    }
-    return st;
-}
-
-static rp_status build_h_pattern(rp_alg *a, rp_error *err)
-{
-    /* (D12) couples face neighbours; (D13) couples any two cells of the
-     * plus-shaped stencil of the cell and its four neighbours (the outflow
-     * faces of one cell): offsets (1,0), (2,0), (1,1) and their
-     * reflections. */
-    static const int off[13][2] = {{0, 0},  {1, 0},  {-1, 0}, {0, 1},  {0, -1},
-                                   {2, 0},  {-2, 0}, {0, 2},  {0, -2}, {1, 1},
-                                   {1, -1}, {-1, 1}, {-1, -1}};
-    const rp_grid *g = &a->d->g;
-    rp_status st = rp_csr_init(&a->Ah, a->nc, a->nc * 13, err);
-    for (int j = 0; !st && j < g->ny; j++)
-        for (int i = 0; !st && i < g->nx; i++) {
-            size_t k = rp_idx(g, i, j);
-            if (is_act(a, k))
-                for (int o = 0; o < 13 && !st; o++) {
-                    int ii = i + off[o][0], jj = j + off[o][1];
-                    if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny)
-                        continue;
-                    if (is_act(a, rp_idx(g, ii, jj)))
-                        st = rp_csr_push(&a->Ah, rp_idx(g, ii, jj), err);
-                }
-            if (!st)
-                st = rp_csr_end_row(&a->Ah, err);
-        }
-    return st;
-}
-
-/* Bounds of q (D15') and the line blocks of the q step: maximal runs of
- * consecutive faces between two ACTIVE cells along x-face rows and
- * y-face columns.  Closed faces and faces into outlets (bounded) are
- * relaxed point by point. */
-static void build_q_bounds_lines(rp_alg *a)
-{
-    const rp_grid *g = &a->d->g;
-    const uint8_t *type = a->d->type;
-    size_t nl = 0, ni = 0;
-    for (size_t fa = 0; fa < a->nf; fa++) {
-        a->qlo[fa] = -INFINITY;
-        a->qhi[fa] = INFINITY;
-        a->ql_member[fa] = 0;
-        if (!face_open(a, fa)) {
-            a->qlo[fa] = a->qhi[fa] = 0.0;
-            continue;
-        }
-        size_t L, R;
-        double delta;
-        face_cells(a, fa, &L, &R, &delta);
-        if (type[R] == RP_CELL_OUTLET)
-            a->qlo[fa] = 0.0;
-        if (type[L] == RP_CELL_OUTLET)
-            a->qhi[fa] = 0.0;
-        a->ql_member[fa] = type[L] == RP_CELL_ACTIVE && type[R] == RP_CELL_ACTIVE;
-    }
-    a->ql_start[0] = 0;
-    for (int pass = 0; pass < 2; pass++) {
-        int nlines = pass == 0 ? g->ny : g->nx;
-        int len = pass == 0 ? g->nx + 1 : g->ny + 1;
-        for (int l = 0; l < nlines; l++) {
-            size_t run = 0;
-            for (int p = 0; p <= len; p++) {
-                size_t fa = 0;
-                int in = 0;
-                if (p < len) {
-                    fa = pass == 0 ? rp_fx(g, p, l) : a->nfx + rp_fy(g, l, p);
-                    in = a->ql_member[fa];
-                }
-                if (in) {
-                    a->ql_idx[ni++] = fa;
-                    run++;
-                } else if (run) {
-                    a->ql_start[++nl] = ni;
-                    run = 0;
-                }
-            }
-        }
-    }
-    a->qlines.n_lines = nl;
-    a->qlines.start = a->ql_start;
-    a->qlines.idx = a->ql_idx;
-    a->qlines.member = a->ql_member;
-}
 
 /* S_c of section 3: the RMS of |G h0| over the open faces, at least
  * SLOPE_FLOOR so that a flat table still has a finite r2. */
@@ -484,12 +350,12 @@ rp_status rp_alg_create(rp_alg **out, const rp_domain *d, const rp_alg_params *p
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg solver on %d x %d cells",
                        g->nx, g->ny);
     }
-    if ((st = build_q_pattern(a, err)) || (st = build_h_pattern(a, err)) ||
+    if ((st = rp_mac_q_pattern(d, &a->Aq, err)) || (st = rp_mac_h_pattern(d, &a->Ah, err)) ||
         (st = rp_inner_sor_create(&a->inner, maxline, err))) {
         rp_alg_free(a);
         return st;
     }
-    build_q_bounds_lines(a);
+    rp_mac_q_bounds_lines(d, a->qlo, a->qhi, a->ql_start, a->ql_idx, a->ql_member, &a->qlines);
     for (size_t k = 0; k < nc; k++)
         a->hlo[k] = d->h0[k];
     a->omega_area = (double)(d->n_active + d->n_outlet) * a->area;
@@ -641,16 +507,6 @@ double rp_alg_lagrangian(rp_alg *a)
 
 /* ---- assembly of the two subproblems ----------------------------------- */
 
-/* M += w c c^T over the n entries (idx, c); counts pattern misses. */
-static int add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w)
-{
-    int miss = 0;
-    for (int r = 0; r < n; r++)
-        for (int s = 0; s < n; s++)
-            miss |= rp_csr_add(m, idx[r], idx[s], w * c[r] * c[s]);
-    return miss;
-}
-
 rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
 {
     const rp_domain *d = a->d;
@@ -686,12 +542,12 @@ rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
                 continue;
             }
             /* dt/2 (Dq)^2 + r1 phi1^2: curvature dt (1 + 2 r1 dt) */
-            miss |= add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
+            miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
             double c = a->f[k] - dt * a->lam[k] - 2.0 * r1 * dt * (a->h[k] - a->f[k]);
             for (int s = 0; s < n; s++)
                 b[e[s]] += A * c * de[s];
             /* mu2 phi3 + r2 phi3^2, phi3 = ae . q */
-            miss |= add_outer(M, n, e, ae, 2.0 * A * r2);
+            miss |= rp_mac_add_outer(M, n, e, ae, 2.0 * A * r2);
             for (int s = 0; s < n; s++)
                 b[e[s]] -= A * a->mu2[k] * ae[s];
         }
@@ -766,7 +622,7 @@ rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
         } else {
             c -= qd * d->h0[L];
         }
-        miss |= add_outer(M, n, idx, s, 2.0 * A * r2);
+        miss |= rp_mac_add_outer(M, n, idx, s, 2.0 * A * r2);
         for (int t = 0; t < n; t++)
             b[idx[t]] -= A * (a->mu1[fa] + 2.0 * r2 * c) * s[t];
     }
@@ -805,7 +661,7 @@ rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
                     c3 += cc[s] * d->h0[cell[s]];
                 }
             }
-            miss |= add_outer(M, n, idx, t, 2.0 * A * r2);
+            miss |= rp_mac_add_outer(M, n, idx, t, 2.0 * A * r2);
             for (int s = 0; s < n; s++)
                 b[idx[s]] -= A * (a->mu2[k] + 2.0 * r2 * c3) * t[s];
         }

@@ -1,0 +1,79 @@
+/* mac_internal.h - face and cell geometry of the staggered (MAC) grid
+ * shared by the two augmented Lagrangian solvers (alg.c for water,
+ * sand.c for gamma > 0): which faces are open, the cells on each side
+ * of a face, the faces of a cell, and the sparse patterns and line
+ * blocks of their inner solves.  Face arrays have nfx + nfy entries,
+ * x-faces first (stencil.h).  Not installed. */
+#ifndef REPOSE_MAC_INTERNAL_H
+#define REPOSE_MAC_INTERNAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "repose/csr.h"
+#include "repose/grid.h"
+#include "repose/inner.h"
+
+static inline int rp_mac_face_open(const rp_domain *d, size_t fa)
+{
+    size_t nfx = rp_nfx(&d->g);
+    return fa < nfx ? d->open_fx[fa] : d->open_fy[fa - nfx];
+}
+
+/* Face fa: its two cells L (west/south) and R (east/north), and its
+ * spacing dx or dy.  L is only meaningful on open faces. */
+static inline void rp_mac_face_cells(const rp_grid *g, size_t fa, size_t *L, size_t *R,
+                                     double *delta)
+{
+    size_t nfx = rp_nfx(g);
+    if (fa < nfx) {
+        size_t j = fa / (size_t)(g->nx + 1), i = fa % (size_t)(g->nx + 1);
+        *R = rp_idx(g, (int)i, (int)j);
+        *L = *R - 1;
+        *delta = g->dx;
+    } else {
+        size_t f = fa - nfx;
+        *R = f; /* rp_fy(g, i, j) == rp_idx(g, i, j) */
+        *L = f - (size_t)g->nx;
+        *delta = g->dy;
+    }
+}
+
+/* The four faces of cell (i, j) in the order W, E, S, N and their
+ * coefficients in (D q)_k: -1/dx, +1/dx, -1/dy, +1/dy. */
+static inline void rp_mac_cell_faces(const rp_grid *g, int i, int j, size_t fa[4], double dc[4])
+{
+    size_t nfx = rp_nfx(g);
+    fa[0] = rp_fx(g, i, j);
+    fa[1] = rp_fx(g, i + 1, j);
+    fa[2] = nfx + rp_fy(g, i, j);
+    fa[3] = nfx + rp_fy(g, i, j + 1);
+    dc[0] = -1.0 / g->dx;
+    dc[1] = 1.0 / g->dx;
+    dc[2] = -1.0 / g->dy;
+    dc[3] = 1.0 / g->dy;
+}
+
+/* Pattern of the q step: each open face couples to every open face of
+ * its ACTIVE neighbour cells (grad-div and any per-cell rank-one term);
+ * closed faces hold only their diagonal. */
+rp_status rp_mac_q_pattern(const rp_domain *d, rp_csr *m, rp_error *err);
+
+/* Pattern of the h step on the cells: ACTIVE cells couple to the ACTIVE
+ * cells of the 13-point stencil (offsets (1,0), (2,0), (1,1) and their
+ * reflections: the square of any per-cell term in the gradients of a
+ * cell's four faces); other cells hold only their diagonal. */
+rp_status rp_mac_h_pattern(const rp_domain *d, rp_csr *m, rp_error *err);
+
+/* Bounds of q (flux only INTO outlet cells; 0 on closed faces) and the
+ * line blocks of the q step: maximal runs of consecutive faces between
+ * two ACTIVE cells along x-face rows and y-face columns.  start has
+ * nf + 1 entries, idx and member nf. */
+void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t *start,
+                           size_t *idx, uint8_t *member, rp_lines *lines);
+
+/* M += w c c^T over the n entries (idx, c); returns nonzero when an
+ * entry falls outside the pattern. */
+int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w);
+
+#endif
