@@ -790,31 +790,6 @@ static double repose_residual(const rp_alg *a)
     return m;
 }
 
-/* Flux from ACTIVE into OUTLET cells over the step, plus the input that
- * falls on outlets (it leaves at once). */
-static double volume_out(const rp_alg *a)
-{
-    const rp_domain *d = a->d;
-    const rp_grid *g = &d->g;
-    double v = 0.0;
-    for (size_t fa = 0; fa < a->nf; fa++) {
-        if (!face_open(a, fa))
-            continue;
-        size_t L, R;
-        double delta;
-        face_cells(a, fa, &L, &R, &delta);
-        double len = fa < a->nfx ? g->dy : g->dx;
-        if (d->type[R] == RP_CELL_OUTLET && d->type[L] == RP_CELL_ACTIVE)
-            v += a->q[fa] * len * a->dt;
-        else if (d->type[L] == RP_CELL_OUTLET && d->type[R] == RP_CELL_ACTIVE)
-            v -= a->q[fa] * len * a->dt;
-    }
-    for (size_t k = 0; k < a->nc; k++)
-        if (d->type[k] == RP_CELL_OUTLET)
-            v += a->w[k] * a->area * a->dt;
-    return v;
-}
-
 static int all_finite(const double *x, size_t n)
 {
     for (size_t i = 0; i < n; i++)
@@ -911,7 +886,7 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
     rep->criterion = crit;
     rep->mass_residual_m = mres;
     rep->uphill_residual = ures;
-    rep->volume_out_m3 = volume_out(a);
+    rep->volume_out_m3 = rp_mac_volume_out(d, a->q, a->w, a->dt);
     for (size_t k = 0; k < a->nc; k++)
         h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : a->h[k];
     memcpy(qx, a->q, a->nfx * sizeof *qx);

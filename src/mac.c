@@ -118,3 +118,26 @@ int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, doubl
             miss |= rp_csr_add(m, idx[r], idx[s], w * c[r] * c[s]);
     return miss;
 }
+
+double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, double dt)
+{
+    const rp_grid *g = &d->g;
+    size_t nf = rp_stencil_nfaces(g), nfx = rp_nfx(g);
+    double v = 0.0;
+    for (size_t fa = 0; fa < nf; fa++) {
+        if (!rp_mac_face_open(d, fa))
+            continue;
+        size_t L, R;
+        double delta;
+        rp_mac_face_cells(g, fa, &L, &R, &delta);
+        double len = fa < nfx ? g->dy : g->dx;
+        if (d->type[R] == RP_CELL_OUTLET && d->type[L] == RP_CELL_ACTIVE)
+            v += q[fa] * len * dt;
+        else if (d->type[L] == RP_CELL_OUTLET && d->type[R] == RP_CELL_ACTIVE)
+            v -= q[fa] * len * dt;
+    }
+    for (size_t k = 0; k < rp_ncells(g); k++)
+        if (d->type[k] == RP_CELL_OUTLET)
+            v += w[k] * g->dx * g->dy * dt;
+    return v;
+}

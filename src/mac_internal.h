@@ -76,4 +76,9 @@ void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t 
  * entry falls outside the pattern. */
 int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w);
 
+/* Volume that leaves in a step of dt seconds: the flux q (faces) from
+ * ACTIVE into OUTLET cells times face length times dt, plus the input w
+ * (m/s) that falls on OUTLET cells (it leaves at once). */
+double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, double dt);
+
 #endif
