@@ -113,9 +113,10 @@
  * (MATH.md 5), so a step also needs
  *   split residual  sqrt( sum_Act |q - p|_k^2 / n_Omega ) / q_c <= tolerance;
  *   repose residual max over sand cells (h - h0 > threshold, not next to a
- *     WALL) of (|Gbar h|_k - gamma) / gamma <= REPOSE_TOL, Gbar the centred
- *     average (a cone's apex and foot have one-sided slopes of opposite
- *     sign; the centred one is the flank's);
+ *     WALL) of (|Gbar h|_k - gamma) / gamma <= REPOSE_TOL, Gbar per axis the
+ *     mean slope of the faces to sand neighbours and to lower bare ones (a
+ *     cone's apex has one-sided slopes of opposite sign, the mean is the
+ *     flank's; a bare support rising above the pile may be steeper);
  *   support residual max (h0 - h)^+ <= MASS_TOL d_c;
  *   full only: mass residual max |phi1| <= MASS_TOL d_c and downhill
  *     residual max over cells with flux above FLUX_TINY d_c dx / dt of
@@ -260,7 +261,7 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->nf = rp_stencil_nfaces(g);
     s->area = g->dx * g->dy;
     size_t nc = s->nc, nf = s->nf;
-    double **cellv[] = {&s->zeta, &s->lam, &s->mu1, &s->mu2, &s->f, &s->w,
+    double **cellv[] = {&s->zeta, &s->lam, &s->mu1, &s->mu2, &s->f, &s->w, &s->r2k,
                         &s->h, &s->div, &s->th, &s->bh, &s->hlo};
     double **facev[] = {&s->q, &s->qbar, &s->g, &s->tq, &s->bq, &s->qlo, &s->qhi};
     int oom = 0;
@@ -304,7 +305,8 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
                        "but %zu cells are steeper (up to %g); use formulation: full or auto",
                        p->gamma, s->n_steep, s->max_slope);
     }
-    s->full = s->p.formulation == RP_SAND_FULL;
+    s->full = s->p.formulation == RP_SAND_FULL || s->p.formulation == RP_SAND_OBSTACLE;
+    s->downhill = s->p.formulation == RP_SAND_FULL;
     size_t maxline = (size_t)(g->nx > g->ny ? g->nx : g->ny) + 1;
     if ((st = rp_mac_q_pattern(d, &s->Aq, err)) ||
         (s->full && (st = rp_mac_h_pattern(d, &s->Ah, err))) ||
@@ -332,7 +334,7 @@ void rp_sand_free(rp_sand *s)
 {
     if (!s)
         return;
-    double *v[] = {s->zeta, s->lam, s->mu1, s->mu2, s->f, s->w, s->h, s->div, s->th,
+    double *v[] = {s->zeta, s->lam, s->mu1, s->mu2, s->f, s->w, s->r2k, s->h, s->div, s->th,
                    s->bh, s->hlo, s->q, s->qbar, s->g, s->tq, s->bq, s->qlo, s->qhi,
                    s->pp, s->nu};
     for (size_t i = 0; i < sizeof v / sizeof *v; i++)
@@ -372,6 +374,14 @@ rp_status rp_sand_prepare(rp_sand *s, double dt, const double *h_prev, const dou
     s->dt = dt;
     s->r1 = s->p.r1 / dt;
     s->r2 = s->p.r2 * dt / (s->area * s->slope_c * s->slope_c);
+    /* per cell: the slope S_k of f where it is steeper than S_c (section 3) */
+    rp_stencil_grad(d, s->f, s->g, s->g + s->nfx);
+    for (size_t k = 0; k < s->nc; k++) {
+        double gv[4];
+        at_cell(s, s->g, k, gv);
+        double sk = fmax(s->slope_c, sqrt(norm2(gv)));
+        s->r2k[k] = s->p.r2 * dt / (s->area * sk * sk);
+    }
     s->r3 = s->p.r3 * dt / s->area;
     s->depth_c = fmax(qin * dt / s->omega_area, DEPTH_FLOOR_M);
     s->flux_c = s->depth_c * sqrt(s->omega_area) / dt;
@@ -439,8 +449,10 @@ double rp_sand_lagrangian(rp_sand *s)
         if (s->full) {
             double p1 = s->h[k] - s->f[k] + dt * s->div[k];
             double p2 = t.c + gam * t.pn + s->zeta[k];
-            e += s->lam[k] * p1 + s->r1 * p1 * p1 + s->mu1[k] * p2 + s->r2 * p2 * p2 +
-                 s->mu2[k] * t.phi3 + s->r2 * t.phi3 * t.phi3;
+            e += s->lam[k] * p1 + s->r1 * p1 * p1;
+            if (s->downhill)
+                e += s->mu1[k] * p2 + s->r2k[k] * p2 * p2 + s->mu2[k] * t.phi3 +
+                     s->r2k[k] * t.phi3 * t.phi3;
         }
         L += A * e;
     }
@@ -452,7 +464,7 @@ double rp_sand_lagrangian(rp_sand *s)
 rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
 {
     const rp_domain *d = s->d;
-    const double A = s->area, dt = s->dt, r1 = s->full ? s->r1 : 0.0, r2 = s->r2, r3 = s->r3;
+    const double A = s->area, dt = s->dt, r1 = s->full ? s->r1 : 0.0, r3 = s->r3;
     const double gam = s->p.gamma;
     rp_csr *M = &s->Aq;
     double *b = s->bq;
@@ -493,7 +505,8 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             c += -dt * s->lam[k] - 2.0 * r1 * dt * (s->h[k] - s->f[k]);
         for (int u = 0; u < n; u++)
             b[e[u]] += A * c * de[u];
-        if (s->full) {
+        if (s->downhill) {
+            const double r2 = s->r2k[k];
             miss |= rp_mac_add_outer(M, n, e, ae, 2.0 * A * r2);
             miss |= rp_mac_add_outer(M, n, e, te, 2.0 * A * r2);
             double c2 = gam * t.pn + s->zeta[k];
@@ -532,7 +545,7 @@ static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
  * h[cell[u]] + c0, weighted by 2 A r2, with multiplier mu: ACTIVE cells
  * go to the matrix, the others (fixed h0) to the constant. */
 static int add_height_constraint(rp_sand *s, const size_t *cell, const double *cc, int nc,
-                                 double c0, double mu)
+                                 double c0, double mu, double r2)
 {
     const rp_domain *d = s->d;
     size_t idx[5] = {0};
@@ -546,9 +559,9 @@ static int add_height_constraint(rp_sand *s, const size_t *cell, const double *c
             c0 += cc[u] * d->h0[cell[u]];
         }
     }
-    int miss = rp_mac_add_outer(&s->Ah, n, idx, t, 2.0 * s->area * s->r2);
+    int miss = rp_mac_add_outer(&s->Ah, n, idx, t, 2.0 * s->area * r2);
     for (int u = 0; u < n; u++)
-        s->bh[idx[u]] -= s->area * (mu + 2.0 * s->r2 * c0) * t[u];
+        s->bh[idx[u]] -= s->area * (mu + 2.0 * r2 * c0) * t[u];
     return miss;
 }
 
@@ -571,7 +584,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
             b[k] = d->h0[k];
         }
     }
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; s->downhill && k < s->nc; k++) {
         if (!is_act(s, k))
             continue;
         size_t cf[4];
@@ -599,8 +612,9 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
             push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
             push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
         }
-        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k], s->mu1[k]);
-        miss |= add_height_constraint(s, cell3, c3c, n3, 0.0, s->mu2[k]);
+        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k], s->mu1[k],
+                                      s->r2k[k]);
+        miss |= add_height_constraint(s, cell3, c3c, n3, 0.0, s->mu2[k], s->r2k[k]);
     }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "sand: h-step entry outside its sparse pattern");
@@ -610,7 +624,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
 void rp_sand_update_pz(rp_sand *s)
 {
     derive(s);
-    const double gam = s->p.gamma, r2 = s->r2, r3 = s->r3;
+    const double gam = s->p.gamma, r3 = s->r3;
     for (size_t k = 0; k < s->nc; k++) {
         double *p = s->pp + 4 * k;
         if (!is_act(s, k)) {
@@ -623,8 +637,8 @@ void rp_sand_update_pz(rp_sand *s)
         for (int u = 0; u < 4; u++)
             P[u] = 2.0 * r3 * t.q[u] + s->nu[4 * k + u];
         double Pn = sqrt(norm2(P)), m, z = 0.0;
-        if (s->full)
-            rp_sand_point(gam, Pn, t.c, s->mu1[k], r2, r3, &m, &z);
+        if (s->downhill)
+            rp_sand_point(gam, Pn, t.c, s->mu1[k], s->r2k[k], r3, &m, &z);
         else
             m = fmax(0.0, (Pn - gam) / (2.0 * r3));
         for (int u = 0; u < 4; u++)
@@ -647,8 +661,10 @@ static void update_multipliers(rp_sand *s)
         if (s->full) {
             double p1 = s->h[k] - s->f[k] + s->dt * s->div[k];
             s->lam[k] += 2.0 * th * s->r1 * p1;
-            s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->r2 * (t.c + gam * t.pn + s->zeta[k]));
-            s->mu2[k] += 2.0 * th * s->r2 * t.phi3;
+            if (!s->downhill)
+                continue;
+            s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->r2k[k] * (t.c + gam * t.pn + s->zeta[k]));
+            s->mu2[k] += 2.0 * th * s->r2k[k] * t.phi3;
         }
     }
 }
@@ -671,6 +687,33 @@ static int next_to_wall(const rp_sand *s, size_t k)
             return 1;
     }
     return 0;
+}
+
+/* |grad h| of the pile at sand cell k: per axis the mean of the face
+ * slopes to sand neighbours and to lower bare ones (a cliff at the pile's
+ * edge counts; a bare support rising above the pile, steeper than gamma
+ * by right, does not). */
+static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
+{
+    const rp_grid *gr = &s->d->g;
+    const size_t nb[4] = {k - 1, k + 1, k - (size_t)gr->nx, k + (size_t)gr->nx};
+    double G[2] = {0.0, 0.0};
+    for (int ax = 0; ax < 2; ax++) {
+        double sum = 0.0;
+        int cnt = 0;
+        for (int u = 2 * ax; u < 2 * ax + 2; u++) {
+            if (t->g[u] == 0.0)
+                continue; /* closed, or level */
+            size_t m = nb[u];
+            int sand = s->h[m] - s->d->h0[m] > s->p.sand_threshold_m;
+            if (sand || s->h[m] < s->h[k]) {
+                sum += t->g[u];
+                cnt++;
+            }
+        }
+        G[ax] = cnt ? sum / cnt : 0.0;
+    }
+    return sqrt(G[0] * G[0] + G[1] * G[1]);
 }
 
 static void measure(rp_sand *s, residuals *r)
@@ -701,14 +744,12 @@ static void measure(rp_sand *s, residuals *r)
             p4[u] = t.q[u] - t.p[u];
         s4 += norm2(p4);
         r->below = fmax(r->below, d->h0[k] - s->h[k]);
-        if (s->h[k] - d->h0[k] > thr && !next_to_wall(s, k)) {
-            double Gx = 0.5 * (t.g[0] + t.g[1]), Gy = 0.5 * (t.g[2] + t.g[3]);
-            r->repose = fmax(r->repose, (sqrt(Gx * Gx + Gy * Gy) - gam) / gam);
-        }
+        if (s->h[k] - d->h0[k] > thr && !next_to_wall(s, k))
+            r->repose = fmax(r->repose, (pile_slope(s, k, &t) - gam) / gam);
         if (s->full) {
             r->mass = fmax(r->mass, fabs(s->h[k] - s->f[k] + s->dt * s->div[k]));
             double qn = sqrt(norm2(t.q)), gn = sqrt(norm2(t.g));
-            if (qn > qtiny)
+            if (s->downhill && qn > qtiny)
                 r->downhill = fmax(r->downhill, fmax(0.0, t.c + gam * qn) / (qn * fmax(gn, gam)));
         }
     }

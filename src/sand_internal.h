@@ -16,7 +16,8 @@
 struct rp_sand {
     const rp_domain *d;
     rp_sand_params p;    /* defaults resolved; formulation never AUTO */
-    int full;            /* formulation == FULL */
+    int full;            /* h is a variable: FULL or OBSTACLE */
+    int downhill;        /* (12), (13), zeta, mu1, mu2 present: FULL */
     size_t nc, nfx, nf;
     double area;         /* A = dx dy */
     double omega_area;   /* |Omega|: ACTIVE and OUTLET cells, m^2 */
@@ -36,6 +37,7 @@ struct rp_sand {
 
     /* The step being solved. */
     double dt, r1, r2, r3;
+    double *r2k;         /* cells: r2 scaled by the local slope (sand.c, section 3) */
     double depth_c, flux_c;
     double *f, *w;       /* cells: h_prev + w dt on ACTIVE, h0 on OUTLET; the rate */
     double *h;           /* cells: h on ACTIVE, h0 elsewhere */
