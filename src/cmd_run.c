@@ -349,14 +349,6 @@ int rp_cmd_run(int argc, char **argv)
     }
     for (size_t k = 0; k < job.n_warnings; k++)
         run_log(&o, 1, "warning: %s", job.warnings[k]);
-    if (job.material == RP_MATERIAL_SAND) {
-        run_log(&o, 1, "error: %s: material: sand is not supported yet (the sand solver is a "
-                "separate issue); only water jobs run", job_path);
-        rp_job_free(&job);
-        if (o.log)
-            fclose(o.log);
-        return RP_ERR_JOB;
-    }
 
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -411,9 +403,6 @@ int rp_cmd_validate(int argc, char **argv)
     }
     for (size_t k = 0; k < job.n_warnings; k++)
         fprintf(stderr, "repose validate: warning: %s\n", job.warnings[k]);
-    if (job.material == RP_MATERIAL_SAND)
-        fprintf(stderr, "repose validate: note: material: sand is valid here, but `repose run` "
-                        "does not support it yet\n");
     char *y = rp_job_to_yaml(&job);
     rp_job_free(&job);
     if (!y) {

@@ -22,6 +22,8 @@ const char *const rp_job_material_names[2] = {"water", "sand"};
 const char *const rp_job_boundary_names[2] = {"open", "closed"};
 const char *const rp_job_nodata_names[2] = {"outlet", "wall"};
 const char *const rp_job_method_names[3] = {"auto", "direct", "alg"};
+/* the order of rp_sand_formulation (sand.h) */
+const char *const rp_job_formulation_names[4] = {"auto", "reduced", "full", "obstacle"};
 const char *const rp_job_shape_names[4] = {"uniform", "disk", "ring", "raster"};
 const char *const rp_job_on_no_convergence_names[2] = {"warn", "fail"};
 const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
@@ -218,10 +220,19 @@ static rp_status check_material(const where *w, const rp_job *job, rp_error *err
             return fail_at(w, err, "repose_angle_deg",
                            "repose_angle_deg: %g is not an angle of repose: it must be "
                            "between 0 and 90 degrees (exclusive)", a);
+        if (job->solver.method == RP_METHOD_DIRECT)
+            return fail_at(w, err, "solver.method",
+                           "solver.method: direct is the exact step of water (fill and spill); "
+                           "sand has none: use alg or auto");
     } else if (a != 0.0) {
         return fail_at(w, err, "repose_angle_deg",
                        "repose_angle_deg: %g is given for material water, which has no "
                        "angle of repose (gamma = 0); remove the key or set material: sand", a);
+    } else if (job->solver.formulation != 0) {
+        return fail_at(w, err, "solver.formulation",
+                       "solver.formulation: %s chooses how sand is modelled; water has its own "
+                       "(direct or alg): remove the key or set material: sand",
+                       rp_job_formulation_names[job->solver.formulation]);
     }
     return RP_OK;
 }

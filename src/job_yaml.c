@@ -788,11 +788,11 @@ static rp_status rd_time_key(rd_ctx *r, int key, const yaml_node_t *kn,
 
 enum {
     V_METHOD, V_R1, V_R2, V_R3, V_R4, V_THETA, V_OMEGA, V_TOLERANCE, V_MAX_ITERATIONS,
-    V_ON_NO_CONVERGENCE, N_SOLVER_KEYS
+    V_ON_NO_CONVERGENCE, V_FORMULATION, N_SOLVER_KEYS
 };
 static const char *const solver_keys[N_SOLVER_KEYS] = {
     "method", "r1", "r2", "r3", "r4", "theta", "omega", "tolerance", "max_iterations",
-    "on_no_convergence"
+    "on_no_convergence", "formulation"
 };
 
 /* Penalties must be positive, and theta and omega inside (0, 2), where the
@@ -834,6 +834,10 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
         if ((st = rd_int(r, v, path, &o->max_iterations)) != RP_OK)
             return st;
         return rd_require(r, v, path, o->max_iterations >= 1, "must be >= 1");
+    case V_FORMULATION:
+        if ((st = rd_enum(r, v, path, rp_job_formulation_names, 4, &e)) == RP_OK)
+            o->formulation = e;
+        return st;
     case V_ON_NO_CONVERGENCE:
         if ((st = rd_enum(r, v, path, rp_job_on_no_convergence_names, 2, &e)) == RP_OK)
             o->fail_on_no_convergence = e;

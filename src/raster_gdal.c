@@ -28,6 +28,7 @@
 #include <cpl_string.h>
 #include <cpl_vsi.h>
 #include <gdal.h>
+#include <gdal_utils.h>
 #include <gdalwarper.h>
 #include <ogr_srs_api.h>
 
@@ -885,4 +886,109 @@ void rp_georef_free(rp_georef *ref)
         return;
     free(ref->crs_wkt);
     ref->crs_wkt = NULL;
+}
+
+/* ---- quicklooks ------------------------------------------------------ */
+
+rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, const double *h,
+                                    const double *h0, const uint8_t *valid, double thick_m,
+                                    rp_error *err)
+{
+    rp_status st = RP_OK;
+    gdal_scope sc;
+    int nx = ref->g.nx, ny = ref->g.ny;
+    size_t n = (size_t)nx * (size_t)ny;
+    GDALDatasetH src = NULL, hs = NULL, rgb = NULL, out = NULL;
+    GDALDEMProcessingOptions *o = NULL;
+    float *z = malloc(n * sizeof *z);
+    unsigned char *shade = malloc(n), *band[3] = {malloc(n), malloc(n), malloc(n)};
+    if (!z || !shade || !band[0] || !band[1] || !band[2]) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for the quicklook <%s>", path);
+        goto early;
+    }
+    scope_begin(&sc);
+    GDALDriverH mem = GDALGetDriverByName("MEM"), png = GDALGetDriverByName("PNG");
+    if (!mem || !png) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: GDAL lacks the %s driver", path,
+                     mem ? "PNG" : "MEM");
+        goto done;
+    }
+    /* h in file order (north row first), nodata where the DEM has none */
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
+            z[r] = valid[k] ? (float)h[k] : -9999.0f;
+        }
+    src = GDALCreate(mem, "", nx, ny, 1, GDT_Float32, NULL);
+    if (!src)
+        goto gdal_fail;
+    /* a square pixel of the cell size: hillshade's slope is then true */
+    double gt[6] = {0.0, ref->g.dx, 0.0, ny * ref->g.dy, 0.0, -ref->g.dy};
+    GDALSetGeoTransform(src, gt);
+    GDALRasterBandH b = GDALGetRasterBand(src, 1);
+    GDALSetRasterNoDataValue(b, -9999.0);
+    if (GDALRasterIO(b, GF_Write, 0, 0, nx, ny, z, nx, ny, GDT_Float32, 0, 0) != CE_None)
+        goto gdal_fail;
+    char *args[] = {"-of", "MEM", "-compute_edges", "-multidirectional", NULL};
+    o = GDALDEMProcessingOptionsNew(args, NULL);
+    int usage = 0;
+    hs = o ? GDALDEMProcessing("", src, "hillshade", NULL, o, &usage) : NULL;
+    if (!hs)
+        goto gdal_fail;
+    if (GDALRasterIO(GDALGetRasterBand(hs, 1), GF_Read, 0, 0, nx, ny, shade, nx, ny, GDT_Byte, 0,
+                     0) != CE_None)
+        goto gdal_fail;
+    /* grey relief; sand tinted ochre, deeper with its thickness */
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
+            double s = shade[r] ? shade[r] : 128.0, d = valid[k] ? h[k] - h0[k] : 0.0;
+            double a = thick_m > 0.0 && d > 1e-9 ? 0.35 + 0.65 * fmin(1.0, d / thick_m) : 0.0;
+            const double tint[3] = {1.0, 0.78, 0.35};
+            for (int c = 0; c < 3; c++) {
+                double v = s * (1.0 - a) + s * tint[c] * a * 1.15;
+                band[c][r] = valid[k] ? (unsigned char)fmin(255.0, fmax(0.0, v)) : 255;
+            }
+        }
+    rgb = GDALCreate(mem, "", nx, ny, 3, GDT_Byte, NULL);
+    if (!rgb)
+        goto gdal_fail;
+    for (int c = 0; c < 3; c++)
+        if (GDALRasterIO(GDALGetRasterBand(rgb, c + 1), GF_Write, 0, 0, nx, ny, band[c], nx, ny,
+                         GDT_Byte, 0, 0) != CE_None)
+            goto gdal_fail;
+    out = GDALCreateCopy(png, path, rgb, FALSE, NULL, NULL, NULL);
+    if (!out) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                     scope_why(&sc, "PNG create failed"));
+        remove_partial(png, path);
+        goto done;
+    }
+    GDALClose(out); /* void in GDAL < 3.8: a failure shows in the scope */
+    out = NULL;
+    if (sc.failed) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                     scope_why(&sc, "closing failed"));
+        remove_partial(png, path);
+    }
+    goto done;
+gdal_fail:
+    st = rp_fail(err, RP_ERR_OUTPUT, "cannot render the quicklook <%s>: %s", path,
+                 scope_why(&sc, "GDAL failed"));
+done:
+    if (o)
+        GDALDEMProcessingOptionsFree(o);
+    if (hs)
+        GDALClose(hs);
+    if (rgb)
+        GDALClose(rgb);
+    if (src)
+        GDALClose(src);
+    scope_end();
+early:
+    free(z);
+    free(shade);
+    for (int c = 0; c < 3; c++)
+        free(band[c]);
+    return st;
 }

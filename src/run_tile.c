@@ -28,6 +28,7 @@
 #include "repose/fill.h"
 #include "repose/outdir.h"
 #include "repose/raster.h"
+#include "repose/sand.h"
 #include "repose/series.h"
 #include "repose/sources.h"
 #include "repose/summary.h"
@@ -131,6 +132,7 @@ typedef struct {
     rp_sources src;
     rp_direct *direct;
     rp_alg *alg;
+    rp_sand *sand;
     rp_series *series;
     double *dem_v, *h, *h_prev, *w, *input, *qx, *qy, *depth, *state;
     size_t n_state;
@@ -150,6 +152,7 @@ static void run_state_free(run_state *r, int keep_stage)
     }
     rp_direct_free(r->direct);
     rp_alg_free(r->alg);
+    rp_sand_free(r->sand);
     rp_sources_free(&r->src);
     rp_domain_free(&r->dom);
     rp_georef_free(&r->ref);
@@ -234,13 +237,28 @@ static rp_status write_rasters(run_state *r, const char *method, rp_error *err)
         } else if ((st = write_raster(r, "flux", RP_BAND_FLOAT32, 3, b, nm, 0, method, err)))
             return st;
     }
-    if (job->rasters & RP_RASTER_LAKES) {
+    if ((job->rasters & RP_RASTER_LAKES) && job->material != RP_MATERIAL_SAND) {
         const void *b[1] = {r->labels};
         const char *nm[1] = {"lake label (0 = none)"};
         if ((st = write_raster(r, "lakes", RP_BAND_INT32, 1, b, nm, 0, method, err)))
             return st;
     }
     return RP_OK;
+}
+
+/* quicklook_NNN.png of snapshot NNN (000 is the bare support at t = 0):
+ * shaded relief of h, sand tinted by its thickness against the job's
+ * scale (the largest pile so far, at least 1 mm). */
+static rp_status quicklook(run_state *r, long index, rp_error *err)
+{
+    char name[64], path[4400];
+    snprintf(name, sizeof name, "quicklook_%03ld.png", index);
+    rp_outdir_path(&r->out, name, path, sizeof path);
+    double thick = 1e-3;
+    for (size_t k = 0; k < rp_ncells(&r->dom.g); k++)
+        if (r->dom.type[k] == RP_CELL_ACTIVE)
+            thick = fmax(thick, r->h[k] - r->dom.h0[k]);
+    return rp_raster_write_quicklook(path, &r->ref, r->h, r->dom.h0, r->valid, thick, err);
 }
 
 static int has_nonfinite(const double *v, size_t n, size_t *where)
@@ -314,20 +332,26 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
 
     /* The method.  auto: direct for water, because alg does not yet match
      * the exact step on the spill scenes (README, "Limits"). */
-    if (job->solver.method == RP_METHOD_ALG)
+    const int sand = job->material == RP_MATERIAL_SAND;
+    const double gamma = sand ? tan(job->repose_angle_deg * M_PI / 180.0) : 0.0;
+    if (job->solver.method == RP_METHOD_ALG || sand)
         method = "alg";
+    if (sand && job->solver.method == RP_METHOD_AUTO)
+        snprintf(reason, sizeof reason,
+                 "auto: sand (gamma = %g) has no exact step; alg is the seed's augmented "
+                 "Lagrangian", gamma);
     else if (job->solver.method == RP_METHOD_AUTO)
         snprintf(reason, sizeof reason,
                  "auto: water (gamma = 0) has an exact step, fill and spill; alg does not yet "
                  "match it at spill steps, so auto takes direct");
-    const char *formulation =
-        !strcmp(method, "direct")
-            ? "water: fill and spill (the exact step), no friction variables, no iteration"
-            : "water: q, h, zeta with multipliers lambda, mu1, mu2 and the r4 anti-swirl term; "
-              "no p, no nu, no constraint (14)";
+    char formulation[1024];
+    snprintf(formulation, sizeof formulation, "%s",
+             !strcmp(method, "direct")
+                 ? "water: fill and spill (the exact step), no friction variables, no iteration"
+                 : "water: q, h, zeta with multipliers lambda, mu1, mu2 and the r4 anti-swirl "
+                   "term; no p, no nu, no constraint (14)");
     run_log(o, 0, "DEM <%s> %d x %d cells of %g x %g m (%zu active, %zu outlet, %zu wall)", dem,
             g->nx, g->ny, g->dx, g->dy, r.dom.n_active, r.dom.n_outlet, r.dom.n_wall);
-    run_log(o, 0, "method %s (%s); formulation: %s", method, reason, formulation);
 
     size_t nfx = rp_nfx(g), nfy = rp_nfy(g);
     r.h = malloc(n * sizeof *r.h);
@@ -347,7 +371,47 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         goto fail;
     }
     memcpy(r.h, r.dom.h0, n * sizeof *r.h);
-    if (!strcmp(method, "direct")) {
+    const char *form_name = NULL;
+    size_t n_steep = 0;
+    double max_slope = 0.0;
+    if (sand) {
+        rp_sand_params p = {.gamma = gamma, .r1 = job->solver.r1, .r2 = job->solver.r2,
+                            .r3 = job->solver.r3, .theta = job->solver.theta,
+                            .omega = job->solver.omega, .tolerance = job->solver.tolerance,
+                            .max_iterations = job->solver.max_iterations,
+                            .formulation = (rp_sand_formulation)job->solver.formulation,
+                            .sand_threshold_m = job->lake_threshold_m};
+        if ((st = rp_sand_create(&r.sand, &r.dom, &p, &err)))
+            goto fail;
+        rp_sand_support(r.sand, &n_steep, &max_slope);
+        rp_sand_formulation fu = rp_sand_formulation_used(r.sand);
+        form_name = fu == RP_SAND_REDUCED ? "reduced" : fu == RP_SAND_FULL ? "full" : "obstacle";
+        const char *what =
+            fu == RP_SAND_REDUCED
+                ? "q and p with multiplier nu; h from mass conservation (eq. 8); no zeta, no "
+                  "constraints (11)-(13), (16)"
+            : fu == RP_SAND_FULL
+                ? "q, p, h, zeta with multipliers lambda, mu1, mu2, nu: eqs. (10)-(21)"
+                : "q, p, h with multipliers lambda, nu and h >= h0; without the downhill "
+                  "constraints (12)-(13) and zeta";
+        const char *why =
+            job->solver.formulation != RP_SAND_AUTO ? "asked for in the job"
+            : n_steep ? "auto: part of the support is steeper than gamma"
+                      : "auto: the support is nowhere steeper than gamma";
+        snprintf(formulation, sizeof formulation,
+                 "sand, gamma = %g: %s formulation (%s): %s; support steeper than gamma on %zu "
+                 "of %zu active cells (steepest %.3g)",
+                 gamma, form_name, why, what, n_steep, r.dom.n_active, max_slope);
+        if (fu == RP_SAND_FULL)
+            run_log(o, 1, "note: the full formulation (12)-(13) often stops short of "
+                    "convergence (README, \"Sand\"); formulation: obstacle is the convex "
+                    "alternative");
+        r.n_state = rp_sand_state_size(r.sand);
+        if (!(r.state = malloc(r.n_state * sizeof *r.state))) {
+            st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the solver state");
+            goto fail;
+        }
+    } else if (!strcmp(method, "direct")) {
         if ((st = rp_direct_create(&r.direct, &r.dom, &err)))
             goto fail;
     } else {
@@ -364,6 +428,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             goto fail;
         }
     }
+
+    run_log(o, 0, "method %s (%s); formulation: %s", method, reason, formulation);
 
     /* The provenance text: the resolved job. */
     yaml = rp_job_to_yaml(job);
@@ -384,6 +450,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             goto fail;
         if (r.alg && (st = rp_alg_state_set(r.alg, r.state, &err)))
             goto fail;
+        if (r.sand && (st = rp_sand_state_set(r.sand, r.state, &err)))
+            goto fail;
         if ((st = rp_series_reopen(&r.series, path, &r.ref, cm.step, cm.snapshots, &err)))
             goto fail;
         wall_before = cm.wall_seconds;
@@ -392,7 +460,9 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                                       &err)))
         goto fail;
 
-    /* The time loop. */
+    /* The time loop; for sand, the support's quicklook first (t = 0). */
+    if (sand && !o->resume && (st = quicklook(&r, 0, &err)))
+        goto fail;
     const double area = g->dx * g->dy;
     long nsteps = (long)ceil(job->end_s / job->step_s - 1e-9);
     double t = cm.t_s, stored = 0.0, mass_err = 0.0;
@@ -418,7 +488,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, &err)))
                 goto fail;
         } else {
-            st = rp_alg_step(r.alg, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err);
+            st = r.sand ? rp_sand_step(r.sand, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err)
+                        : rp_alg_step(r.alg, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err);
             if (st == RP_ERR_NUMERIC || rep.nonfinite) {
                 st = rp_fail(&err, RP_ERR_NUMERIC,
                              "step %ld (t = %g s): NaN or Inf at iteration %d; no output written (%s)",
@@ -445,7 +516,11 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         mass_err = cm.volume_in > 0.0 ? (cm.volume_in - stored - cm.volume_out) / cm.volume_in : 0.0;
         if (fabs(mass_err) > cm.mass_error_max_abs)
             cm.mass_error_max_abs = fabs(mass_err);
-        if ((st = lakes_of(&r.dom, r.h, job->lake_threshold_m, r.labels, r.depth, &ls, &err)))
+        if (sand) { /* a pile has no lakes: depth is its thickness */
+            for (size_t c = 0; c < n; c++)
+                r.depth[c] = r.dom.type[c] == RP_CELL_ACTIVE ? r.h[c] - r.dom.h0[c] : 0.0;
+        } else if ((st = lakes_of(&r.dom, r.h, job->lake_threshold_m, r.labels, r.depth, &ls,
+                                  &err)))
             goto fail;
         cm.iterations_total += rep.iterations;
         if (rep.iterations > cm.iterations_max)
@@ -455,6 +530,14 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             run_log(o, o->progress ? -1 : 0, "step %ld/%ld t=%gs in=%.6gm3 stored=%.6gm3 out=%.6gm3 "
                     "mass_error=%.2e lakes=%d (%.3fs)", k, nsteps, t1, cm.volume_in, stored,
                     cm.volume_out, mass_err, ls.count, wall);
+        else if (sand)
+            run_log(o, o->progress ? -1 : 0,
+                    "step %ld/%ld t=%gs iterations=%d inner=%ld criterion=%.3g split=%.3g "
+                    "repose=%.3g mass_residual=%.3gm downhill=%.3g in=%.6gm3 stored=%.6gm3 "
+                    "out=%.6gm3 mass_error=%.2e (%.3fs)",
+                    k, nsteps, t1, rep.iterations, rep.inner_iterations, rep.criterion,
+                    rep.split_residual, rep.repose_residual, rep.mass_residual_m,
+                    rep.uphill_residual, cm.volume_in, stored, cm.volume_out, mass_err, wall);
         else
             run_log(o, o->progress ? -1 : 0,
                     "step %ld/%ld t=%gs iterations=%d inner=%ld criterion=%.3g mass_residual=%.3gm "
@@ -464,18 +547,23 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                     mass_err, ls.count, wall);
         if (!rep.converged) {
             cm.steps_not_converged++;
+            char why[256];
+            if (sand)
+                snprintf(why, sizeof why,
+                         "criterion %.3g, split %.3g, repose %.3g, mass residual %.3g m, "
+                         "downhill %.3g", rep.criterion, rep.split_residual, rep.repose_residual,
+                         rep.mass_residual_m, rep.uphill_residual);
+            else
+                snprintf(why, sizeof why, "criterion %.3g, mass residual %.3g m, uphill %.3g",
+                         rep.criterion, rep.mass_residual_m, rep.uphill_residual);
             if (job->solver.fail_on_no_convergence) {
                 st = rp_fail(&err, RP_ERR_NOCONV,
-                             "step %ld (t = %g s) did not converge in %d iterations (criterion %.3g, "
-                             "mass residual %.3g m, uphill %.3g); on_no_convergence: fail",
-                             k, t1, rep.iterations, rep.criterion, rep.mass_residual_m,
-                             rep.uphill_residual);
+                             "step %ld (t = %g s) did not converge in %d iterations (%s); "
+                             "on_no_convergence: fail", k, t1, rep.iterations, why);
                 goto fail;
             }
-            run_log(o, 1,
-                    "warning: step %ld (t = %g s) did not converge in %d iterations (criterion "
-                    "%.3g, mass residual %.3g m, uphill %.3g)",
-                    k, t1, rep.iterations, rep.criterion, rep.mass_residual_m, rep.uphill_residual);
+            run_log(o, 1, "warning: step %ld (t = %g s) did not converge in %d iterations (%s)",
+                    k, t1, rep.iterations, why);
         }
         rp_step_record rec = {t1, cm.volume_in, stored, cm.volume_out, mass_err, ls.area,
                               ls.count, rep.iterations, rep.criterion, wall};
@@ -488,6 +576,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             if ((st = rp_series_append_fields(r.series, t1, r.f1, r.f2, r.f3, &err)))
                 goto fail;
             cm.snapshots++;
+            if (sand && (st = quicklook(&r, cm.snapshots, &err)))
+                goto fail;
             while (cm.next_out_s <= t1 * (1.0 + 1e-12))
                 cm.next_out_s += job->output_every_s;
         }
@@ -501,6 +591,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             cm.wall_seconds = wall_before + now_s() - t_start;
             if (r.alg)
                 rp_alg_state_get(r.alg, r.state);
+            if (r.sand)
+                rp_sand_state_get(r.sand, r.state);
             rp_status s2 = rp_series_close(r.series, &err);
             r.series = NULL;
             if (s2 == RP_OK)
@@ -554,6 +646,15 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     sm.method = method;
     sm.method_reason = reason;
     sm.formulation = formulation;
+    sm.formulation_name = form_name;
+    sm.steep_cells = (long)n_steep;
+    sm.max_support_slope = max_slope;
+    if (sand)
+        for (size_t c = 0; c < n; c++)
+            if (r.dom.type[c] == RP_CELL_ACTIVE) {
+                sm.pile_volume_m3 += (r.h[c] - r.dom.h0[c]) * area;
+                sm.pile_height_max_m = fmax(sm.pile_height_max_m, r.h[c] - r.dom.h0[c]);
+            }
     sm.exit_status = 0;
     sm.status_message = "";
     sm.nx = g->nx;

@@ -212,7 +212,19 @@ static json_object *summary_json(const rp_job *job, const rp_summary *s, int *po
     PUT_STR(m, "name", s->method);
     PUT_STR(m, "reason", s->method_reason);
     PUT_STR(m, "formulation", s->formulation);
+    if (s->formulation_name) {
+        /* sand: what the model kept, decided from the DEM before the first step */
+        PUT_STR(m, "formulation_name", s->formulation_name);
+        PUT_INT(m, "steep_cells", s->steep_cells);
+        PUT_NUM(m, "max_support_slope", s->max_support_slope);
+    }
     put(root, "method", m, &oom);
+    if (s->formulation_name) {
+        json_object *p = need(json_object_new_object(), &oom);
+        PUT_NUM(p, "volume_m3", s->pile_volume_m3);
+        PUT_NUM(p, "height_max_m", s->pile_height_max_m);
+        put(root, "pile", p, &oom);
+    }
 
     json_object *g = need(json_object_new_object(), &oom);
     PUT_INT(g, "nx", s->nx);

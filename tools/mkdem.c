@@ -15,6 +15,13 @@
  *   demo            a gentle valley with eight pits that fill and spill,
  *                   120 x 80 cells of 10 m
  *   flat-table      a flat table at 0 m, 40 x 40 cells of 0.025 m (sand scenes)
+ *   platform        the paper's Figs. 1, 2, 4, 5 (after their description): a unit
+ *                   square, 60 x 60 cells; a platform tilted 0.1 north (x < 0.45),
+ *                   a 0.1 m step down to a level terrace (0.45 < x < 0.7), then a
+ *                   flank of slope 2 (steeper than gamma = 1) to a floor at 0
+ *   ridge           the paper's Fig. 3, another support: a ridge along y with
+ *                   flanks of slope 1.6 (> gamma = 1) on a floor at 0.05, its
+ *                   crest falling 0.1 to the south; unit square, 60 x 60 cells
  */
 #include <math.h>
 #include <stdio.h>
@@ -74,6 +81,22 @@ static double flat_table(double x, double y, double lx, double ly)
     return 0.0;
 }
 
+static double platform(double x, double y, double lx, double ly)
+{
+    (void)lx; (void)ly;
+    if (x < 0.45)
+        return 0.3 + 0.1 * (y - 0.5);
+    if (x < 0.7)
+        return 0.2;
+    return fmax(0.0, 0.2 - 2.0 * (x - 0.7));
+}
+
+static double ridge(double x, double y, double lx, double ly)
+{
+    (void)lx; (void)ly;
+    return fmax(0.05, 0.45 + 0.1 * (y - 1.0) - 1.6 * fabs(x - 0.5));
+}
+
 typedef struct {
     const char *name;
     height_fn f;
@@ -87,6 +110,8 @@ static const scene scenes[] = {
     {"plane", plane, 40, 20, 10.0},
     {"demo", demo, 120, 80, 10.0},
     {"flat-table", flat_table, 40, 40, 0.025},
+    {"platform", platform, 60, 60, 1.0 / 60.0},
+    {"ridge", ridge, 60, 60, 1.0 / 60.0},
 };
 
 static int make(const scene *s, const char *path, int nx_override)

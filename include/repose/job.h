@@ -48,6 +48,7 @@ typedef struct {
 
 typedef struct {
     rp_method method;      /* default auto */
+    int formulation;       /* sand: rp_sand_formulation (sand.h), default auto */
     double r1, r2, r3, r4; /* dimensionless penalties; see alg.h for the scaling */
     double theta;          /* multiplier step factor */
     double omega;          /* over-relaxation factor of the inner solves */

@@ -84,6 +84,14 @@ double rp_georef_y(const rp_georef *ref, int j);
 /* Cell (i, j) holding map point (x, y); returns 0 when outside the grid. */
 int rp_georef_cell(const rp_georef *ref, double x, double y, int *i, int *j);
 
+/* A PNG quicklook of the surface h (grid order): GDAL's multidirectional
+ * hillshade of h, sand (h - h0 > 0) tinted by its thickness up to thick_m,
+ * white where valid is 0.  RP_ERR_OUTPUT when it cannot be written (a
+ * partial file is removed). */
+rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, const double *h,
+                                    const double *h0, const uint8_t *valid, double thick_m,
+                                    rp_error *err);
+
 /* Does GDAL know driver `name`, and can it write? */
 int rp_raster_driver_ok(const char *name);
 

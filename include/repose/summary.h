@@ -13,6 +13,11 @@ typedef struct {
     const char *method;          /* "direct" or "alg" */
     const char *method_reason;   /* why auto picked it, or "asked for" */
     const char *formulation;     /* what was modelled, e.g. "water: q, h, zeta; no p, nu" */
+    const char *formulation_name; /* sand: "reduced", "full" or "obstacle"; NULL for water */
+    long steep_cells;            /* sand: ACTIVE cells with support steeper than gamma */
+    double max_support_slope;    /* sand: the steepest support slope */
+    double pile_volume_m3;       /* sand: sand on the support at the end */
+    double pile_height_max_m;    /* sand: thickest point of the pile */
     int exit_status;
     const char *status_message;  /* "" on success */
     int nx, ny;
