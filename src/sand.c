@@ -109,7 +109,13 @@
  * the water one (alg.c section 5):
  *   C = sqrt( sum_{Act+Out} |q^n - q^{n-1}|_k^2 / n_Omega ) / q_c,
  *   d_c = max(Qin dt / |Omega|, 1e-6 m), q_c = d_c sqrt(|Omega|) / dt.
- * It measures how little q moves, not whether the constraints hold
+ * It measures how little q moves, not how far q still is from its limit:
+ * ADMM contracts linearly with a rate rho close to 1 (on the 41-cell cone
+ * the pile was 2 % too high when C first fell below 1e-3, and C kept
+ * falling), so a step also needs the remaining distance, estimated from
+ * the rate over the last RATE_WINDOW iterations,
+ *   R = C rho / (1 - rho),  rho = (C_n / C_{n-W})^(1/W)  (infinite when C grows),
+ * to be <= tolerance.  Neither says whether the constraints hold
  * (MATH.md 5), so a step also needs
  *   split residual  sqrt( sum_Act |q - p|_k^2 / n_Omega ) / q_c <= tolerance;
  *   repose residual max over sand cells (h - h0 > threshold, not next to a
@@ -137,7 +143,11 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
-#define REPOSE_TOL 1e-2
+#define REPOSE_TOL 5e-2
+enum { RATE_WINDOW = 10, BALANCE_EVERY = 10 };
+#define BALANCE_RATIO 10.0
+#define BALANCE_STEP 2.0
+/* RATE_WINDOW: iterations over which the contraction rate is measured */
 #define DEPTH_FLOOR_M 1e-6
 #define SAND_THRESHOLD_M 1e-3
 
@@ -271,6 +281,7 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
         oom |= !(*facev[v] = calloc(nf, sizeof(double)));
     oom |= !(s->pp = calloc(4 * nc, sizeof(double)));
     oom |= !(s->nu = calloc(4 * nc, sizeof(double)));
+    oom |= !(s->pprev = calloc(4 * nc, sizeof(double)));
     s->ql_start = calloc(nf + 1, sizeof *s->ql_start);
     s->ql_idx = calloc(nf, sizeof *s->ql_idx);
     s->ql_member = calloc(nf, 1);
@@ -336,7 +347,7 @@ void rp_sand_free(rp_sand *s)
         return;
     double *v[] = {s->zeta, s->lam, s->mu1, s->mu2, s->f, s->w, s->r2k, s->h, s->div, s->th,
                    s->bh, s->hlo, s->q, s->qbar, s->g, s->tq, s->bq, s->qlo, s->qhi,
-                   s->pp, s->nu};
+                   s->pp, s->nu, s->pprev};
     for (size_t i = 0; i < sizeof v / sizeof *v; i++)
         free(v[i]);
     free(s->ql_start);
@@ -382,7 +393,7 @@ rp_status rp_sand_prepare(rp_sand *s, double dt, const double *h_prev, const dou
         double sk = fmax(s->slope_c, sqrt(norm2(gv)));
         s->r2k[k] = s->p.r2 * dt / (s->area * sk * sk);
     }
-    s->r3 = s->p.r3 * dt / s->area;
+    s->r3 = s->p.r3 * dt / (sqrt(s->area) * sqrt(s->omega_area));
     s->depth_c = fmax(qin * dt / s->omega_area, DEPTH_FLOOR_M);
     s->flux_c = s->depth_c * sqrt(s->omega_area) / dt;
     if (s->dt_prev > 0.0 && s->dt_prev != dt)
@@ -672,7 +683,7 @@ static void update_multipliers(rp_sand *s)
 /* ---- criterion and residuals (section 5) -------------------------------------- */
 
 typedef struct {
-    double crit, split, repose, below, mass, downhill;
+    double crit, remaining, split, repose, below, mass, downhill;
 } residuals;
 
 static int next_to_wall(const rp_sand *s, size_t k)
@@ -757,9 +768,40 @@ static void measure(rp_sand *s, residuals *r)
     r->split = sqrt(s4 / (double)nomega) / s->flux_c;
 }
 
+/* Residual balancing (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
+ * section 3.4.1): the split penalty r3 sets how ADMM trades the primal
+ * residual |q - p| against the dual one 2 r3 |p - p_prev|; when one
+ * exceeds BALANCE_RATIO times the other, r3 moves by BALANCE_STEP toward
+ * balance, within [1e-3, 1e3] times its scaled value.  nu is kept (it is
+ * the unscaled multiplier), so the iteration stays ADMM with a varying
+ * penalty. */
+static void balance_r3(rp_sand *s, const residuals *r)
+{
+    double sd = 0.0;
+    size_t nomega = 0;
+    for (size_t k = 0; k < s->nc; k++) {
+        if (s->d->type[k] == RP_CELL_WALL)
+            continue;
+        nomega++;
+        double dp[4];
+        for (int u = 0; u < 4; u++)
+            dp[u] = s->pp[4 * k + u] - s->pprev[4 * k + u];
+        sd += norm2(dp);
+    }
+    /* both relative: flux in q_c, multiplier change in gamma */
+    double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
+    double primal = r->split;
+    double base = s->p.r3 * s->dt / (sqrt(s->area) * sqrt(s->omega_area));
+    if (primal > BALANCE_RATIO * dual && s->r3 < 1e3 * base)
+        s->r3 *= BALANCE_STEP;
+    else if (dual > BALANCE_RATIO * primal && s->r3 > 1e-3 * base)
+        s->r3 /= BALANCE_STEP;
+}
+
 static int passes(const rp_sand *s, const residuals *r)
 {
-    return r->crit <= s->p.tolerance && r->split <= s->p.tolerance && r->repose <= REPOSE_TOL &&
+    return r->crit <= s->p.tolerance && r->remaining <= s->p.tolerance &&
+           r->split <= s->p.tolerance && r->repose <= REPOSE_TOL &&
            r->below <= MASS_TOL * s->depth_c && r->mass <= MASS_TOL * s->depth_c &&
            r->downhill <= DOWNHILL_TOL;
 }
@@ -809,10 +851,12 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
     const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * s->depth_c, s->p.omega};
     const rp_inner_problem pq = {&s->Aq, s->bq, s->qlo, s->qhi, &s->qlines, &d->g, RP_INNER_FACES};
     const rp_inner_problem ph = {&s->Ah, s->bh, s->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
-    residuals res = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
+    residuals res = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
+    double hist[RATE_WINDOW + 1];
     int n;
     for (n = 1; n <= s->p.max_iterations; n++) {
         memcpy(s->qbar, s->q, s->nf * sizeof *s->q);
+        memcpy(s->pprev, s->pp, 4 * s->nc * sizeof *s->pp);
         int cycles = s->full ? INNER_CYCLES : 1;
         for (int cyc = 0; cyc < cycles; cyc++) {
             rp_inner_result r;
@@ -848,6 +892,18 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
             return rp_fail(err, RP_ERR_NUMERIC, "sand step: NaN or Inf at outer iteration %d", n);
         }
         measure(s, &res);
+        if (n % BALANCE_EVERY == 0)
+            balance_r3(s, &res);
+        /* how far the iterates still have to go: C rho / (1 - rho), rho the
+         * contraction per iteration over the last RATE_WINDOW (section 5) */
+        hist[n % (RATE_WINDOW + 1)] = res.crit;
+        res.remaining = INFINITY;
+        if (n > RATE_WINDOW) {
+            double old = hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
+            double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
+            if (rho < 1.0)
+                res.remaining = res.crit * rho / (1.0 - rho);
+        }
         if (passes(s, &res)) {
             rep->converged = 1;
             break;

@@ -28,6 +28,7 @@ struct rp_sand {
     /* Carried from step to step (warm start). */
     double *q;           /* faces, m^2/s */
     double *pp;          /* slots, m^2/s: p of (14) */
+    double *pprev;       /* slots: p of the previous outer iteration */
     double *nu;          /* slots: multiplier of (14) */
     double *zeta;        /* cells: slack of (12), >= 0 (full) */
     double *lam;         /* cells: multiplier of (11), m/s (full) */
