@@ -19,7 +19,7 @@ sources:
     radius_m: 0.15
 time:
   end: 1
-  step: 0.083333333333333333
+  step: 0.16666666666666667
   output_every: 0.33333333333333333
 solver:
   formulation: obstacle

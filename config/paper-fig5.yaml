@@ -20,7 +20,7 @@ sources:
     outer_m: 0.22
 time:
   end: 1
-  step: 0.083333333333333333
+  step: 0.16666666666666667
   output_every: 0.33333333333333333
 solver:
   formulation: obstacle

@@ -21,6 +21,8 @@
 const char *const rp_job_material_names[2] = {"water", "sand"};
 const char *const rp_job_boundary_names[2] = {"open", "closed"};
 const char *const rp_job_nodata_names[2] = {"outlet", "wall"};
+enum { DEFAULT_MAX_ITERATIONS = 300, SAND_MAX_ITERATIONS = 20000 };
+
 const char *const rp_job_method_names[3] = {"auto", "direct", "alg"};
 /* the order of rp_sand_formulation (sand.h) */
 const char *const rp_job_formulation_names[4] = {"auto", "reduced", "full", "obstacle"};
@@ -67,7 +69,7 @@ void rp_job_defaults(rp_job *job)
     job->solver.theta = 1.0;
     job->solver.omega = 1.4;
     job->solver.tolerance = 1e-3;
-    job->solver.max_iterations = 300;
+    job->solver.max_iterations = DEFAULT_MAX_ITERATIONS;
     job->solver.fail_on_no_convergence = 0;
     job->lake_threshold_m = 1e-3;
     job->rasters = RP_RASTER_ALL;
@@ -350,6 +352,12 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
 
     if ((st = check_dems(&w, job, err)) != RP_OK)
         return st;
+    /* Sand's augmented Lagrangian (ADMM, sand.c) contracts slowly: water's
+     * default of 300 outer iterations stops a small disk source far short
+     * of its pile, so sand defaults to SAND_MAX_ITERATIONS. */
+    if (job->material == RP_MATERIAL_SAND && !given(&w, "solver.max_iterations") &&
+        job->solver.max_iterations == DEFAULT_MAX_ITERATIONS)
+        job->solver.max_iterations = SAND_MAX_ITERATIONS;
     if ((st = check_material(&w, job, err)) != RP_OK)
         return st;
     if ((st = check_time(&w, job, err)) != RP_OK)

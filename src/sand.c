@@ -123,6 +123,7 @@
  *     mean slope of the faces to sand neighbours and to lower bare ones (a
  *     cone's apex has one-sided slopes of opposite sign, the mean is the
  *     flank's; a bare support rising above the pile may be steeper);
+ *     REPOSE_TOL says why 0.25;
  *   support residual max (h0 - h)^+ <= MASS_TOL d_c;
  *   full only: mass residual max |phi1| <= MASS_TOL d_c and downhill
  *     residual max over cells with flux above FLUX_TINY d_c dx / dt of
@@ -143,10 +144,23 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
-#define REPOSE_TOL 5e-2
-enum { RATE_WINDOW = 10, BALANCE_EVERY = 10 };
+/* The repose residual is a discretization measure more than an iteration
+ * one: converged piles stand 1 % over gamma on the flank of the 41-cell
+ * cone, 3 % on the creases of a table's roof and 16 % on the diagonal of a
+ * skirt four cells wide.  It rejects gross failures (a column standing in
+ * its source cell), not those. */
+#define REPOSE_TOL 0.25
+/* BALANCE_UNTIL: r3 is frozen after that many iterations; ADMM converges
+ * only with an eventually fixed penalty, and balancing all along made the
+ * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
+enum { RATE_WINDOW = 10, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
 #define BALANCE_RATIO 10.0
+#define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
 #define BALANCE_STEP 2.0
+/* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
+ * leaves the q step an ill-conditioned grad-div problem that a fixed number
+ * of sweeps no longer solves, and inexact ADMM stalls */
+#define BALANCE_RANGE 8.0
 /* RATE_WINDOW: iterations over which the contraction rate is measured */
 #define DEPTH_FLOOR_M 1e-6
 #define SAND_THRESHOLD_M 1e-3
@@ -772,7 +786,7 @@ static void measure(rp_sand *s, residuals *r)
  * section 3.4.1): the split penalty r3 sets how ADMM trades the primal
  * residual |q - p| against the dual one 2 r3 |p - p_prev|; when one
  * exceeds BALANCE_RATIO times the other, r3 moves by BALANCE_STEP toward
- * balance, within [1e-3, 1e3] times its scaled value.  nu is kept (it is
+ * balance, within BALANCE_RANGE of its scaled value.  nu is kept (it is
  * the unscaled multiplier), so the iteration stays ADMM with a varying
  * penalty. */
 static void balance_r3(rp_sand *s, const residuals *r)
@@ -792,9 +806,9 @@ static void balance_r3(rp_sand *s, const residuals *r)
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
     double primal = r->split;
     double base = s->p.r3 * s->dt / (sqrt(s->area) * sqrt(s->omega_area));
-    if (primal > BALANCE_RATIO * dual && s->r3 < 1e3 * base)
+    if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base)
         s->r3 *= BALANCE_STEP;
-    else if (dual > BALANCE_RATIO * primal && s->r3 > 1e-3 * base)
+    else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE)
         s->r3 /= BALANCE_STEP;
 }
 
@@ -892,7 +906,7 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
             return rp_fail(err, RP_ERR_NUMERIC, "sand step: NaN or Inf at outer iteration %d", n);
         }
         measure(s, &res);
-        if (n % BALANCE_EVERY == 0)
+        if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
             balance_r3(s, &res);
         /* how far the iterates still have to go: C rho / (1 - rho), rho the
          * contraction per iteration over the last RATE_WINDOW (section 5) */
@@ -904,6 +918,9 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
             if (rho < 1.0)
                 res.remaining = res.crit * rho / (1.0 - rho);
         }
+        /* iterates that have stopped moving (round-off) have no rate */
+        if (res.crit <= STILL * s->p.tolerance)
+            res.remaining = res.crit;
         if (passes(s, &res)) {
             rep->converged = 1;
             break;

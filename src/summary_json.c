@@ -14,6 +14,8 @@
  */
 #include "repose/summary.h"
 
+#include "job_internal.h"
+
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -156,6 +158,7 @@ static json_object *job_json(const rp_job *job, int *poom)
     const rp_solver_opts *so = &job->solver;
     json_object *sv = need(json_object_new_object(), &oom);
     PUT_STR(sv, "method", rp_method_name(so->method));
+    PUT_STR(sv, "formulation", rp_job_formulation_names[so->formulation]);
     PUT_NUM(sv, "r1", so->r1);
     PUT_NUM(sv, "r2", so->r2);
     PUT_NUM(sv, "r3", so->r3);

@@ -62,7 +62,7 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope);
  *   split residual RMS |q - p| / q_c <= tolerance,
  *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_c (full),
  *   downhill residual of (12) <= 1e-2 (full),
- *   repose residual (|grad h| - gamma)/gamma on sand cells <= 5e-2,
+ *   repose residual (|grad h| - gamma)/gamma on sand cells <= 0.25,
  *   support residual max (h0 - h)^+ <= 1e-4 d_c (reduced: h >= h0 is not
  *     imposed there, it must come out);
  * else the step stops at max_iterations with converged = 0. */

@@ -48,10 +48,35 @@ expect "wrong type" 3 "lake_threshold_m" "$R" run "$T/badtype.yaml"
 job nodem "time: {end: 1h}"
 expect "missing dem" 3 "dem" "$R" validate "$T/nodem.yaml"
 
-job sand "$base
+job sanddirect "$base
 material: sand
-repose_angle_deg: 33"
-expect "sand refused until it lands" 3 "sand is not supported yet" "$R" run "$T/sand.yaml"
+repose_angle_deg: 33
+solver: {method: direct}"
+expect "sand has no direct method" 3 "sanddirect.yaml:9:" "$R" run "$T/sanddirect.yaml"
+
+job sandnoangle "$base
+material: sand"
+expect "sand without an angle" 3 "repose_angle_deg" "$R" validate "$T/sandnoangle.yaml"
+
+job waterform "$base
+solver: {formulation: full}"
+expect "formulation is for sand" 3 "solver.formulation" "$R" validate "$T/waterform.yaml"
+
+job badform "$base
+material: sand
+repose_angle_deg: 33
+solver: {formulation: fast}"
+expect "unknown formulation" 3 "badform.yaml:9:" "$R" validate "$T/badform.yaml"
+
+# the bowl (slope up to 0.1 per cell of 10 m... steeper than tan 1 deg) with
+# formulation: reduced is refused before any output is written
+job sandreduced "$base
+material: sand
+repose_angle_deg: 1
+solver: {formulation: reduced}
+output: {dir: out-reduced}"
+expect "reduced needs a gentle support" 3 "reduced formulation needs" "$R" run "$T/sandreduced.yaml"
+[ -e "$T/out-reduced/summary.json" ] && { echo "FAIL summary.json after a refused run"; fails=$((fails + 1)); }
 
 job missing "dem: nowhere.tif
 time: {end: 1h}"

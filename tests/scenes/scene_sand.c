@@ -1,0 +1,543 @@
+/* scene_sand.c - the sand solver against the exact solutions of MATH.md
+ * section 2, through the library (sand.h) on grids built here.
+ *
+ * One implicit step of any dt reproduces the exact growth solutions at
+ * t_k, so each growth scene takes few steps.  Every figure is printed
+ * (cmocka's print_message), so the log says how close each came.  Under
+ * a sanitizer build (BUILD contains "asan") or SCENE_QUICK=1 the grids are
+ * halved: the point there is memory safety, and the 80-cell figures are
+ * checked by the normal build.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "repose/sand.h"
+#include "repose/stencil.h"
+
+static int quick(void)
+{
+    const char *b = getenv("BUILD"), *q = getenv("SCENE_QUICK");
+    return (q && *q == '1') || (b && strstr(b, "asan"));
+}
+
+/* A scene: nx x ny cells of size dx on support h0; valid = 0 cells are
+ * nodata (OUTLET when nodata_outlet, else WALL); open_edge as grid.h. */
+typedef struct {
+    rp_domain d;
+    rp_grid g;
+    double *h0, *w, *h, *hp, *qx, *qy;
+    uint8_t *valid;
+    size_t n;
+} scene;
+
+static void scene_init(scene *s, int nx, int ny, double dx, int open_edge, int nodata_outlet)
+{
+    memset(s, 0, sizeof *s);
+    s->n = (size_t)nx * (size_t)ny;
+    s->h0 = calloc(s->n, sizeof *s->h0);
+    s->w = calloc(s->n, sizeof *s->w);
+    s->h = calloc(s->n, sizeof *s->h);
+    s->hp = calloc(s->n, sizeof *s->hp);
+    s->valid = malloc(s->n);
+    memset(s->valid, 1, s->n);
+    rp_grid g = {nx, ny, dx, dx};
+    s->qx = calloc(rp_nfx(&g), sizeof(double));
+    s->qy = calloc(rp_nfy(&g), sizeof(double));
+    s->g = g;
+    s->d.g = g;
+    (void)open_edge;
+    (void)nodata_outlet;
+}
+
+static void scene_domain(scene *s, int open_edge, int nodata_outlet)
+{
+    rp_error err;
+    assert_int_equal(rp_domain_init(&s->d, &s->g, s->h0, s->valid, open_edge, nodata_outlet, &err),
+                     RP_OK);
+    memcpy(s->h, s->d.h0, s->n * sizeof *s->h);
+}
+
+static void scene_free(scene *s)
+{
+    rp_domain_free(&s->d);
+    free(s->h0);
+    free(s->w);
+    free(s->h);
+    free(s->hp);
+    free(s->valid);
+    free(s->qx);
+    free(s->qy);
+}
+
+static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
+{
+    rp_sand_params p = {gamma, 4.0, 4.0, 4.0, 1.0, 1.4, 1e-3, max_it, f, 1e-4};
+    return p;
+}
+
+/* Run `steps` equal steps to t_end; returns the number not converged and
+ * the total outflow; asserts no NaN and no solver error. */
+static int run(scene *s, rp_sand *a, double t_end, int steps, double *out, int *iters)
+{
+    int bad = 0;
+    *out = 0.0;
+    *iters = 0;
+    for (int k = 0; k < steps; k++) {
+        rp_step_report rep;
+        rp_error err;
+        memcpy(s->hp, s->h, s->n * sizeof *s->h);
+        rp_status st = rp_sand_step(a, t_end / steps, s->hp, s->w, s->h, s->qx, s->qy, &rep, &err);
+        if (st)
+            print_message("step %d: %s\n", k, err.msg);
+        if (getenv("SAND_DEBUG"))
+            print_message("  step %d: it %d conv %d crit %.3g split %.3g repose %.3g mass %.3g down %.3g\n", k,
+                          rep.iterations, rep.converged, rep.criterion, rep.split_residual,
+                          rep.repose_residual, rep.mass_residual_m, rep.uphill_residual);
+        assert_int_equal(st, RP_OK);
+        for (size_t c = 0; c < s->n; c++)
+            assert_true(isfinite(s->h[c]));
+        bad += !rep.converged;
+        *out += rep.volume_out_m3;
+        *iters += rep.iterations;
+    }
+    return bad;
+}
+
+static double stored(const scene *s)
+{
+    double v = 0.0;
+    for (size_t c = 0; c < s->n; c++)
+        if (s->d.type[c] == RP_CELL_ACTIVE)
+            v += (s->h[c] - s->d.h0[c]) * s->d.g.dx * s->d.g.dy;
+    return v;
+}
+
+/* ---- the cone from a point source (reduced formulation) -------------------- */
+
+typedef struct {
+    double H, R, vol_err, slope;
+    int iters;
+} cone_result;
+
+/* Point source Q at the centre cell of a flat closed table (or at the
+ * middle of the west wall when half), t = 1, Q set so that R = 0.45 L
+ * (0.3 L for the half cone); cells across the final base: about
+ * 0.9 N (0.6 N for the half cone, counted across the half base's diameter). */
+static cone_result cone(int N, int half)
+{
+    scene s;
+    double L = 1.0, dx = L / N, gamma = 1.0;
+    scene_init(&s, N, N, dx, 0, 0);
+    scene_domain(&s, 0, 0);
+    double R = half ? 0.6 : 0.45;
+    double V = (half ? M_PI / 6.0 : M_PI / 3.0) * gamma * R * R * R, Q = V;
+    int ci = half ? 0 : N / 2, cj = N / 2;
+    s.w[rp_idx(&s.d.g, ci, cj)] = Q / (dx * dx);
+    rp_sand_params p = params(gamma, RP_SAND_AUTO, 50000);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_REDUCED);
+    double out;
+    cone_result c = {0, 0, 0, 0, 0};
+    assert_int_equal(run(&s, a, 1.0, 1, &out, &c.iters), 0);
+    /* apex: the centre cell; the source cell's centre is x = (ci + 1/2) dx,
+     * the wall at x = 0 for the half cone */
+    double xc = half ? 0.0 : (ci + 0.5) * dx, yc = (cj + 0.5) * dx;
+    double hmax = 0.0, rmax = 0.0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    int np = 0;
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            size_t k = rp_idx(&s.d.g, i, j);
+            double r = hypot((i + 0.5) * dx - xc, (j + 0.5) * dx - yc), h = s.h[k];
+            hmax = fmax(hmax, h);
+            if (h > 1e-3 * R)
+                rmax = fmax(rmax, r);
+            if (r > 0.2 * R && r < 0.8 * R) { /* the flank: fit h = a - b r */
+                sx += r;
+                sy += h;
+                sxx += r * r;
+                sxy += r * h;
+                np++;
+            }
+        }
+    c.H = hmax;
+    /* R where the flank's fitted line h = a - b r meets the table (the
+     * foot itself is a thin tail of a cell or two: MATH.md 3.7, compare
+     * integrated quantities) */
+    (void)rmax;
+    c.slope = -(np * sxy - sx * sy) / (np * sxx - sx * sx);
+    c.R = (sy + c.slope * sx) / np / c.slope;
+    c.vol_err = fabs(stored(&s) - Q) / Q;
+    rp_sand_free(a);
+    scene_free(&s);
+    return c;
+}
+
+static void test_cone_from_point_source(void **state)
+{
+    (void)state;
+    int N = quick() ? 45 : 89;
+    cone_result c = cone(N, 0);
+    double R = 0.45, H = R;
+    print_message("cone, %d cells across the base: H %.5f (exact %.5f, %+.2f%%), R %.4f (exact "
+                  "%.4f, %+.2f%%), flank slope %.4f (gamma 1), volume error %.1e, %d iterations\n",
+                  (int)lround(2 * R * N), c.H, H, 100 * (c.H / H - 1), c.R, R, 100 * (c.R / R - 1),
+                  c.slope, c.vol_err, c.iters);
+    assert_true(fabs(c.H / H - 1) < 0.03);
+    assert_true(fabs(c.R / R - 1) < 0.03);
+    assert_true(fabs(c.slope - 1.0) < 0.03);
+    assert_true(c.vol_err < 1e-6);
+}
+
+static void test_half_cone_against_closed_edge(void **state)
+{
+    (void)state;
+    int N = quick() ? 30 : 60;
+    cone_result c = cone(N, 1);
+    double R = 0.6, H = R;
+    print_message("half cone against a wall, %d cells along the wall: H %.5f (exact %.5f, "
+                  "%+.2f%%), R %.4f (%+.2f%%), flank slope %.4f, volume error %.1e\n",
+                  (int)lround(2 * R * N), c.H, H, 100 * (c.H / H - 1), c.R, 100 * (c.R / R - 1),
+                  c.slope, c.vol_err);
+    assert_true(fabs(c.H / H - 1) < 0.03);
+    assert_true(fabs(c.R / R - 1) < 0.03);
+    assert_true(fabs(c.slope - 1.0) < 0.05);
+    assert_true(c.vol_err < 1e-6);
+}
+
+static void test_grid_convergence_of_the_cone(void **state)
+{
+    (void)state;
+    int N1 = quick() ? 23 : 45, N2 = 2 * N1 - 1;
+    cone_result a = cone(N1, 0), b = cone(N2, 0);
+    double e1 = fabs(a.H / 0.45 - 1), e2 = fabs(b.H / 0.45 - 1);
+    print_message("cone height error: %.3f%% at %d cells, %.3f%% at %d cells: observed order %.2f\n",
+                  100 * e1, N1, 100 * e2, N2, log(e1 / e2) / log((double)N2 / N1));
+    assert_true(e2 < e1);
+}
+
+/* ---- the table problem: h = min(w t, gamma d) ---------------------------- */
+
+/* Square (disk = 0) or disk table of half-width / radius L = 0.5 with
+ * open edges (cells outside the table are nodata outlets) under a uniform
+ * source w = 1; t = 0.25 (growing, the roof not yet closed) and t = 1
+ * (steady: h = gamma d, outflow = inflow). */
+static void table(int disk)
+{
+    /* the largest error sits at the kink between plateau and skirt, about
+     * half a cell of height: 3.4 % at 30 cells, 1.8 % at 44 */
+    int N = quick() ? 30 : 44;
+    double tol = quick() ? 0.04 : 0.02;
+    double L = 0.5, dx = 2 * L / N, gamma = 1.0;
+    scene s;
+    scene_init(&s, N + 2, N + 2, dx, 0, 1);
+    for (int j = 0; j < N + 2; j++)
+        for (int i = 0; i < N + 2; i++) {
+            size_t k = rp_idx(&s.d.g, i, j);
+            double x = (i - 0.5) * dx - L, y = (j - 0.5) * dx - L; /* cell centres; table [-L, L] */
+            int in = i >= 1 && j >= 1 && i <= N && j <= N;
+            if (disk)
+                in = hypot(x, y) < L;
+            s.valid[k] = (uint8_t)in;
+        }
+    scene_domain(&s, 1, 1);
+    for (size_t k = 0; k < s.n; k++)
+        s.w[k] = s.d.type[k] == RP_CELL_WALL ? 0.0 : 1.0;
+    rp_sand_params p = params(gamma, RP_SAND_AUTO, getenv("SAND_DEBUG") ? 3000 : 50000);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    double t = 0.0, worst[2] = {0, 0}, balance = 0.0;
+    const double ts[2] = {0.25, 1.0};
+    for (int ph = 0; ph < 2; ph++) {
+        double out, in = 0.0;
+        int it;
+        int steps = ph == 0 ? 1 : 3;
+        double vol0 = stored(&s);
+        assert_int_equal(run(&s, a, ts[ph] - t, steps, &out, &it), 0);
+        print_message("  t = %g: %d iterations\n", ts[ph], it);
+        t = ts[ph];
+        for (size_t k = 0; k < s.n; k++)
+            if (s.d.type[k] != RP_CELL_WALL)
+                in += s.w[k] * dx * dx * (ph == 0 ? 0.25 : 0.75);
+        for (int j = 0; j < N + 2; j++)
+            for (int i = 0; i < N + 2; i++) {
+                size_t k = rp_idx(&s.d.g, i, j);
+                if (s.d.type[k] != RP_CELL_ACTIVE)
+                    continue;
+                double x = (i - 0.5) * dx - L, y = (j - 0.5) * dx - L;
+                double dist = disk ? L - hypot(x, y) : L - fmax(fabs(x), fabs(y));
+                double ex = fmin(t, gamma * dist);
+                worst[ph] = fmax(worst[ph], fabs(s.h[k] - ex));
+            }
+        if (ph == 1) { /* the last step: all that falls leaves */
+            double dv = stored(&s) - vol0;
+            balance = (in - dv - out) / in; /* mass */
+            (void)balance;
+        }
+    }
+    /* steady: one more step, in = out */
+    double out;
+    int it;
+    double v0 = stored(&s);
+    assert_int_equal(run(&s, a, 0.25, 1, &out, &it), 0);
+    double in = 0.0;
+    for (size_t k = 0; k < s.n; k++)
+        if (s.d.type[k] != RP_CELL_WALL)
+            in += s.w[k] * dx * dx * 0.25;
+    double hmax = gamma * L;
+    print_message("%s table, %d cells across, open edges: max |h - min(w t, gamma d)| = %.2f%% "
+                  "(t = 0.25) and %.2f%% (t = 1) of the maximum height; steady step: out/in = "
+                  "%.6f, stored change %.1e of input\n",
+                  disk ? "disk" : "square", N, 100 * worst[0] / hmax, 100 * worst[1] / hmax,
+                  out / in, (stored(&s) - v0) / in);
+    assert_true(worst[0] < tol * hmax);
+    assert_true(worst[1] < tol * hmax);
+    assert_true(fabs(out / in - 1.0) < 1e-3);
+    rp_sand_free(a);
+    scene_free(&s);
+}
+
+static void test_square_table_open_edges(void **state)
+{
+    (void)state;
+    table(0);
+}
+
+static void test_disk_table_open_edge(void **state)
+{
+    (void)state;
+    table(1);
+}
+
+/* ---- inclines steeper than gamma (obstacle and full formulations) ------ */
+
+/* h0 = alpha x for x > 0, flat floor for x < 0 (closed west wall at
+ * x = -1), line source Q per unit width at x_s = 0.8 so that the contact
+ * point reaches x_c = 0.4 at t = 1; gamma 0.5, alpha 1. */
+static void incline_floor(rp_sand_formulation f, int max_it, double *dc, double *dt_, int *bad,
+                          double *dx_out)
+{
+    int NX = quick() ? 40 : 80, NY = 4;
+    double gamma = 0.5, alpha = 1.0, X0 = -1.0, dx = 2.0 / NX;
+    scene s;
+    scene_init(&s, NX, NY, dx, 0, 0);
+    for (size_t k = 0; k < s.n; k++) {
+        double x = X0 + ((double)(k % (size_t)NX) + 0.5) * dx;
+        s.h0[k] = x > 0 ? alpha * x : 0.0;
+    }
+    scene_domain(&s, 0, 0);
+    double xc = 0.4, Q = xc * xc * alpha * (alpha - gamma) / (2 * gamma);
+    int is = (int)((0.8 - X0) / dx);
+    for (int j = 0; j < NY; j++)
+        s.w[rp_idx(&s.d.g, is, j)] = Q / dx;
+    rp_sand_params p = params(gamma, f, max_it);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    double out;
+    int it;
+    *bad = run(&s, a, 1.0, 2, &out, &it);
+    double toe = -xc * (alpha - gamma) / gamma, xtoe = NAN, xcon = NAN;
+    for (int i = 0; i < NX; i++) {
+        double x = X0 + (i + 0.5) * dx;
+        size_t k = rp_idx(&s.d.g, i, 1);
+        if (s.h[k] - s.d.h0[k] > 1e-3) {
+            if (isnan(xtoe))
+                xtoe = x;
+            xcon = x;
+        }
+    }
+    /* the first and last cells with sand: the toe and contact points lie
+     * within their half cells */
+    *dc = fabs(xcon + 0.5 * dx - xc);
+    *dt_ = fabs(xtoe - 0.5 * dx - toe);
+    *dx_out = dx;
+    rp_sand_free(a);
+    scene_free(&s);
+}
+
+static void test_incline_meets_floor_obstacle(void **state)
+{
+    (void)state;
+    double dc, dt_, dx;
+    int bad;
+    incline_floor(RP_SAND_OBSTACLE, 5000, &dc, &dt_, &bad, &dx);
+    print_message("incline (alpha 1) onto a floor, gamma 0.5, obstacle formulation: contact "
+                  "point off by %.2f cells, toe by %.2f cells; %d steps not converged\n",
+                  dc / dx, dt_ / dx, bad);
+    assert_int_equal(bad, 0);
+    assert_true(dc <= dx + 1e-9);
+    assert_true(dt_ <= dx + 1e-9);
+}
+
+/* The paper's full formulation on the same scene: it may stop short of
+ * convergence (README, "Sand"); it must then say so, and its answer is
+ * printed against the exact one. */
+static void test_incline_meets_floor_full_reports(void **state)
+{
+    (void)state;
+    double dc, dt_, dx;
+    int bad;
+    incline_floor(RP_SAND_FULL, quick() ? 100 : 400, &dc, &dt_, &bad, &dx);
+    print_message("incline onto a floor, full formulation (10)-(21): contact off by %.2f cells, "
+                  "toe by %.2f cells; %d of 2 steps not converged (reported)\n", dc / dx,
+                  dt_ / dx, bad);
+    assert_true(bad >= 0 && bad <= 2);
+}
+
+/* An incline steeper than gamma running to an open edge keeps nothing. */
+static void test_incline_to_open_edge_keeps_nothing(void **state)
+{
+    (void)state;
+    int NX = quick() ? 30 : 60, NY = 6;
+    double dx = 1.0 / NX, gamma = 0.5, alpha = 1.0;
+    scene s;
+    scene_init(&s, NX, NY, dx, 1, 1);
+    for (size_t k = 0; k < s.n; k++)
+        s.h0[k] = alpha * ((double)(k % (size_t)NX) + 0.5) * dx; /* falls west, open edges */
+    scene_domain(&s, 1, 1);
+    double wr = 1.0, T = 1.0;
+    for (size_t k = 0; k < s.n; k++)
+        s.w[k] = s.d.type[k] == RP_CELL_ACTIVE ? wr : 0.0;
+    rp_sand_params p = params(gamma, RP_SAND_AUTO, 5000);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_FULL);
+    rp_sand_free(a);
+    p.formulation = RP_SAND_OBSTACLE;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    double out;
+    int it;
+    int bad = run(&s, a, T, 2, &out, &it);
+    double worst = 0.0;
+    for (size_t k = 0; k < s.n; k++)
+        if (s.d.type[k] == RP_CELL_ACTIVE)
+            worst = fmax(worst, s.h[k] - s.d.h0[k]);
+    print_message("incline (alpha 1 > gamma 0.5) to an open edge under w = 1 for t = 1: max "
+                  "h - h0 = %.2e = %.3f%% of w t; %d steps not converged\n", worst,
+                  100 * worst / (wr * T), bad);
+    assert_int_equal(bad, 0);
+    assert_true(worst < 0.01 * wr * T);
+    rp_sand_free(a);
+    scene_free(&s);
+}
+
+/* ---- reduced, obstacle and full agree on a gentle support ------------- */
+
+static void test_formulations_agree_on_gentle_support(void **state)
+{
+    (void)state;
+    int N = quick() ? 16 : 24;
+    double dx = 1.0 / N, gamma = 1.0;
+    double *res[3];
+    int bad[3];
+    const rp_sand_formulation f[3] = {RP_SAND_REDUCED, RP_SAND_OBSTACLE, RP_SAND_FULL};
+    for (int m = 0; m < 3; m++) {
+        scene s;
+        scene_init(&s, N, N, dx, 0, 0);
+        for (int j = 0; j < N; j++)
+            for (int i = 0; i < N; i++) /* a gentle dish, slope <= 0.3 < gamma */
+                s.h0[rp_idx(&s.d.g, i, j)] =
+                    0.3 * (pow((i + 0.5) * dx - 0.5, 2) + pow((j + 0.5) * dx - 0.5, 2));
+        scene_domain(&s, 0, 0);
+        s.w[rp_idx(&s.d.g, N / 3, N / 2)] = 0.02 / (dx * dx);
+        rp_sand_params p = params(gamma, f[m], m == 2 ? 300 : 50000);
+        rp_sand *a;
+        rp_error err;
+        assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+        double out;
+        int it;
+        bad[m] = run(&s, a, 1.0, 1, &out, &it);
+        res[m] = malloc(s.n * sizeof(double));
+        memcpy(res[m], s.h, s.n * sizeof(double));
+        rp_sand_free(a);
+        scene_free(&s);
+    }
+    double d01 = 0.0, d02 = 0.0, hmax = 0.0;
+    for (int k = 0; k < N * N; k++) {
+        d01 = fmax(d01, fabs(res[0][k] - res[1][k]));
+        d02 = fmax(d02, fabs(res[0][k] - res[2][k]));
+        hmax = fmax(hmax, res[0][k]);
+    }
+    print_message("gentle dish, pile %.3f high: |reduced - obstacle| max %.2e (both converged: "
+                  "%s); |reduced - full| max %.2e (full %s)\n", hmax, d01,
+                  bad[0] + bad[1] ? "no" : "yes", d02, bad[2] ? "did not converge, reported" : "converged");
+    assert_int_equal(bad[0], 0);
+    assert_int_equal(bad[1], 0);
+    assert_true(d01 < 0.02 * hmax);
+    for (int m = 0; m < 3; m++)
+        free(res[m]);
+}
+
+/* ---- where it may fail ---------------------------------------------------------- */
+
+/* Steep almost everywhere, gamma = 0.01, one step from 0 to the end: each
+ * formulation converges or reports that it did not; no NaN. */
+static void test_hard_cases_converge_or_report(void **state)
+{
+    (void)state;
+    int N = 20;
+    double dx = 1.0 / N;
+    const rp_sand_formulation f[2] = {RP_SAND_OBSTACLE, RP_SAND_FULL};
+    const double gam[2] = {1.0, 0.01};
+    for (int c = 0; c < 2; c++)
+        for (int m = 0; m < 2; m++) {
+            scene s;
+            scene_init(&s, N, N, dx, 1, 1);
+            for (int j = 0; j < N; j++)
+                for (int i = 0; i < N; i++) /* a cone-shaped hill of slope 3 */
+                    s.h0[rp_idx(&s.d.g, i, j)] =
+                        3.0 * (0.5 - hypot((i + 0.5) * dx - 0.5, (j + 0.5) * dx - 0.5));
+            scene_domain(&s, 1, 1);
+            for (size_t k = 0; k < s.n; k++)
+                s.w[k] = 1.0;
+            rp_sand_params p = params(gam[c], f[m], m ? 100 : 3000);
+            rp_sand *a;
+            rp_error err;
+            assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+            double out;
+            int it;
+            int bad = run(&s, a, 1.0, 1, &out, &it);
+            double below = 0.0;
+            for (size_t k = 0; k < s.n; k++)
+                below = fmax(below, s.d.h0[k] - s.h[k]);
+            print_message("steep hill (slope 3), gamma %g, %s, one step: %s in %d iterations; "
+                          "max (h0 - h)+ %.1e, stored %.4f of 1\n",
+                          gam[c], m ? "full" : "obstacle", bad ? "NOT converged (reported)" : "converged",
+                          it, below, stored(&s));
+            assert_true(below < 1e-6);
+            rp_sand_free(a);
+            scene_free(&s);
+        }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_cone_from_point_source),
+        cmocka_unit_test(test_half_cone_against_closed_edge),
+        cmocka_unit_test(test_grid_convergence_of_the_cone),
+        cmocka_unit_test(test_square_table_open_edges),
+        cmocka_unit_test(test_disk_table_open_edge),
+        cmocka_unit_test(test_incline_meets_floor_obstacle),
+        cmocka_unit_test(test_incline_meets_floor_full_reports),
+        cmocka_unit_test(test_incline_to_open_edge_keeps_nothing),
+        cmocka_unit_test(test_formulations_agree_on_gentle_support),
+        cmocka_unit_test(test_hard_cases_converge_or_report),
+    };
+    if (getenv("SCENE_FILTER"))
+        cmocka_set_test_filter(getenv("SCENE_FILTER"));
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

@@ -1,0 +1,99 @@
+#!/bin/sh
+# test_sand_run.sh - `repose run` with material: sand, end to end: the
+# formulation chosen from the DEM (reduced on a flat table, full on a
+# support steeper than gamma) and reported in the log and summary.json; the
+# outputs (depth = pile thickness, no lakes.tif, a PNG quicklook per
+# snapshot plus the bare support); mass balance; non-convergence of the
+# full formulation reported (a warning, or exit 4 with on_no_convergence: fail).
+set -u
+BUILD=${BUILD:-build}
+VG=
+if [ "${VALGRIND:-0}" = 1 ] && command -v valgrind >/dev/null 2>&1; then
+    VG="valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite"
+fi
+rp() { $VG "$BUILD/repose" "$@"; }
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+fail=0
+bad() { echo "FAIL: $*"; fail=1; }
+"$BUILD/mkdem" flat-table "$T/table.tif" 16 || exit 1
+"$BUILD/mkdem" platform "$T/platform.tif" 24 || exit 1
+
+# A disk source on a flat table with open edges: reduced.
+cat >"$T/table.yaml" <<'Y'
+dem: table.tif
+material: sand
+repose_angle_deg: 30
+sources:
+  - {shape: disk, center: [0.2, 0.2], radius_m: 0.1, rate_m_per_s: 0.05}
+time: {end: 2, step: 1}
+output: {dir: out-table}
+Y
+rp run "$T/table.yaml" 2>"$T/table.log" || bad "table run exit $?"
+grep -q "reduced formulation (auto: the support is nowhere steeper than gamma)" "$T/table.log" \
+    || bad "the log does not say reduced"
+O="$T/out-table"
+json() { # FILE PYTHON-EXPRESSION-ON-s: true or fail
+    python3 -c "import json,sys; s=json.load(open(sys.argv[1])); sys.exit(0 if ($2) else 1)" "$1"
+}
+json "$O/summary.json" 's["method"]["formulation_name"] == "reduced"' || bad "summary.json formulation_name"
+json "$O/summary.json" 's["steps_not_converged"] == 0 if "steps_not_converged" in s else s["iterations"]["steps_not_converged"] == 0' \
+    || bad "table steps did not converge"
+for f in depth.tif surface.tif flux.tif series.h5 quicklook_000.png quicklook_001.png quicklook_002.png; do
+    [ -s "$O/$f" ] || bad "missing $f"
+done
+[ -e "$O/lakes.tif" ] && bad "lakes.tif written for sand"
+# PNG signature
+head -c 4 "$O/quicklook_002.png" | od -An -c | grep -q "P   N   G" || bad "quicklook is not a PNG"
+# mass: |mass_error_max_abs| tiny; a pile exists
+python3 - "$O/summary.json" <<'P' || bad "summary figures"
+import json, sys
+s = json.load(open(sys.argv[1]))
+v = s["volumes"]; p = s["pile"]
+assert abs(v["mass_error_max_abs"]) < 1e-9, v
+assert p["volume_m3"] > 0 and p["height_max_m"] > 0, p
+assert s["method"]["steep_cells"] == 0, s["method"]
+P
+
+# The platform: its flank is steeper than gamma = 1, so auto runs the full
+# formulation and says so; a step that does not converge is reported.
+cat >"$T/plat.yaml" <<'Y'
+dem: platform.tif
+material: sand
+repose_angle_deg: 45
+sources:
+  - {shape: uniform, rate_m_per_s: 1}
+time: {end: 0.2, step: 0.1}
+solver: {max_iterations: 30}
+output: {dir: out-plat}
+Y
+rp run "$T/plat.yaml" 2>"$T/plat.log" || bad "platform run exit $?"
+grep -q "full formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
+    || bad "the log does not say full"
+json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "full" and s["method"]["steep_cells"] > 0' \
+    || bad "platform formulation_name"
+grep -q "did not converge" "$T/plat.log" && echo "full formulation: non-convergence reported as a warning"
+# on_no_convergence: fail turns it into exit 4 with nothing put in place
+sed 's/solver: {max_iterations: 30}/solver: {max_iterations: 2, on_no_convergence: fail}/; s/out-plat/out-plat2/' \
+    "$T/plat.yaml" >"$T/plat2.yaml"
+rp run "$T/plat2.yaml" 2>"$T/plat2.log"; rc=$?
+[ $rc -eq 4 ] || bad "on_no_convergence: fail gave exit $rc"
+[ -e "$T/out-plat2/summary.json" ] && bad "summary.json after exit 4"
+
+# Obstacle formulation asked for: resumed run equals the uninterrupted one.
+cat >"$T/obs.yaml" <<'Y'
+dem: platform.tif
+material: sand
+repose_angle_deg: 45
+sources:
+  - {shape: disk, center: [0.3, 0.5], radius_m: 0.15, rate_m_per_s: 1}
+time: {end: 0.3, step: 0.1}
+solver: {formulation: obstacle, max_iterations: 3000}
+output: {dir: out-obs}
+Y
+rp run "$T/obs.yaml" 2>"$T/obs.log" || bad "obstacle run exit $?"
+grep -q "obstacle formulation (asked for in the job)" "$T/obs.log" || bad "obstacle not reported"
+json "$T/out-obs/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "obstacle mass"
+json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "obstacle steps did not converge"
+echo "obstacle run: $(grep -c 'step [0-9]/3' "$T/obs.log") steps logged"
+exit $fail
