@@ -99,10 +99,21 @@ time:
 # brackets are those the paper ran with: values outside them are allowed
 # but give a warning; impossible values are errors.
 solver:
-  # method: auto (default) | direct | alg.
+  # method: auto (default) | direct | alg.  Sand always runs alg (the
+  # augmented Lagrangian of src/sand.c); direct is water's exact step and a
+  # job error for sand.
   method: auto
+  # formulation (sand only; a job error for water): how much of the model
+  # a step solves.  auto (default): reduced when no cell of the support is
+  # steeper than gamma, else full; the choice and why are in the log and
+  # summary.json.  reduced: q and p only, h from mass conservation (refused
+  # on a steeper support).  full: the paper's (10)-(21).  obstacle: the full
+  # problem without the downhill constraints (12)-(13); converges where full
+  # stalls (README, "Sand").
+  formulation: auto
   # r1, r2, r3: penalty weights, dimensionless, > 0.  Default 4 each.
-  # Paper's range [1, 10].
+  # Paper's range [1, 10].  r3 weighs the friction split p = q (14) and is
+  # used by sand only (scaling: src/sand.c section 3).
   r1: 4
   r2: 4
   r3: 4
@@ -118,7 +129,8 @@ solver:
   # tolerance: convergence threshold of each step (section V criterion),
   # dimensionless, > 0.  Default 1e-3.
   tolerance: 1e-3
-  # max_iterations: outer iterations per step, integer >= 1.  Default 300.
+  # max_iterations: outer iterations per step, integer >= 1.  Default 300
+  # for water, 20000 for sand (its ADMM contracts slowly).
   max_iterations: 300
   # on_no_convergence: what a step that does not converge does.
   # warn (default): say so and go on | fail: stop with exit status 4.

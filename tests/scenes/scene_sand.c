@@ -218,7 +218,7 @@ static void test_half_cone_against_closed_edge(void **state)
 static void test_grid_convergence_of_the_cone(void **state)
 {
     (void)state;
-    int N1 = quick() ? 23 : 45, N2 = 2 * N1 - 1;
+    int N1 = 23, N2 = 2 * N1 - 1; /* the 80-cell figure is the cone test's */
     cone_result a = cone(N1, 0), b = cone(N2, 0);
     double e1 = fabs(a.H / 0.45 - 1), e2 = fabs(b.H / 0.45 - 1);
     print_message("cone height error: %.3f%% at %d cells, %.3f%% at %d cells: observed order %.2f\n",
@@ -253,7 +253,7 @@ static void table(int disk)
     scene_domain(&s, 1, 1);
     for (size_t k = 0; k < s.n; k++)
         s.w[k] = s.d.type[k] == RP_CELL_WALL ? 0.0 : 1.0;
-    rp_sand_params p = params(gamma, RP_SAND_AUTO, getenv("SAND_DEBUG") ? 3000 : 50000);
+    rp_sand_params p = params(gamma, RP_SAND_AUTO, 50000);
     rp_sand *a;
     rp_error err;
     assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);

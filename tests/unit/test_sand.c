@@ -224,6 +224,84 @@ static void test_euler_equations_reduced(void **state)
     fd_check(RP_SAND_REDUCED);
 }
 
+/* ---- 3. the warm start survives a checkpoint ----------------------------- */
+
+static void test_state_round_trip_gives_the_same_step(void **state)
+{
+    (void)state;
+    enum { N = 10 };
+    rp_grid g = {N, N, 0.1, 0.1};
+    double dem[N * N] = {0}, w[N * N] = {0}, h1[N * N], h2[N * N], hp[N * N];
+    uint8_t valid[N * N];
+    memset(valid, 1, sizeof valid);
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    w[rp_idx(&g, 5, 5)] = 1.0;
+    rp_sand_params p = params(1.0, RP_SAND_AUTO, 20000);
+    rp_sand *a, *b;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_create(&b, &d, &p, &err), RP_OK);
+    double qx[(N + 1) * N], qy[N * (N + 1)];
+    rp_step_report rep;
+    memcpy(hp, d.h0, sizeof hp);
+    assert_int_equal(rp_sand_step(a, 0.01, hp, w, h1, qx, qy, &rep, &err), RP_OK);
+    assert_true(rep.converged);
+    size_t n = rp_sand_state_size(a);
+    double *st = malloc(n * sizeof *st);
+    rp_sand_state_get(a, st);
+    assert_int_equal(rp_sand_state_set(b, st, &err), RP_OK);
+    memcpy(hp, h1, sizeof hp);
+    assert_int_equal(rp_sand_step(a, 0.01, hp, w, h1, qx, qy, &rep, &err), RP_OK);
+    assert_int_equal(rp_sand_step(b, 0.01, hp, w, h2, qx, qy, &rep, &err), RP_OK);
+    double diff = 0.0;
+    for (int k = 0; k < N * N; k++)
+        diff = fmax(diff, fabs(h1[k] - h2[k]));
+    print_message("restored warm start: second step differs by %.1e m\n", diff);
+    assert_true(diff == 0.0);
+    st[0] = NAN;
+    assert_int_equal(rp_sand_state_set(b, st, &err), RP_ERR_INPUT);
+    free(st);
+    rp_sand_free(a);
+    rp_sand_free(b);
+    rp_domain_free(&d);
+}
+
+static void test_bad_parameters_are_job_errors(void **state)
+{
+    (void)state;
+    enum { N = 4 };
+    rp_grid g = {N, N, 1.0, 1.0};
+    double dem[N * N] = {0};
+    uint8_t valid[N * N];
+    memset(valid, 1, sizeof valid);
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
+    rp_sand *a;
+    rp_sand_params p = params(0.0, RP_SAND_AUTO, 10);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    p = params(1.0, RP_SAND_AUTO, 10);
+    p.r3 = -1.0;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    /* a support steeper than gamma refuses the reduced formulation */
+    dem[5] = 10.0;
+    rp_domain_free(&d);
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
+    p = params(1.0, RP_SAND_REDUCED, 10);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_non_null(strstr(err.msg, "reduced formulation needs"));
+    p.formulation = RP_SAND_AUTO;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_FULL);
+    size_t ns;
+    double ms;
+    rp_sand_support(a, &ns, &ms);
+    assert_true(ns >= 1 && ms >= 10.0);
+    rp_sand_free(a);
+    rp_domain_free(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -231,6 +309,8 @@ int main(void)
         cmocka_unit_test(test_paper_edge_formula_slips),
         cmocka_unit_test(test_euler_equations_full),
         cmocka_unit_test(test_euler_equations_reduced),
+        cmocka_unit_test(test_state_round_trip_gives_the_same_step),
+        cmocka_unit_test(test_bad_parameters_are_job_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
