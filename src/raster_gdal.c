@@ -901,7 +901,12 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
     GDALDatasetH src = NULL, hs = NULL, rgb = NULL, out = NULL;
     GDALDEMProcessingOptions *o = NULL;
     float *z = malloc(n * sizeof *z);
-    unsigned char *shade = malloc(n), *band[3] = {malloc(n), malloc(n), malloc(n)};
+    /* small grids are enlarged (pixel replication) to about 480 pixels */
+    int up = 480 / (nx > ny ? nx : ny);
+    up = up < 1 ? 1 : up > 8 ? 8 : up;
+    int ux = nx * up, uy = ny * up;
+    size_t un = (size_t)ux * (size_t)uy;
+    unsigned char *shade = malloc(n), *band[3] = {malloc(un), malloc(un), malloc(un)};
     if (!z || !shade || !band[0] || !band[1] || !band[2]) {
         st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for the quicklook <%s>", path);
         goto early;
@@ -929,7 +934,7 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
     GDALSetRasterNoDataValue(b, -9999.0);
     if (GDALRasterIO(b, GF_Write, 0, 0, nx, ny, z, nx, ny, GDT_Float32, 0, 0) != CE_None)
         goto gdal_fail;
-    char *args[] = {"-of", "MEM", "-compute_edges", "-multidirectional", NULL};
+    char *args[] = {"-of", "MEM", "-compute_edges", "-alt", "50", NULL};
     o = GDALDEMProcessingOptionsNew(args, NULL);
     int usage = 0;
     hs = o ? GDALDEMProcessing("", src, "hillshade", NULL, o, &usage) : NULL;
@@ -942,19 +947,27 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
     for (int j = 0; j < ny; j++)
         for (int i = 0; i < nx; i++) {
             size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
-            double s = shade[r] ? shade[r] : 128.0, d = valid[k] ? h[k] - h0[k] : 0.0;
+            /* lift the shade so that faces turned away stay readable */
+            double s = 60.0 + 0.75 * (shade[r] ? shade[r] : 128.0);
+            double d = valid[k] ? h[k] - h0[k] : 0.0;
             double a = thick_m > 0.0 && d > 1e-9 ? 0.35 + 0.65 * fmin(1.0, d / thick_m) : 0.0;
             const double tint[3] = {1.0, 0.78, 0.35};
+            unsigned char px[3];
             for (int c = 0; c < 3; c++) {
                 double v = s * (1.0 - a) + s * tint[c] * a * 1.15;
-                band[c][r] = valid[k] ? (unsigned char)fmin(255.0, fmax(0.0, v)) : 255;
+                px[c] = valid[k] ? (unsigned char)fmin(255.0, fmax(0.0, v)) : 255;
             }
+            size_t row0 = (size_t)(ny - 1 - j) * (size_t)up, col0 = (size_t)i * (size_t)up;
+            for (int a2 = 0; a2 < up; a2++)
+                for (int b2 = 0; b2 < up; b2++)
+                    for (int c = 0; c < 3; c++)
+                        band[c][(row0 + (size_t)a2) * (size_t)ux + col0 + (size_t)b2] = px[c];
         }
-    rgb = GDALCreate(mem, "", nx, ny, 3, GDT_Byte, NULL);
+    rgb = GDALCreate(mem, "", ux, uy, 3, GDT_Byte, NULL);
     if (!rgb)
         goto gdal_fail;
     for (int c = 0; c < 3; c++)
-        if (GDALRasterIO(GDALGetRasterBand(rgb, c + 1), GF_Write, 0, 0, nx, ny, band[c], nx, ny,
+        if (GDALRasterIO(GDALGetRasterBand(rgb, c + 1), GF_Write, 0, 0, ux, uy, band[c], ux, uy,
                          GDT_Byte, 0, 0) != CE_None)
             goto gdal_fail;
     out = GDALCreateCopy(png, path, rgb, FALSE, NULL, NULL, NULL);

@@ -381,8 +381,11 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                             .max_iterations = job->solver.max_iterations,
                             .formulation = (rp_sand_formulation)job->solver.formulation,
                             .sand_threshold_m = job->lake_threshold_m};
-        if ((st = rp_sand_create(&r.sand, &r.dom, &p, &err)))
+        if ((st = rp_sand_create(&r.sand, &r.dom, &p, &err))) {
+            if (st == RP_ERR_JOB)
+                rp_error_prefix(&err, "%s: solver", job->job_path);
             goto fail;
+        }
         rp_sand_support(r.sand, &n_steep, &max_slope);
         rp_sand_formulation fu = rp_sand_formulation_used(r.sand);
         form_name = fu == RP_SAND_REDUCED ? "reduced" : fu == RP_SAND_FULL ? "full" : "obstacle";

@@ -52,7 +52,7 @@ job sanddirect "$base
 material: sand
 repose_angle_deg: 33
 solver: {method: direct}"
-expect "sand has no direct method" 3 "sanddirect.yaml:9:" "$R" run "$T/sanddirect.yaml"
+expect "sand has no direct method" 3 "sanddirect.yaml:8:" "$R" run "$T/sanddirect.yaml"
 
 job sandnoangle "$base
 material: sand"
@@ -66,7 +66,7 @@ job badform "$base
 material: sand
 repose_angle_deg: 33
 solver: {formulation: fast}"
-expect "unknown formulation" 3 "badform.yaml:9:" "$R" validate "$T/badform.yaml"
+expect "unknown formulation" 3 "badform.yaml:8:" "$R" validate "$T/badform.yaml"
 
 # the bowl (slope up to 0.1 per cell of 10 m... steeper than tan 1 deg) with
 # formulation: reduced is refused before any output is written
