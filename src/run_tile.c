@@ -331,7 +331,9 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         goto fail;
 
     /* The method.  auto: direct for water, because alg does not yet match
-     * the exact step on the spill scenes (README, "Limits"). */
+     * the exact step on the spill scenes (README, "Limits"); sand has no
+     * exact step and always runs alg (sand.c), in the formulation the
+     * support allows (decided by rp_sand_create, reported below). */
     const int sand = job->material == RP_MATERIAL_SAND;
     const double gamma = sand ? tan(job->repose_angle_deg * M_PI / 180.0) : 0.0;
     if (job->solver.method == RP_METHOD_ALG || sand)

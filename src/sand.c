@@ -85,12 +85,20 @@
  *
  * 3. Scaling
  * ----------
- *   r1 = rho1 / dt,  r2 = rho2 dt / (A S_c^2),  r3 = rho3 dt / A,
- * S_c = max(gamma, RMS slope of h0).  r1 and r2 as in alg.c.  r3 weighs
- * |q - p|^2 against the energy's curvature in one face flux, about
- * 2 dt / dx^2 at the grid scale (alg.c section 3), so rho3 = 1 makes the
- * split penalty comparable to the energy at the grid scale.  Under the
- * similarity of alg.c section 3 every term scales alike.  lam is stored
+ *   r1 = rho1 / dt,  r2_k = rho2 dt / (A S_k^2),  r3 = rho3 dt / sqrt(A |Omega|),
+ * S_k = max(S_c, |G f|_k), S_c = max(gamma, RMS slope of h0).  r1 as in
+ * alg.c.  r2 per cell: with one S_c, r2 (q.grad h)^2 at the slope of a
+ * fresh source column (600 per cell on the 21-cell cone) made the q step
+ * so stiff that the sand never left its cell; scaled by the cell's own
+ * slope of f, the penalty weighs alike on every slope.  r3 weighs |q - p|^2
+ * against the energy's curvature in q, which runs from about dt / |Omega|
+ * (the domain-scale mode) to 2 dt / A (the grid scale, alg.c section 3);
+ * ADMM's penalty is best near the geometric mean, dt / sqrt(A |Omega|)
+ * (measured on the cone: rho3 in [1, 4] took the fewest sweeps on 41
+ * cells, and with r3 = rho3 dt / A the best rho3 moved with the grid).
+ * Then r3 is balanced every BALANCE_EVERY iterations (balance_r3) and
+ * frozen after BALANCE_UNTIL; each step starts again from the scaled
+ * value.  Under the similarity of alg.c section 3 every term scales alike.  lam is stored
  * in m/s and rescaled when dt changes; mu1, mu2, nu are per unit of
  * their constraint.  Chosen defaults (job: solver.r1..r3) were measured on
  * the cone and table tests (tests/unit/test_sand.c, README "Sand").
