@@ -332,11 +332,13 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     if (s->p.formulation == RP_SAND_AUTO)
         s->p.formulation = s->n_steep ? RP_SAND_FULL : RP_SAND_REDUCED;
     else if (s->p.formulation == RP_SAND_REDUCED && s->n_steep) {
+        size_t n_steep = s->n_steep;
+        double max_slope = s->max_slope;
         rp_sand_free(s);
         return rp_fail(err, RP_ERR_JOB,
                        "sand: the reduced formulation needs |grad h0| <= gamma = %g everywhere, "
                        "but %zu cells are steeper (up to %g); use formulation: full or auto",
-                       p->gamma, s->n_steep, s->max_slope);
+                       p->gamma, n_steep, max_slope);
     }
     s->full = s->p.formulation == RP_SAND_FULL || s->p.formulation == RP_SAND_OBSTACLE;
     s->downhill = s->p.formulation == RP_SAND_FULL;
