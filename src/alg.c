@@ -388,24 +388,10 @@ void rp_alg_free(rp_alg *a)
 rp_status rp_alg_prepare(rp_alg *a, double dt, const double *h_prev, const double *w,
                          rp_error *err)
 {
-    const rp_domain *d = a->d;
-    if (!(dt > 0.0 && isfinite(dt)))
-        return rp_fail(err, RP_ERR_INTERNAL, "alg step: time step %g s is not > 0", dt);
-    double qin = 0.0;
-    for (size_t k = 0; k < a->nc; k++) {
-        if (d->type[k] == RP_CELL_WALL) {
-            a->w[k] = 0.0;
-            a->f[k] = 0.0;
-            continue;
-        }
-        if (!isfinite(h_prev[k]) || !isfinite(w[k]) || w[k] < 0.0)
-            return rp_fail(err, RP_ERR_INPUT,
-                           "alg step: cell (%zu, %zu): h_prev %g m, input rate %g m/s (need finite, "
-                           "rate >= 0)", k % (size_t)d->g.nx, k / (size_t)d->g.nx, h_prev[k], w[k]);
-        a->w[k] = w[k];
-        a->f[k] = d->type[k] == RP_CELL_ACTIVE ? h_prev[k] + w[k] * dt : d->h0[k];
-        qin += w[k] * a->area;
-    }
+    double qin;
+    rp_status st = rp_mac_step_input(a->d, "alg", dt, h_prev, w, a->w, a->f, &qin, err);
+    if (st)
+        return st;
     double omega_area = a->omega_area;
     a->dt = dt;
     a->r1 = a->p.r1 / dt;
@@ -790,22 +776,6 @@ static double repose_residual(const rp_alg *a)
     return m;
 }
 
-static int all_finite(const double *x, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(x[i]))
-            return 0;
-    return 1;
-}
-
-static double max_change(const double *x, const double *y, size_t n)
-{
-    double m = 0.0;
-    for (size_t i = 0; i < n; i++)
-        m = fmax(m, fabs(x[i] - y[i]));
-    return m;
-}
-
 /* Forget the warm start (after NaN/Inf: nothing of it can be trusted). */
 static void reset_state(rp_alg *a)
 {
@@ -855,14 +825,14 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
                 return st;
             rep->inner_iterations += r.sweeps;
             rp_alg_update_zeta(a); /* (21), inside the loop as the paper has it */
-            if (!(max_change(a->q, a->tq, a->nf) > INNER_TOL * a->flux_c) &&
-                !(max_change(a->h, a->th, a->nc) > INNER_TOL * a->depth_c))
+            if (!(rp_mac_max_change(a->q, a->tq, a->nf) > INNER_TOL * a->flux_c) &&
+                !(rp_mac_max_change(a->h, a->th, a->nc) > INNER_TOL * a->depth_c))
                 break;
         }
         update_multipliers(a); /* leaves g, div, O, Gamma current */
-        if (!all_finite(a->q, a->nf) || !all_finite(a->h, a->nc) || !all_finite(a->lam, a->nc) ||
-            !all_finite(a->mu1, a->nf) || !all_finite(a->mu2, a->nc) ||
-            !all_finite(a->zeta, a->nf)) {
+        if (!rp_mac_all_finite(a->q, a->nf) || !rp_mac_all_finite(a->h, a->nc) || !rp_mac_all_finite(a->lam, a->nc) ||
+            !rp_mac_all_finite(a->mu1, a->nf) || !rp_mac_all_finite(a->mu2, a->nc) ||
+            !rp_mac_all_finite(a->zeta, a->nf)) {
             rep->iterations = n;
             rep->nonfinite = 1;
             rep->nonfinite_iteration = n;

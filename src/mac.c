@@ -141,3 +141,27 @@ double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, d
             v += w[k] * g->dx * g->dy * dt;
     return v;
 }
+
+rp_status rp_mac_step_input(const rp_domain *d, const char *who, double dt, const double *h_prev,
+                            const double *w, double *wout, double *f, double *qin, rp_error *err)
+{
+    const rp_grid *g = &d->g;
+    if (!(dt > 0.0 && isfinite(dt)))
+        return rp_fail(err, RP_ERR_INTERNAL, "%s step: time step %g s is not > 0", who, dt);
+    *qin = 0.0;
+    for (size_t k = 0; k < rp_ncells(g); k++) {
+        if (d->type[k] == RP_CELL_WALL) {
+            wout[k] = f[k] = 0.0;
+            continue;
+        }
+        if (!isfinite(h_prev[k]) || !isfinite(w[k]) || w[k] < 0.0)
+            return rp_fail(err, RP_ERR_INPUT,
+                           "%s step: cell (%zu, %zu): h_prev %g m, input rate %g m/s (need "
+                           "finite, rate >= 0)", who, k % (size_t)g->nx, k / (size_t)g->nx,
+                           h_prev[k], w[k]);
+        wout[k] = w[k];
+        f[k] = d->type[k] == RP_CELL_ACTIVE ? h_prev[k] + w[k] * dt : d->h0[k];
+        *qin += w[k] * g->dx * g->dy;
+    }
+    return RP_OK;
+}

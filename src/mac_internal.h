@@ -7,6 +7,7 @@
 #ifndef REPOSE_MAC_INTERNAL_H
 #define REPOSE_MAC_INTERNAL_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -75,6 +76,31 @@ void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t 
 /* M += w c c^T over the n entries (idx, c); returns nonzero when an
  * entry falls outside the pattern. */
 int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w);
+
+/* The step's input, checked: on non-WALL cells h_prev and the rate w
+ * (m/s) must be finite and w >= 0 (else RP_ERR_INPUT naming the cell and
+ * `who`); writes wout = w (0 on WALL cells), f = h_prev + w dt on ACTIVE
+ * cells, h0 on OUTLET cells, 0 on WALL cells (eq. 8), and *qin the input
+ * rate in m^3/s. */
+rp_status rp_mac_step_input(const rp_domain *d, const char *who, double dt, const double *h_prev,
+                            const double *w, double *wout, double *f, double *qin, rp_error *err);
+
+static inline int rp_mac_all_finite(const double *x, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(x[i]))
+            return 0;
+    return 1;
+}
+
+/* max |x - y| over n entries */
+static inline double rp_mac_max_change(const double *x, const double *y, size_t n)
+{
+    double m = 0.0;
+    for (size_t i = 0; i < n; i++)
+        m = fmax(m, fabs(x[i] - y[i]));
+    return m;
+}
 
 /* Volume that leaves in a step of dt seconds: the flux q (faces) from
  * ACTIVE into OUTLET cells times face length times dt, plus the input w

@@ -388,24 +388,11 @@ void rp_sand_free(rp_sand *s)
 rp_status rp_sand_prepare(rp_sand *s, double dt, const double *h_prev, const double *w,
                           rp_error *err)
 {
+    double qin;
+    rp_status st = rp_mac_step_input(s->d, "sand", dt, h_prev, w, s->w, s->f, &qin, err);
+    if (st)
+        return st;
     const rp_domain *d = s->d;
-    if (!(dt > 0.0 && isfinite(dt)))
-        return rp_fail(err, RP_ERR_INTERNAL, "sand step: time step %g s is not > 0", dt);
-    double qin = 0.0;
-    for (size_t k = 0; k < s->nc; k++) {
-        if (d->type[k] == RP_CELL_WALL) {
-            s->w[k] = s->f[k] = 0.0;
-            continue;
-        }
-        if (!isfinite(h_prev[k]) || !isfinite(w[k]) || w[k] < 0.0)
-            return rp_fail(err, RP_ERR_INPUT,
-                           "sand step: cell (%zu, %zu): h_prev %g m, input rate %g m/s (need "
-                           "finite, rate >= 0)", k % (size_t)d->g.nx, k / (size_t)d->g.nx,
-                           h_prev[k], w[k]);
-        s->w[k] = w[k];
-        s->f[k] = is_act(s, k) ? h_prev[k] + w[k] * dt : d->h0[k];
-        qin += w[k] * s->area;
-    }
     s->dt = dt;
     s->r1 = s->p.r1 / dt;
     s->r2 = s->p.r2 * dt / (s->area * s->slope_c * s->slope_c);
@@ -830,22 +817,6 @@ static int passes(const rp_sand *s, const residuals *r)
            r->downhill <= DOWNHILL_TOL;
 }
 
-static int all_finite(const double *x, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(x[i]))
-            return 0;
-    return 1;
-}
-
-static double max_change(const double *x, const double *y, size_t n)
-{
-    double m = 0.0;
-    for (size_t i = 0; i < n; i++)
-        m = fmax(m, fabs(x[i] - y[i]));
-    return m;
-}
-
 static void reset_state(rp_sand *s)
 {
     memset(s->q, 0, s->nf * sizeof *s->q);
@@ -897,15 +868,15 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
                 rep->inner_iterations += r.sweeps;
             }
             rp_sand_update_pz(s);
-            if (!(max_change(s->q, s->tq, s->nf) > INNER_TOL * s->flux_c) &&
-                !(max_change(s->h, s->th, s->nc) > INNER_TOL * s->depth_c))
+            if (!(rp_mac_max_change(s->q, s->tq, s->nf) > INNER_TOL * s->flux_c) &&
+                !(rp_mac_max_change(s->h, s->th, s->nc) > INNER_TOL * s->depth_c))
                 break;
         }
         update_multipliers(s);
-        if (!all_finite(s->q, s->nf) || !all_finite(s->h, s->nc) ||
-            !all_finite(s->pp, 4 * s->nc) || !all_finite(s->nu, 4 * s->nc) ||
-            !all_finite(s->lam, s->nc) || !all_finite(s->mu1, s->nc) ||
-            !all_finite(s->mu2, s->nc) || !all_finite(s->zeta, s->nc)) {
+        if (!rp_mac_all_finite(s->q, s->nf) || !rp_mac_all_finite(s->h, s->nc) ||
+            !rp_mac_all_finite(s->pp, 4 * s->nc) || !rp_mac_all_finite(s->nu, 4 * s->nc) ||
+            !rp_mac_all_finite(s->lam, s->nc) || !rp_mac_all_finite(s->mu1, s->nc) ||
+            !rp_mac_all_finite(s->mu2, s->nc) || !rp_mac_all_finite(s->zeta, s->nc)) {
             rep->iterations = n;
             rep->nonfinite = 1;
             rep->nonfinite_iteration = n;
