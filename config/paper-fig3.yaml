@@ -7,7 +7,7 @@
 # The support is steeper than gamma on its flank, so the reduced
 # formulation cannot be used.  formulation: obstacle is the convex variant
 # that converges; the paper's full one (formulation: full) stops short of
-# convergence on these scenes (README, "Sand").
+# convergence (measured on the Fig. 2 scene: README, "Sand").
 dem: ../data/ridge.tif
 material: sand
 repose_angle_deg: 45
