@@ -4,7 +4,8 @@
 # support steeper than gamma) and reported in the log and summary.json; the
 # outputs (depth = pile thickness, no lakes.tif, a PNG quicklook per
 # snapshot plus the bare support); mass balance; non-convergence of the
-# full formulation reported (a warning, or exit 4 with on_no_convergence: fail).
+# full formulation reported (a warning, or exit 4 with on_no_convergence: fail);
+# SIGTERM and --resume give the uninterrupted run's pile exactly.
 set -u
 BUILD=${BUILD:-build}
 VG=
@@ -96,4 +97,26 @@ grep -q "obstacle formulation (asked for in the job)" "$T/obs.log" || bad "obsta
 json "$T/out-obs/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "obstacle mass"
 json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "obstacle steps did not converge"
 echo "obstacle run: $(grep -c 'step [0-9]/3' "$T/obs.log") steps logged"
+
+# SIGTERM stops a sand run at a step's end with a checkpoint (exit 10);
+# --resume carries the warm start (q, p, nu, multipliers) and ends on the
+# uninterrupted run's pile exactly.
+sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-obs/out-ref/' "$T/obs.yaml" >"$T/ref.yaml"
+sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
+rp run "$T/ref.yaml" --quiet || bad "reference sand run"
+"$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!
+sleep 3
+kill -TERM $pid; wait $pid; rc=$?
+if [ $rc -eq 10 ]; then
+    [ -f "$T/out-int/.repose-partial/checkpoint.h5" ] || bad "no checkpoint after SIGTERM"
+    rp run "$T/int.yaml" --quiet --resume || bad "sand resume"
+    d=$("$BUILD/rasterdiff" "$T/out-int/depth.tif" "$T/out-ref/depth.tif")
+    [ "$d" = "0 0" ] && echo "resume: the pile equals the uninterrupted run's (max, rms diff: $d)" \
+        || bad "resumed sand run differs: $d"
+    for q in 000 001 002; do [ -s "$T/out-int/quicklook_$q.png" ] || bad "resumed run lacks quicklook_$q"; done
+elif [ $rc -eq 0 ]; then
+    echo "skip resume check: the run finished before the signal"
+else
+    bad "SIGTERM on a sand run: exit $rc"
+fi
 exit $fail
