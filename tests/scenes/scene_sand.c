@@ -39,7 +39,7 @@ typedef struct {
     size_t n;
 } scene;
 
-static void scene_init(scene *s, int nx, int ny, double dx, int open_edge, int nodata_outlet)
+static void scene_init(scene *s, int nx, int ny, double dx)
 {
     memset(s, 0, sizeof *s);
     s->n = (size_t)nx * (size_t)ny;
@@ -54,8 +54,6 @@ static void scene_init(scene *s, int nx, int ny, double dx, int open_edge, int n
     s->qy = calloc(rp_nfy(&g), sizeof(double));
     s->g = g;
     s->d.g = g;
-    (void)open_edge;
-    (void)nodata_outlet;
 }
 
 static void scene_domain(scene *s, int open_edge, int nodata_outlet)
@@ -98,10 +96,7 @@ static int run(scene *s, rp_sand *a, double t_end, int steps, double *out, int *
         rp_status st = rp_sand_step(a, t_end / steps, s->hp, s->w, s->h, s->qx, s->qy, &rep, &err);
         if (st)
             print_message("step %d: %s\n", k, err.msg);
-        if (getenv("SAND_DEBUG"))
-            print_message("  step %d: it %d conv %d crit %.3g split %.3g repose %.3g mass %.3g down %.3g\n", k,
-                          rep.iterations, rep.converged, rep.criterion, rep.split_residual,
-                          rep.repose_residual, rep.mass_residual_m, rep.uphill_residual);
+
         assert_int_equal(st, RP_OK);
         for (size_t c = 0; c < s->n; c++)
             assert_true(isfinite(s->h[c]));
@@ -136,7 +131,7 @@ static cone_result cone(int N, int half)
 {
     scene s;
     double L = 1.0, dx = L / N, gamma = 1.0;
-    scene_init(&s, N, N, dx, 0, 0);
+    scene_init(&s, N, N, dx);
     scene_domain(&s, 0, 0);
     double R = half ? 0.6 : 0.45;
     double V = (half ? M_PI / 6.0 : M_PI / 3.0) * gamma * R * R * R, Q = V;
@@ -240,7 +235,7 @@ static void table(int disk)
     double tol = quick() ? 0.04 : 0.02;
     double L = 0.5, dx = 2 * L / N, gamma = 1.0;
     scene s;
-    scene_init(&s, N + 2, N + 2, dx, 0, 1);
+    scene_init(&s, N + 2, N + 2, dx);
     for (int j = 0; j < N + 2; j++)
         for (int i = 0; i < N + 2; i++) {
             size_t k = rp_idx(&s.d.g, i, j);
@@ -257,19 +252,15 @@ static void table(int disk)
     rp_sand *a;
     rp_error err;
     assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
-    double t = 0.0, worst[2] = {0, 0}, balance = 0.0;
+    double t = 0.0, worst[2] = {0, 0};
     const double ts[2] = {0.25, 1.0};
     for (int ph = 0; ph < 2; ph++) {
-        double out, in = 0.0;
+        double out;
         int it;
         int steps = ph == 0 ? 1 : 3;
-        double vol0 = stored(&s);
         assert_int_equal(run(&s, a, ts[ph] - t, steps, &out, &it), 0);
         print_message("  t = %g: %d iterations\n", ts[ph], it);
         t = ts[ph];
-        for (size_t k = 0; k < s.n; k++)
-            if (s.d.type[k] != RP_CELL_WALL)
-                in += s.w[k] * dx * dx * (ph == 0 ? 0.25 : 0.75);
         for (int j = 0; j < N + 2; j++)
             for (int i = 0; i < N + 2; i++) {
                 size_t k = rp_idx(&s.d.g, i, j);
@@ -280,11 +271,6 @@ static void table(int disk)
                 double ex = fmin(t, gamma * dist);
                 worst[ph] = fmax(worst[ph], fabs(s.h[k] - ex));
             }
-        if (ph == 1) { /* the last step: all that falls leaves */
-            double dv = stored(&s) - vol0;
-            balance = (in - dv - out) / in; /* mass */
-            (void)balance;
-        }
     }
     /* steady: one more step, in = out */
     double out;
@@ -331,7 +317,7 @@ static void incline_floor(rp_sand_formulation f, int max_it, double *dc, double 
     int NX = quick() ? 40 : 80, NY = 4;
     double gamma = 0.5, alpha = 1.0, X0 = -1.0, dx = 2.0 / NX;
     scene s;
-    scene_init(&s, NX, NY, dx, 0, 0);
+    scene_init(&s, NX, NY, dx);
     for (size_t k = 0; k < s.n; k++) {
         double x = X0 + ((double)(k % (size_t)NX) + 0.5) * dx;
         s.h0[k] = x > 0 ? alpha * x : 0.0;
@@ -403,7 +389,7 @@ static void test_incline_to_open_edge_keeps_nothing(void **state)
     int NX = quick() ? 30 : 60, NY = 6;
     double dx = 1.0 / NX, gamma = 0.5, alpha = 1.0;
     scene s;
-    scene_init(&s, NX, NY, dx, 1, 1);
+    scene_init(&s, NX, NY, dx);
     for (size_t k = 0; k < s.n; k++)
         s.h0[k] = alpha * ((double)(k % (size_t)NX) + 0.5) * dx; /* falls west, open edges */
     scene_domain(&s, 1, 1);
@@ -446,7 +432,7 @@ static void test_formulations_agree_on_gentle_support(void **state)
     const rp_sand_formulation f[3] = {RP_SAND_REDUCED, RP_SAND_OBSTACLE, RP_SAND_FULL};
     for (int m = 0; m < 3; m++) {
         scene s;
-        scene_init(&s, N, N, dx, 0, 0);
+        scene_init(&s, N, N, dx);
         for (int j = 0; j < N; j++)
             for (int i = 0; i < N; i++) /* a gentle dish, slope <= 0.3 < gamma */
                 s.h0[rp_idx(&s.d.g, i, j)] =
@@ -495,7 +481,7 @@ static void test_hard_cases_converge_or_report(void **state)
     for (int c = 0; c < 2; c++)
         for (int m = 0; m < 2; m++) {
             scene s;
-            scene_init(&s, N, N, dx, 1, 1);
+            scene_init(&s, N, N, dx);
             for (int j = 0; j < N; j++)
                 for (int i = 0; i < N; i++) /* a cone-shaped hill of slope 3 */
                     s.h0[rp_idx(&s.d.g, i, j)] =
