@@ -158,18 +158,18 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
  * skirt four cells wide.  It rejects gross failures (a column standing in
  * its source cell), not those. */
 #define REPOSE_TOL 0.25
-/* BALANCE_UNTIL: r3 is frozen after that many iterations; ADMM converges
+/* RATE_WINDOW: iterations over which the contraction rate is measured.
+ * BALANCE_UNTIL: r3 is frozen after that many iterations; ADMM converges
  * only with an eventually fixed penalty, and balancing all along made the
  * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
 enum { RATE_WINDOW = 10, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
-#define BALANCE_RATIO 10.0
 #define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
+#define BALANCE_RATIO 10.0
 #define BALANCE_STEP 2.0
 /* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
  * leaves the q step an ill-conditioned grad-div problem that a fixed number
  * of sweeps no longer solves, and inexact ADMM stalls */
 #define BALANCE_RANGE 8.0
-/* RATE_WINDOW: iterations over which the contraction rate is measured */
 #define DEPTH_FLOOR_M 1e-6
 #define SAND_THRESHOLD_M 1e-3
 
