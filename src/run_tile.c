@@ -654,12 +654,12 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     sm.formulation_name = form_name;
     sm.steep_cells = (long)n_steep;
     sm.max_support_slope = max_slope;
-    if (sand)
+    if (sand) {
+        sm.pile_volume_m3 = stored; /* the last step's stored volume is the pile */
         for (size_t c = 0; c < n; c++)
-            if (r.dom.type[c] == RP_CELL_ACTIVE) {
-                sm.pile_volume_m3 += (r.h[c] - r.dom.h0[c]) * area;
+            if (r.dom.type[c] == RP_CELL_ACTIVE)
                 sm.pile_height_max_m = fmax(sm.pile_height_max_m, r.h[c] - r.dom.h0[c]);
-            }
+    }
     sm.exit_status = 0;
     sm.status_message = "";
     sm.nx = g->nx;

@@ -669,6 +669,7 @@ void rp_sand_update_pz(rp_sand *s)
     }
 }
 
+/* The multiplier step; leaves g and div current for measure. */
 static void update_multipliers(rp_sand *s)
 {
     const double th = s->p.theta, gam = s->p.gamma;
@@ -738,12 +739,13 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
     return sqrt(G[0] * G[0] + G[1] * G[1]);
 }
 
+/* The residuals of section 5 at the current state; g and div must be
+ * current (update_multipliers leaves them so). */
 static void measure(rp_sand *s, residuals *r)
 {
     const rp_domain *d = s->d;
     const double gam = s->p.gamma, thr = s->p.sand_threshold_m;
     const double qtiny = FLUX_TINY * s->depth_c * fmin(d->g.dx, d->g.dy) / s->dt;
-    derive(s);
     double sq = 0.0, s4 = 0.0;
     size_t nomega = 0;
     memset(r, 0, sizeof *r);
