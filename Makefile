@@ -1,6 +1,7 @@
 # repose - plain Makefile; every flag can be overridden (CC=clang make).
-# Layers (STYLE.md): src/ holds the library (numerics and adapters) and the
-# command verbs; src/main.c is the binary; tools/ the scene generators.
+# Layers, lower never including higher (make check-layers):
+#   src/core  src/solve  src/job  src/io  src/cli   (headers: include/repose/<layer>/)
+# src/cli/main.c is the binary; everything else is librepose.a; tools/ the scene generators.
 
 CC      ?= cc
 PKGS    ?= gdal hdf5 yaml-0.1 json-c
@@ -12,7 +13,8 @@ LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lhdf5_hl -lm
 TEST_LDLIBS = $(shell pkg-config --libs cmocka 2>/dev/null)
 BUILD   ?= build
 
-LIB_SRC  := $(filter-out src/main.c,$(wildcard src/*.c))
+LAYERS   := core solve job io cli
+LIB_SRC  := $(filter-out src/cli/main.c,$(foreach l,$(LAYERS),$(wildcard src/$(l)/*.c)))
 LIB_OBJ  := $(LIB_SRC:src/%.c=$(BUILD)/obj/%.o)
 TEST_SRC := $(wildcard tests/unit/test_*.c)
 TEST_BIN := $(TEST_SRC:tests/unit/%.c=$(BUILD)/tests/%)
@@ -24,7 +26,7 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz
+.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -52,7 +54,7 @@ $(BUILD)/librepose.a: $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(BUILD)/repose: $(BUILD)/obj/main.o $(BUILD)/librepose.a
+$(BUILD)/repose: $(BUILD)/obj/cli/main.o $(BUILD)/librepose.a
 	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(LDLIBS) -o $@
 
 $(BUILD)/%: $(BUILD)/obj/tools/%.o $(BUILD)/librepose.a
@@ -74,6 +76,11 @@ test: all $(TEST_BIN) $(SCENE_BIN) data
 
 unit: $(TEST_BIN)
 	@for t in $(TEST_BIN); do $$t || exit 1; done
+
+# make check-layers: includes follow core < solve < job < io < cli, the outside
+# libraries stay in their adapters, no function in src/ is over 120 lines.
+check-layers:
+	@sh tools/check-layers.sh
 
 # make demo: installs what is missing (Debian), builds, runs config/demo.yaml.
 demo:
@@ -104,15 +111,15 @@ FUZZ_BUILD   ?= build-fuzz
 FUZZ_SECONDS ?= 60
 FUZZ_CFLAGS  ?= -O1 -g -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined \
                 -fno-sanitize-recover=undefined -DRP_JOB_GLOB_MAX_ENTRIES=5000
-FUZZ_JOB_SRC := src/job.c src/job_yaml.c src/job_print.c src/job_dem.c src/job_set.c src/status.c
-FUZZ_DEM_SRC := src/raster_gdal.c src/status.c
+FUZZ_JOB_SRC := $(wildcard src/job/*.c) src/core/status.c
+FUZZ_DEM_SRC := src/io/raster_gdal.c src/core/status.c
 
-$(FUZZ_BUILD)/fuzz_job: tests/fuzz/fuzz_job.c $(FUZZ_JOB_SRC) $(wildcard src/job*.h include/repose/*.h)
+$(FUZZ_BUILD)/fuzz_job: tests/fuzz/fuzz_job.c $(FUZZ_JOB_SRC) $(wildcard src/job/*.h include/repose/*/*.h)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) -fsanitize=fuzzer tests/fuzz/fuzz_job.c \
 	    $(FUZZ_JOB_SRC) $(LDLIBS) -o $@
 
-$(FUZZ_BUILD)/fuzz_dem: tests/fuzz/fuzz_dem.c $(FUZZ_DEM_SRC) $(wildcard include/repose/*.h)
+$(FUZZ_BUILD)/fuzz_dem: tests/fuzz/fuzz_dem.c $(FUZZ_DEM_SRC) $(wildcard include/repose/*/*.h)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) $(CPPFLAGS) $(FUZZ_CFLAGS) -fsanitize=fuzzer tests/fuzz/fuzz_dem.c \
 	    $(FUZZ_DEM_SRC) $(LDLIBS) -o $@
@@ -128,5 +135,5 @@ fuzz: $(FUZZ_BUILD)/fuzz_job $(FUZZ_BUILD)/fuzz_dem
 clean:
 	rm -rf build build-asan build-fuzz
 
--include $(LIB_OBJ:.o=.d) $(BUILD)/obj/main.d $(wildcard $(BUILD)/obj/tests/*.d) \
+-include $(LIB_OBJ:.o=.d) $(BUILD)/obj/cli/main.d $(wildcard $(BUILD)/obj/tests/*.d) \
          $(wildcard $(BUILD)/obj/tools/*.d) $(wildcard $(BUILD)/obj/scenes/*.d)

@@ -100,7 +100,7 @@ time:
 # but give a warning; impossible values are errors.
 solver:
   # method: auto (default) | direct | alg.  Sand always runs alg (the
-  # augmented Lagrangian of src/sand.c); direct is water's exact step and a
+  # augmented Lagrangian of src/solve/sand.c); direct is water's exact step and a
   # job error for sand.
   method: auto
   # formulation (sand only; a job error for water): how much of the model
@@ -113,7 +113,7 @@ solver:
   formulation: auto
   # r1, r2, r3: penalty weights, dimensionless, > 0.  Default 4 each.
   # Paper's range [1, 10].  r3 weighs the friction split p = q (14) and is
-  # used by sand only (scaling: src/sand.c section 3).
+  # used by sand only (scaling: src/solve/sand.c section 3).
   r1: 4
   r2: 4
   r3: 4

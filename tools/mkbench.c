@@ -20,7 +20,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "repose/raster.h"
+#include "repose/io/raster.h"
 
 static uint64_t mix(uint64_t x)
 {

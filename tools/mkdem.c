@@ -28,7 +28,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "repose/raster.h"
+#include "repose/io/raster.h"
 
 typedef double (*height_fn)(double x, double y, double lx, double ly);
 

@@ -5,7 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "repose/raster.h"
+#include "repose/io/raster.h"
 
 int main(int argc, char **argv)
 {

@@ -22,7 +22,7 @@
 #include <cpl_vsi.h>
 #include <gdal.h>
 
-#include "repose/raster.h"
+#include "repose/io/raster.h"
 
 #define FUZZ_MAX_CELLS ((size_t)1 << 16)
 

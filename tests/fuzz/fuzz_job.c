@@ -18,7 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "repose/job.h"
+#include "repose/job/job.h"
 
 #define MAX_SETS 8
 

@@ -20,8 +20,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "repose/sand.h"
-#include "repose/stencil.h"
+#include "repose/solve/sand.h"
+#include "repose/core/stencil.h"
 
 static int quick(void)
 {

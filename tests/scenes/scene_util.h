@@ -14,8 +14,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "repose/grid.h"
-#include "repose/raster.h"
+#include "repose/core/grid.h"
+#include "repose/io/raster.h"
 
 static char scene_dir[512];
 

@@ -11,8 +11,8 @@
 
 #include <cmocka.h>
 
-#include "repose/fill.h"
-#include "repose/pq.h"
+#include "repose/solve/fill.h"
+#include "repose/core/pq.h"
 #include "scene_util.h"
 
 /* Level H with sum over cells in mask of (H - h0)^+ * area = v. */

@@ -20,9 +20,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../../src/alg_internal.h"
-#include "repose/direct.h"
-#include "repose/stencil.h"
+#include "../../src/solve/alg_internal.h"
+#include "repose/solve/direct.h"
+#include "repose/core/stencil.h"
 
 static double urand(unsigned *s)
 {

@@ -12,8 +12,8 @@
 
 #include <cmocka.h>
 
-#include "repose/compare.h"
-#include "repose/compare_io.h"
+#include "repose/solve/compare.h"
+#include "repose/io/compare_io.h"
 
 enum { NX = 12, NY = 7, N = NX * NY };
 

@@ -11,7 +11,7 @@
 
 #include <cmocka.h>
 
-#include "repose/direct.h"
+#include "repose/solve/direct.h"
 
 typedef double (*hfn)(int i, int j, int nx, int ny);
 

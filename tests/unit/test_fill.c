@@ -18,8 +18,8 @@
 
 #include <cmocka.h>
 
-#include "repose/fill.h"
-#include "repose/grid.h"
+#include "repose/solve/fill.h"
+#include "repose/core/grid.h"
 
 #define NODATA -9999.0
 

@@ -23,7 +23,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "repose/job.h"
+#include "repose/job/job.h"
 
 static char tmp_dir[256]; /* realpath of the mkdtemp folder */
 

@@ -25,7 +25,7 @@
 #include <gdal.h>
 #include <ogr_srs_api.h>
 
-#include "repose/raster.h"
+#include "repose/io/raster.h"
 
 static char tmpdir[256];
 

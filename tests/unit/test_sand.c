@@ -18,8 +18,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "../../src/sand_internal.h"
-#include "repose/stencil.h"
+#include "../../src/solve/sand_internal.h"
+#include "repose/core/stencil.h"
 
 static double urand(unsigned *s)
 {

@@ -23,7 +23,7 @@
 
 #include <hdf5.h>
 
-#include "repose/series.h"
+#include "repose/io/series.h"
 
 enum { NX = 3, NY = 2 };
 

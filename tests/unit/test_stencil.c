@@ -16,8 +16,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "repose/grid.h"
-#include "repose/stencil.h"
+#include "repose/core/grid.h"
+#include "repose/core/stencil.h"
 
 static double urand(unsigned *s)
 {

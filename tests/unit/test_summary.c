@@ -16,7 +16,7 @@
 
 #include <json-c/json.h>
 
-#include "repose/summary.h"
+#include "repose/io/summary.h"
 
 static char tmpdir[256];
 

@@ -1,0 +1,87 @@
+/* grid.h - the one indexing convention of the numerics, and the domain.
+ *
+ * Cells: i is the column (x, east), j the row (y, NORTH), row-major:
+ * cell (i, j) is at index j*nx + i, and j = 0 is the SOUTHERN row.  The
+ * raster adapter (raster_gdal.c) is the one place that turns GDAL's
+ * north-up scanlines into this order and back.
+ *
+ * Staggered (MAC) layout, MATH.md section 4: heights at cell centres,
+ * flux components on faces.
+ *   qx on the x-faces: face (i, j), 0 <= i <= nx, lies between cells
+ *      (i-1, j) and (i, j); index j*(nx+1) + i; positive east.
+ *   qy on the y-faces: face (i, j), 0 <= j <= ny, lies between cells
+ *      (i, j-1) and (i, j); index j*nx + i; positive north.
+ * Flux components are in m^2/s (volume per second per metre of face).
+ *
+ * Cell types: ACTIVE cells carry material; OUTLET cells hold h = h0 and
+ * take whatever reaches them (the open DEM edge, and nodata cells under
+ * `nodata: outlet`); WALL cells are outside the domain (nodata under
+ * `nodata: wall`).  A face is open (may carry flux) iff it lies inside the
+ * grid, neither side is a WALL, and not both sides are OUTLETs: the outer
+ * edge of the grid is therefore always no-flux (eq. 15), and an open edge
+ * drains through its perimeter OUTLET cells.
+ */
+#ifndef REPOSE_GRID_H
+#define REPOSE_GRID_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "repose/core/status.h"
+
+typedef struct {
+    int nx, ny;      /* columns, rows; both >= 1 */
+    double dx, dy;   /* cell size in metres, > 0 */
+} rp_grid;
+
+enum { RP_CELL_ACTIVE = 0, RP_CELL_OUTLET = 1, RP_CELL_WALL = 2 };
+
+static inline size_t rp_idx(const rp_grid *g, int i, int j)
+{
+    return (size_t)j * (size_t)g->nx + (size_t)i;
+}
+static inline size_t rp_ncells(const rp_grid *g)
+{
+    return (size_t)g->nx * (size_t)g->ny;
+}
+static inline size_t rp_fx(const rp_grid *g, int i, int j)
+{
+    return (size_t)j * (size_t)(g->nx + 1) + (size_t)i;
+}
+static inline size_t rp_fy(const rp_grid *g, int i, int j)
+{
+    return (size_t)j * (size_t)g->nx + (size_t)i;
+}
+static inline size_t rp_nfx(const rp_grid *g)
+{
+    return (size_t)(g->nx + 1) * (size_t)g->ny;
+}
+static inline size_t rp_nfy(const rp_grid *g)
+{
+    return (size_t)g->nx * (size_t)(g->ny + 1);
+}
+
+/* The computational domain: the support h0 (metres) and the cell types.
+ * Invariant: h0 is finite on every cell; on OUTLET cells that were nodata
+ * it is the lowest valid neighbouring h0 (or the lowest h0 of the DEM),
+ * so that they never stand above the cells that drain into them; on WALL
+ * cells it is 0 and never read. */
+typedef struct {
+    rp_grid g;
+    double *h0;
+    uint8_t *type;
+    uint8_t *open_fx;  /* 1 where the x-face may carry flux, see above */
+    uint8_t *open_fy;
+    size_t n_active, n_outlet, n_wall;
+} rp_domain;
+
+/* Build the domain from a DEM given in this order.  valid[k] = 0 marks a
+ * nodata cell.  open_edge: perimeter valid cells become OUTLETs.
+ * nodata_is_outlet: nodata cells become OUTLETs (else WALLs).
+ * Fails with RP_ERR_INPUT when no cell is valid. */
+rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
+                         const uint8_t *valid, int open_edge,
+                         int nodata_is_outlet, rp_error *err);
+void rp_domain_free(rp_domain *d);
+
+#endif

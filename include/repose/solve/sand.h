@@ -1,0 +1,89 @@
+/* sand.h - the seed paper's augmented Lagrangian method for granular
+ * material (gamma = tan(repose angle) > 0), eqs. (10)-(21) and the
+ * Appendix: variables q, p, h, zeta with multipliers lambda, mu1, mu2, nu,
+ * the friction split p = q (14), and the reduced formulation (q and p
+ * alone, h from eq. 8) of section IV when |grad h0| <= gamma everywhere.
+ *
+ * Interface only; the discrete problem, its Euler equations, the closed
+ * form of the one-point problem (21), the scaling and the stopping rules
+ * are stated at the top of sand.c.
+ */
+#ifndef REPOSE_SAND_H
+#define REPOSE_SAND_H
+
+#include <stddef.h>
+
+#include "repose/core/grid.h"
+#include "repose/core/status.h"
+#include "repose/solve/step.h"
+
+typedef enum {
+    RP_SAND_AUTO = 0, /* reduced when the support allows it, else full */
+    RP_SAND_REDUCED,  /* q, p, nu: section IV's "solve for q alone" */
+    RP_SAND_FULL,     /* q, p, h, zeta, lambda, mu1, mu2, nu: (10)-(21) */
+    RP_SAND_OBSTACLE  /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
+                         downhill constraints (12)-(13): convex (sand.c section 1) */
+} rp_sand_formulation;
+
+typedef struct {
+    double gamma;          /* tan(repose angle), > 0 */
+    double r1, r2, r3;     /* dimensionless penalties of (11), (12)-(13), (14) */
+    double theta;          /* multiplier step factor, (0, 2] */
+    double omega;          /* over-relaxation of the inner solves, (0, 2) */
+    double tolerance;      /* threshold of the section IV criterion */
+    int max_iterations;    /* outer iterations per step */
+    rp_sand_formulation formulation;
+    double sand_threshold_m; /* h - h0 above this is sand (repose residual);
+                                0 takes 1e-3 m */
+} rp_sand_params;
+
+typedef struct rp_sand rp_sand;
+
+/* The domain must outlive the solver.  With formulation AUTO the choice
+ * is made here from the support: reduced iff the steepest one-sided
+ * slope of h0 (sand.c, section 1) is <= gamma on every ACTIVE cell.
+ * REDUCED on a steeper support is refused (RP_ERR_JOB): it would dig
+ * into the support. */
+rp_status rp_sand_create(rp_sand **s, const rp_domain *d, const rp_sand_params *p,
+                         rp_error *err);
+
+/* The formulation in use (never AUTO), the number of ACTIVE cells whose
+ * support is steeper than gamma, and the steepest support slope. */
+rp_sand_formulation rp_sand_formulation_used(const rp_sand *s);
+void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope);
+
+/* One time step, as rp_alg_step (alg.h): from h_prev under the input
+ * rate w (m/s) over dt_s seconds to h and the face fluxes qx, qy (m^2/s).
+ * Returns RP_OK also when the step did not converge (rep says so);
+ * RP_ERR_NUMERIC with rep->nonfinite when NaN/Inf appears (h = h_prev,
+ * q = 0, warm start dropped); RP_ERR_INPUT for bad h_prev or w.
+ * rep->converged = 1 iff, at one outer iteration, all of
+ *   criterion (section IV with the square root, sand.c section 5) <= tolerance,
+ *   split residual RMS |q - p| / q_c <= tolerance,
+ *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_c (full),
+ *   downhill residual of (12) <= 1e-2 (full),
+ *   repose residual (|grad h| - gamma)/gamma on sand cells <= 0.25,
+ *   support residual max (h0 - h)^+ <= 1e-4 d_c (reduced: h >= h0 is not
+ *     imposed there, it must come out);
+ * else the step stops at max_iterations with converged = 0. */
+rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const double *w_m_per_s,
+                       double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err);
+
+void rp_sand_free(rp_sand *s);
+
+/* The warm start (q, p, nu, zeta, lambda, mu1, mu2, the last dt) as a
+ * flat array of rp_sand_state_size doubles, for checkpoints. */
+size_t rp_sand_state_size(const rp_sand *s);
+void rp_sand_state_get(const rp_sand *s, double *state);
+rp_status rp_sand_state_set(rp_sand *s, const double *state, rp_error *err);
+
+/* The one-point problem (21) of one cell, in closed form (sand.c,
+ * section 2): minimize over m >= 0, z >= 0
+ *   F(m, z) = (gamma - P) m + r3 m^2 + mu1 (c + gamma m + z) + r2 (c + gamma m + z)^2,
+ * P = |2 r3 q + nu| >= 0, c = q . grad h, r2, r3 > 0.  Writes the
+ * minimizer and returns its branch: 0 interior (m > 0, z > 0), 1 on the
+ * m axis (z = 0), 2 on the z axis (m = 0), 3 the corner (0, 0). */
+int rp_sand_point(double gamma, double P, double c, double mu1, double r2, double r3, double *m,
+                  double *z);
+
+#endif

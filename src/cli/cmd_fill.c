@@ -1,0 +1,600 @@
+/* cmd_fill.c - the `fill` verb: the steady state of a DEM without a time
+ * loop (fill.h), written as rasters and a summary.
+ *
+ * The recipe: check every option (before any raster is opened); read the
+ * DEM and build the domain (open edge and nodata rules as in a job);
+ * fill it (Priority-Flood for water, fast marching for sand); label the
+ * lakes and measure them; write surface, depth and lakes rasters and
+ * summary.json into a staging folder inside OUT_DIR, and only when all are
+ * complete and closed move them into place, summary.json last (an old
+ * summary.json is removed first, so a folder caught half-way never looks
+ * finished).  A failure removes the staging folder and leaves what was
+ * there before intact.
+ *
+ * Domain without outlets (--boundary closed and no nodata outlet): water
+ * (or sand) under unlimited supply never comes to rest, so there is no
+ * steady surface.  The verb then writes the DEM unfilled, with a warning
+ * on stderr and in summary.json ("undrained_cells"), and exits 0; the same
+ * holds for any region that WALL cells cut off from every outlet.
+ */
+#include <errno.h>
+#include <dirent.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <json.h>
+
+#include "repose/cli/cmd.h"
+#include "cmd_args.h"
+#include "repose/solve/fill.h"
+#include "repose/io/outdir.h"
+#include "repose/core/grid.h"
+#include "repose/io/raster.h"
+#include "repose/core/status.h"
+
+#define PFX "repose fill: "
+
+typedef struct {
+    const char *dem, *out_dir;
+    double repose_angle_deg;
+    int open_edge;
+    int nodata_outlet;
+    int connectivity, connectivity_given;
+    int band;
+    const char *format;
+    size_t max_cells;
+    double threshold_m;
+    rp_fill_variant variant;
+} fill_opts;
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: repose fill DEM OUT_DIR [options]\n"
+            "  steady state of DEM under unlimited supply, without a time loop:\n"
+            "  water (default) fills every depression to its spill level (Priority-Flood);\n"
+            "  sand (--repose-angle-deg A > 0) piles to slope tan(A) wherever it rests.\n"
+            "  Writes OUT_DIR/surface.tif, depth.tif (surface - DEM), lakes.tif (labels,\n"
+            "  0 = none) and summary.json (last; it marks a complete output).\n"
+            "options:\n"
+            "  --repose-angle-deg A     0 (water, default) or 0 < A < 90 (sand)\n"
+            "  --boundary open|closed   DEM edge cells are outlets (open, default) or not\n"
+            "  --nodata outlet|wall     nodata cells drain (outlet, default) or are walls\n"
+            "  --connectivity 4|8       water leaves a cell through its 4 faces (default)\n"
+            "                           or also its 4 corners; also the lakes' connectivity\n"
+            "  --threshold-m T          a lake cell is deeper than T metres (default 0)\n"
+            "  --band N                 DEM band (default 1)\n"
+            "  --format DRIVER          GDAL driver of the rasters (default GTiff; AAIGrid\n"
+            "                           writes ESRI ASCII .asc that landlab reads)\n"
+            "  --max-cells N            largest DEM accepted (default %zu)\n"
+            "  --variant original|improved|zhou\n"
+            "                           Priority-Flood variant (default zhou; all give the\n"
+            "                           same surface; for benchmarks)\n"
+            "exit status: 0 ok, 2 usage error, 5 input error, 6 output error\n",
+            RP_DEFAULT_MAX_CELLS);
+}
+
+/* ---- options -------------------------------------------------------- */
+
+
+/* Parse argv into o; 0 on success, RP_ERR_USAGE after printing why, or
+ * -1 after printing help (exit 0). */
+static int parse_args(int argc, char **argv, fill_opts *o)
+{
+    memset(o, 0, sizeof *o);
+    o->open_edge = 1;
+    o->nodata_outlet = 1;
+    o->connectivity = 4;
+    o->band = 1;
+    o->format = "GTiff";
+    o->max_cells = RP_DEFAULT_MAX_CELLS;
+    o->variant = RP_FILL_ZHOU;
+    const char *pos[2];
+    int npos = 0;
+    for (int a = 1; a < argc; a++) {
+        const char *arg = argv[a];
+        if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
+            usage(stdout);
+            return -1;
+        }
+        if (strncmp(arg, "--", 2) != 0 || !strcmp(arg, "--")) {
+            if (!strcmp(arg, "--"))
+                continue;
+            if (npos == 2) {
+                fprintf(stderr, PFX "unexpected argument <%s>: expected DEM OUT_DIR\n", arg);
+                return RP_ERR_USAGE;
+            }
+            pos[npos++] = arg;
+            continue;
+        }
+        /* --name value or --name=value */
+        char name[64];
+        const char *val = NULL;
+        const char *eq = strchr(arg, '=');
+        size_t len = eq ? (size_t)(eq - arg) : strlen(arg);
+        if (len >= sizeof name) {
+            fprintf(stderr, PFX "unknown option <%s>; try `repose fill --help`\n", arg);
+            return RP_ERR_USAGE;
+        }
+        memcpy(name, arg, len);
+        name[len] = 0;
+        static const char *const known[] = {"--repose-angle-deg", "--boundary", "--nodata",
+                                            "--connectivity", "--threshold-m", "--band",
+                                            "--format", "--max-cells", "--variant"};
+        int ok = 0;
+        for (size_t q = 0; q < sizeof known / sizeof *known; q++)
+            ok |= !strcmp(name, known[q]);
+        if (!ok) {
+            fprintf(stderr, PFX "unknown option <%s>; try `repose fill --help`\n", name);
+            return RP_ERR_USAGE;
+        }
+        if (!(val = rp_arg_value(argc, argv, &a, eq))) {
+            fprintf(stderr, PFX "option <%s> needs a value\n", name);
+            return RP_ERR_USAGE;
+        }
+        long long l;
+        if (!strcmp(name, "--repose-angle-deg")) {
+            if (rp_arg_double(val, &o->repose_angle_deg) || o->repose_angle_deg < 0.0 ||
+                o->repose_angle_deg >= 90.0) {
+                fprintf(stderr, PFX "--repose-angle-deg <%s>: expected degrees in [0, 90) "
+                        "(0 = water)\n", val);
+                return RP_ERR_USAGE;
+            }
+        } else if (!strcmp(name, "--boundary")) {
+            if (!strcmp(val, "open")) o->open_edge = 1;
+            else if (!strcmp(val, "closed")) o->open_edge = 0;
+            else {
+                fprintf(stderr, PFX "--boundary <%s>: expected open or closed\n", val);
+                return RP_ERR_USAGE;
+            }
+        } else if (!strcmp(name, "--nodata")) {
+            if (!strcmp(val, "outlet")) o->nodata_outlet = 1;
+            else if (!strcmp(val, "wall")) o->nodata_outlet = 0;
+            else {
+                fprintf(stderr, PFX "--nodata <%s>: expected outlet or wall\n", val);
+                return RP_ERR_USAGE;
+            }
+        } else if (!strcmp(name, "--connectivity")) {
+            if (rp_arg_long(val, &l) || (l != 4 && l != 8)) {
+                fprintf(stderr, PFX "--connectivity <%s>: expected 4 or 8\n", val);
+                return RP_ERR_USAGE;
+            }
+            o->connectivity = (int)l;
+            o->connectivity_given = 1;
+        } else if (!strcmp(name, "--threshold-m")) {
+            if (rp_arg_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
+                fprintf(stderr, PFX "--threshold-m <%s>: expected metres >= 0\n", val);
+                return RP_ERR_USAGE;
+            }
+        } else if (!strcmp(name, "--band")) {
+            if (rp_arg_long(val, &l) || l < 1 || l > 1000000) {
+                fprintf(stderr, PFX "--band <%s>: expected a band number >= 1\n", val);
+                return RP_ERR_USAGE;
+            }
+            o->band = (int)l;
+        } else if (!strcmp(name, "--format")) {
+            o->format = val;
+        } else if (!strcmp(name, "--max-cells")) {
+            if (rp_arg_long(val, &l) || l < 1) {
+                fprintf(stderr, PFX "--max-cells <%s>: expected a number of cells >= 1\n", val);
+                return RP_ERR_USAGE;
+            }
+            o->max_cells = (size_t)l;
+        } else if (!strcmp(name, "--variant")) {
+            if (!strcmp(val, "original")) o->variant = RP_FILL_ORIGINAL;
+            else if (!strcmp(val, "improved")) o->variant = RP_FILL_IMPROVED;
+            else if (!strcmp(val, "zhou")) o->variant = RP_FILL_ZHOU;
+            else {
+                fprintf(stderr, PFX "--variant <%s>: expected original, improved or zhou\n", val);
+                return RP_ERR_USAGE;
+            }
+        }
+    }
+    if (npos < 2) {
+        fprintf(stderr, PFX "expected DEM OUT_DIR%s; try `repose fill --help`\n",
+                npos == 1 ? " (OUT_DIR is missing)" : "");
+        return RP_ERR_USAGE;
+    }
+    o->dem = pos[0];
+    o->out_dir = pos[1];
+    if (!o->out_dir[0]) {
+        fprintf(stderr, PFX "OUT_DIR is empty\n");
+        return RP_ERR_USAGE;
+    }
+    if (!rp_raster_driver_ok(o->format)) {
+        fprintf(stderr, PFX "--format <%s>: GDAL has no raster driver of that name that can "
+                "write (e.g. GTiff, AAIGrid)\n", o->format);
+        return RP_ERR_USAGE;
+    }
+    return 0;
+}
+
+/* ---- the output folder ---------------------------------------------- */
+
+/* ---- provenance ----------------------------------------------------- */
+
+/* "repose fill ARGS..." with shell quoting where needed (malloc'ed). */
+static char *command_line(int argc, char **argv)
+{
+    size_t cap = 16;
+    for (int a = 0; a < argc; a++)
+        cap += 4 * strlen(argv[a]) + 3;
+    char *s = malloc(cap);
+    if (!s)
+        return NULL;
+    size_t n = (size_t)snprintf(s, cap, "repose");
+    for (int a = 0; a < argc; a++) {
+        const char *v = argv[a];
+        int plain = v[0] != 0;
+        for (const char *c = v; *c; c++)
+            if (!strchr("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
+                        "-_./=:,+@%", *c))
+                plain = 0;
+        s[n++] = ' ';
+        if (plain) {
+            memcpy(s + n, v, strlen(v));
+            n += strlen(v);
+            continue;
+        }
+        s[n++] = '\'';
+        for (const char *c = v; *c; c++) {
+            if (*c == '\'') {
+                memcpy(s + n, "'\\''", 4);
+                n += 4;
+            } else {
+                s[n++] = *c;
+            }
+        }
+        s[n++] = '\'';
+    }
+    s[n] = 0;
+    return s;
+}
+
+static double now_s(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* ---- summary.json --------------------------------------------------- */
+
+static json_object *jnum(double v)
+{
+    return isfinite(v) ? json_object_new_double(v) : NULL;
+}
+
+typedef struct {
+    const fill_opts *o;
+    const char *command;
+    const rp_georef *ref;
+    const rp_domain *d;
+    size_t n_nodata;
+    double gamma;
+    const rp_lake *lakes;
+    int n_lakes;
+    double area_m2, volume_m3, max_depth_m;
+    size_t n_undrained;
+    double fill_s, compute_s, wall_s;
+    const char *ext;
+    const char *const *warnings;
+    int n_warnings;
+} fill_report;
+
+static rp_status write_summary(const char *path, const fill_report *R, rp_error *err)
+{
+    const fill_opts *o = R->o;
+    const rp_domain *d = R->d;
+    int water = o->repose_angle_deg == 0.0;
+    json_c_set_serialization_double_format("%.12g", JSON_C_OPTION_GLOBAL);
+    json_object *root = json_object_new_object();
+    json_object_object_add(root, "repose_version", json_object_new_string(REPOSE_VERSION));
+    json_object_object_add(root, "verb", json_object_new_string("fill"));
+    json_object_object_add(root, "command", json_object_new_string(R->command));
+    json_object_object_add(root, "exit_status", json_object_new_int(0));
+
+    json_object *dem = json_object_new_object();
+    json_object_object_add(dem, "path", json_object_new_string(o->dem));
+    json_object_object_add(dem, "band", json_object_new_int(o->band));
+    json_object_object_add(dem, "nodata_cells", json_object_new_int64((int64_t)R->n_nodata));
+    json_object_object_add(dem, "nodata_value",
+                           R->ref->has_nodata ? jnum(R->ref->nodata) : NULL);
+    json_object_object_add(root, "dem", dem);
+
+    json_object *grid = json_object_new_object();
+    json_object_object_add(grid, "nx", json_object_new_int(d->g.nx));
+    json_object_object_add(grid, "ny", json_object_new_int(d->g.ny));
+    json_object_object_add(grid, "dx_m", jnum(d->g.dx));
+    json_object_object_add(grid, "dy_m", jnum(d->g.dy));
+    json_object *gt = json_object_new_array();
+    for (int q = 0; q < 6; q++)
+        json_object_array_add(gt, jnum(R->ref->geotransform[q]));
+    json_object_object_add(grid, "geotransform", gt);
+    json_object_object_add(grid, "crs_wkt", json_object_new_string(R->ref->crs_wkt ? R->ref->crs_wkt : ""));
+    json_object_object_add(grid, "geographic", json_object_new_boolean(R->ref->geographic));
+    json_object_object_add(root, "grid", grid);
+
+    static const char *const vname[] = {"original", "improved", "zhou"};
+    json_object *opt = json_object_new_object();
+    json_object_object_add(opt, "material", json_object_new_string(water ? "water" : "sand"));
+    json_object_object_add(opt, "repose_angle_deg", jnum(o->repose_angle_deg));
+    json_object_object_add(opt, "boundary", json_object_new_string(o->open_edge ? "open" : "closed"));
+    json_object_object_add(opt, "nodata", json_object_new_string(o->nodata_outlet ? "outlet" : "wall"));
+    json_object_object_add(opt, "connectivity", json_object_new_int(o->connectivity));
+    json_object_object_add(opt, "lake_threshold_m", jnum(o->threshold_m));
+    json_object_object_add(opt, "format", json_object_new_string(o->format));
+    json_object_object_add(root, "options", opt);
+    char method[200];
+    if (water)
+        snprintf(method, sizeof method, "Priority-Flood (Barnes et al. 2014%s), %d-connected",
+                 o->variant == RP_FILL_ZHOU ? "; Zhou et al. 2016 variant"
+                 : o->variant == RP_FILL_IMPROVED ? ", improved variant" : ", original",
+                 o->connectivity);
+    else
+        snprintf(method, sizeof method,
+                 "fast marching with obstacle, gamma = tan(%g deg) = %.6g; Euclidean distance",
+                 o->repose_angle_deg, R->gamma);
+    json_object_object_add(root, "method", json_object_new_string(method));
+    if (water)
+        json_object_object_add(root, "variant", json_object_new_string(vname[o->variant]));
+    else
+        json_object_object_add(root, "gamma", jnum(R->gamma));
+
+    json_object *dom = json_object_new_object();
+    json_object_object_add(dom, "active_cells", json_object_new_int64((int64_t)d->n_active));
+    json_object_object_add(dom, "outlet_cells", json_object_new_int64((int64_t)d->n_outlet));
+    json_object_object_add(dom, "wall_cells", json_object_new_int64((int64_t)d->n_wall));
+    json_object_object_add(dom, "undrained_cells", json_object_new_int64((int64_t)R->n_undrained));
+    json_object_object_add(root, "domain", dom);
+
+    json_object *tot = json_object_new_object();
+    json_object_object_add(tot, "count", json_object_new_int(R->n_lakes));
+    json_object_object_add(tot, "area_m2", jnum(R->area_m2));
+    json_object_object_add(tot, "volume_m3", jnum(R->volume_m3));
+    json_object_object_add(tot, "max_depth_m", jnum(R->max_depth_m));
+    json_object_object_add(root, water ? "lakes" : "deposits", tot);
+
+    json_object *list = json_object_new_array_ext(R->n_lakes);
+    for (int l = 0; l < R->n_lakes; l++) {
+        const rp_lake *L = &R->lakes[l];
+        json_object *x = json_object_new_object();
+        int i = (int)(L->deepest % (size_t)d->g.nx), j = (int)(L->deepest / (size_t)d->g.nx);
+        json_object_object_add(x, "id", json_object_new_int(L->label));
+        json_object_object_add(x, "cells", json_object_new_int64((int64_t)L->cells));
+        json_object_object_add(x, "area_m2", jnum(L->area_m2));
+        json_object_object_add(x, "volume_m3", jnum(L->volume_m3));
+        json_object_object_add(x, "max_depth_m", jnum(L->max_depth_m));
+        if (water) {
+            json_object_object_add(x, "spill_elevation_m", jnum(L->level_max_m));
+        } else {
+            json_object_object_add(x, "surface_min_m", jnum(L->level_min_m));
+            json_object_object_add(x, "surface_max_m", jnum(L->level_max_m));
+        }
+        json_object *deep = json_object_new_object();
+        json_object_object_add(deep, "i", json_object_new_int(i));
+        json_object_object_add(deep, "j", json_object_new_int(j));
+        json_object_object_add(deep, "x", jnum(rp_georef_x(R->ref, i)));
+        json_object_object_add(deep, "y", jnum(rp_georef_y(R->ref, j)));
+        json_object_object_add(x, "deepest", deep);
+        json_object_array_add(list, x);
+    }
+    json_object_object_add(root, water ? "depressions" : "deposit_list", list);
+
+    json_object *files = json_object_new_object();
+    char nm[64];
+    snprintf(nm, sizeof nm, "surface.%s", R->ext);
+    json_object_object_add(files, "surface", json_object_new_string(nm));
+    snprintf(nm, sizeof nm, "depth.%s", R->ext);
+    json_object_object_add(files, "depth", json_object_new_string(nm));
+    snprintf(nm, sizeof nm, "lakes.%s", R->ext);
+    json_object_object_add(files, "lakes", json_object_new_string(nm));
+    json_object_object_add(root, "files", files);
+
+    json_object_object_add(root, "fill_seconds", jnum(R->fill_s));
+    json_object_object_add(root, "compute_seconds", jnum(R->compute_s));
+    json_object_object_add(root, "wall_seconds", jnum(R->wall_s));
+    json_object *w = json_object_new_array();
+    for (int q = 0; q < R->n_warnings; q++)
+        json_object_array_add(w, json_object_new_string(R->warnings[q]));
+    json_object_object_add(root, "warnings", w);
+
+    int rc = json_object_to_file_ext(path, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |
+                                                     JSON_C_TO_STRING_NOSLASHESCAPE);
+    json_object_put(root);
+    if (rc != 0)
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, json_util_get_last_err());
+    return RP_OK;
+}
+
+/* ---- the verb ------------------------------------------------------- */
+
+#define MAX_WARNINGS 8
+
+int rp_cmd_fill(int argc, char **argv)
+{
+    double t_start = now_s();
+    fill_opts o;
+    int rc = parse_args(argc, argv, &o);
+    if (rc == -1)
+        return RP_OK;
+    if (rc != 0)
+        return rc;
+
+    rp_status st = RP_OK;
+    rp_error err = {0};
+    rp_georef ref;
+    memset(&ref, 0, sizeof ref);
+    rp_domain d;
+    memset(&d, 0, sizeof d);
+    double *dem = NULL, *surf = NULL, *depth = NULL;
+    uint8_t *valid = NULL;
+    float *fbuf = NULL;
+    int32_t *labels = NULL;
+    rp_lake *lakes = NULL;
+    char *cmd = NULL;
+    rp_outdir od;
+    memset(&od, 0, sizeof od);
+    od.lock_fd = -1;
+    char warn[MAX_WARNINGS][1024];
+    const char *warn_p[MAX_WARNINGS];
+    int n_warn = 0;
+    const int water = o.repose_angle_deg == 0.0;
+    const double gamma = water ? 0.0 : tan(o.repose_angle_deg * M_PI / 180.0);
+
+    cmd = command_line(argc, argv);
+    if (!cmd) {
+        st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory");
+        goto done;
+    }
+    if (!water && o.connectivity_given)
+        snprintf(warn[n_warn++], sizeof warn[0],
+                 "--connectivity %d applies to the lakes' labels only: sand piles by "
+                 "Euclidean distance, not along grid neighbours", o.connectivity);
+
+    /* The DEM and the domain. */
+    if ((st = rp_raster_read_dem(o.dem, o.band, o.max_cells, &dem, &valid, &ref, &err)) != RP_OK)
+        goto done;
+    if (ref.note[0] && n_warn < MAX_WARNINGS)
+        snprintf(warn[n_warn++], sizeof warn[0], "%s", ref.note);
+    if ((st = rp_domain_init(&d, &ref.g, dem, valid, o.open_edge, o.nodata_outlet, &err)) != RP_OK) {
+        rp_error_prefix(&err, "DEM <%s>", o.dem);
+        goto done;
+    }
+    const rp_grid *g = &d.g;
+    size_t n = rp_ncells(g), n_nodata = 0;
+    for (size_t k = 0; k < n; k++)
+        n_nodata += !valid[k];
+
+    /* The output folder, before the work, so that a bad path fails fast. */
+    if ((st = rp_outdir_open(&od, o.out_dir, 0, &err)))
+        goto done;
+
+    /* Fill, label, measure. */
+    /* The surface goes into the DEM's array, which the domain has copied
+     * and which is already in memory (as richdem fills in place); depth
+     * gets an array of its own. */
+    depth = malloc(n * sizeof *depth);
+    surf = dem;
+    dem = NULL;
+    labels = malloc(n * sizeof *labels);
+    fbuf = malloc(n * sizeof *fbuf);
+    if (!depth || !labels || !fbuf) {
+            st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
+                     g->nx, g->ny);
+        goto done;
+    }
+    size_t n_und = 0;
+    double t0 = now_s();
+    if (water)
+        st = rp_fill_water_variant(&d, o.connectivity, o.variant, surf, &n_und, &err);
+    else
+        st = rp_fill_sand(&d, gamma, surf, &n_und, &err);
+    double t1 = now_s();
+    if (st != RP_OK)
+        goto done;
+    for (size_t k = 0; k < n; k++)
+        depth[k] = d.type[k] == RP_CELL_WALL ? 0.0 : surf[k] - d.h0[k];
+    int n_lakes = 0;
+    if ((st = rp_label_lakes(&d, depth, o.threshold_m, o.connectivity, labels, &n_lakes, &err)))
+        goto done;
+    lakes = malloc((size_t)(n_lakes > 0 ? n_lakes : 1) * sizeof *lakes);
+    if (!lakes) {
+        st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for %d lakes", n_lakes);
+        goto done;
+    }
+    if ((st = rp_lake_stats(&d, depth, labels, n_lakes, lakes, &err)))
+        goto done;
+    double t2 = now_s();
+    double area = 0.0, vol = 0.0, maxd = 0.0;
+    for (int l = 0; l < n_lakes; l++) {
+        area += lakes[l].area_m2;
+        vol += lakes[l].volume_m3;
+        if (lakes[l].max_depth_m > maxd)
+            maxd = lakes[l].max_depth_m;
+    }
+    if (n_und > 0 && n_warn < MAX_WARNINGS)
+        snprintf(warn[n_warn++], sizeof warn[0],
+                 "%zu of %zu cells reach no outlet (%s): %s never comes to rest there, and "
+                 "they are left at the DEM's height%s",
+                 n_und, d.n_active + d.n_outlet,
+                 d.n_outlet == 0 ? "the domain has no outlet: --boundary closed and no "
+                                   "nodata outlet" : "walled off by nodata walls",
+                 water ? "water" : "sand",
+                 d.n_outlet == 0 ? "; use --boundary open or --nodata outlet" : "");
+
+    /* Rasters into the staging folder. */
+    const char *ext = rp_format_ext(o.format);
+    const float nod = (float)(ref.has_nodata ? ref.nodata : -9999.0);
+    const int has_nod = ref.has_nodata || n_nodata > 0;
+    char path[4400];
+    rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION},
+                            {"REPOSE_COMMAND", cmd},
+                            {"REPOSE_DEM", o.dem},
+                            {"REPOSE_LAYER", ""}};
+    struct {
+        const char *name, *band;
+    } layer[2] = {{"surface", water ? "water surface (m)" : "sand surface (m)"},
+                  {"depth", water ? "water depth (m)" : "sand thickness (m)"}};
+    for (int q = 0; q < 2; q++) {
+        for (size_t k = 0; k < n; k++)
+            fbuf[k] = !valid[k] ? nod : (float)(q == 0 ? surf[k] : depth[k]);
+        snprintf(path, sizeof path, "%s/%s.%s", od.stage, layer[q].name, ext);
+        meta[3].value = layer[q].name;
+        const void *b[1] = {fbuf};
+        const char *bn[1] = {layer[q].band};
+        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_FLOAT32, 1, b, bn, meta, 4,
+                                  nod, has_nod, &err)))
+            goto done;
+    }
+    {
+        snprintf(path, sizeof path, "%s/lakes.%s", od.stage, ext);
+        meta[3].value = "lakes";
+        const void *b[1] = {labels};
+        const char *bn[1] = {"lake label (0 = none)"};
+        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_INT32, 1, b, bn, meta, 4, 0.0, 0,
+                                  &err)))
+            goto done;
+    }
+    for (int q = 0; q < n_warn; q++)
+        warn_p[q] = warn[q];
+    fill_report R = {&o, cmd, &ref, &d, n_nodata, gamma, lakes, n_lakes, area, vol, maxd,
+                     n_und, t1 - t0, t2 - t0, 0.0, ext, warn_p, n_warn};
+    R.wall_s = now_s() - t_start;
+    snprintf(path, sizeof path, "%s/summary.json", od.stage);
+    if ((st = write_summary(path, &R, &err)))
+        goto done;
+    if ((st = rp_outdir_commit(&od, &err)))
+        goto done;
+
+    for (int q = 0; q < n_warn; q++)
+        fprintf(stderr, PFX "warning: %s\n", warn[q]);
+    printf("%s: %d %s, %.6g m^2, %.6g m^3, deepest %.6g m; %s in %.3f s\n", o.dem, n_lakes,
+           water ? (n_lakes == 1 ? "lake" : "lakes") : (n_lakes == 1 ? "deposit" : "deposits"),
+           area, vol, maxd, water ? "filled" : "piled", t1 - t0);
+    printf("wrote %s/{surface,depth,lakes}.%s and %s/summary.json\n", o.out_dir, ext, o.out_dir);
+
+done:
+    if (st != RP_OK) {
+        fprintf(stderr, PFX "%s\n", err.msg);
+        rp_outdir_discard(&od);
+    }
+    rp_outdir_close(&od);
+    free(cmd);
+    free(dem);
+    free(valid);
+    free(surf);
+    free(depth);
+    free(fbuf);
+    free(labels);
+    free(lakes);
+    rp_domain_free(&d);
+    rp_georef_free(&ref);
+    return (int)st;
+}

@@ -1,0 +1,1007 @@
+/* raster_gdal.c - the GDAL adapter: DEMs and source rasters in, result
+ * rasters out (raster.h).
+ *
+ * This is the only file that includes GDAL headers, and the one place that
+ * deals with row order: GDAL scanlines run north to south when the
+ * geotransform's row term gt[5] is negative (the usual "north-up" file),
+ * while the numerics (grid.h) count rows from the south.  Every array that
+ * crosses raster.h is therefore flipped here when gt[5] < 0 and copied
+ * as-is when gt[5] > 0 (a "south-up" file).  GDAL never prints: each entry
+ * point pushes an error handler that keeps GDAL's last failure message for
+ * our rp_error text, and pops it before returning.
+ */
+/* VSIStatBufL is struct stat64, which glibc declares only with this. */
+#define _LARGEFILE64_SOURCE 1
+
+#include "repose/io/raster.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+#include <cpl_conv.h>
+#include <cpl_error.h>
+#include <cpl_string.h>
+#include <cpl_vsi.h>
+#include <gdal.h>
+#include <gdal_utils.h>
+#include <gdalwarper.h>
+#include <ogr_srs_api.h>
+
+/* Bytes of solver state per cell (15 doubles), the design estimate for the
+ * alg method; used only to tell a user how much memory a refused DEM
+ * would need. */
+#define RP_BYTES_PER_CELL 120.0
+
+/* Cell sizes and heights a DEM may have (metres).  Outside, the
+ * geotransform or the values are broken: cells of 10^-300 m make areas
+ * underflow to 0, and an undeclared nodata of -3.4e38 (float32's lowest,
+ * common in DEMs without a nodata tag) would be a pit that swallows all
+ * water, with volumes lost to rounding.  Earth's surface spans -11 km to
+ * 9 km; 10^6 m leaves room for any planet and any datum offset. */
+#define RP_MIN_CELL_M 1e-6
+#define RP_MAX_CELL_M 1e7
+#define RP_MAX_ABS_HEIGHT_M 1e6
+
+/* WGS84 ellipsoid (NIMA TR8350.2), used when a geographic CRS does not
+ * state its own ellipsoid. */
+#define WGS84_A 6378137.0
+#define WGS84_INV_F 298.257223563
+
+/* ---- GDAL error capture -------------------------------------------- */
+
+typedef struct {
+    char msg[1024];  /* last failure (or, if none, last warning) */
+    int failed;      /* a CE_Failure or CE_Fatal was reported */
+} gdal_scope;
+
+static void CPL_STDCALL capture_error(CPLErr cls, CPLErrorNum no, const char *msg)
+{
+    (void)no;
+    gdal_scope *sc = CPLGetErrorHandlerUserData();
+    if (!sc || cls == CE_None || cls == CE_Debug)
+        return;
+    if (cls == CE_Warning && sc->failed)
+        return; /* keep the failure, which explains more */
+    if (cls == CE_Failure || cls == CE_Fatal)
+        sc->failed = 1;
+    snprintf(sc->msg, sizeof sc->msg, "%s", msg ? msg : "");
+}
+
+/* Register the drivers (idempotent) and start capturing GDAL's messages.
+ * The handler stack is per thread in GDAL, so scopes on different threads
+ * do not see each other. */
+static void scope_begin(gdal_scope *sc)
+{
+    memset(sc, 0, sizeof *sc);
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    CPLErrorReset();
+    CPLPushErrorHandlerEx(capture_error, sc);
+    CPLSetCurrentErrorHandlerCatchDebug(FALSE);
+}
+
+static void scope_end(void)
+{
+    CPLPopErrorHandler();
+}
+
+static const char *scope_why(const gdal_scope *sc, const char *fallback)
+{
+    return sc->msg[0] ? sc->msg : fallback;
+}
+
+/* ---- row order ------------------------------------------------------ */
+
+static int north_up(const double *gt)
+{
+    return gt[5] < 0.0;
+}
+
+/* Reverse the order of the ny rows of nx elements of size `size` in a, so
+ * that file order becomes grid order or back (the operation is its own
+ * inverse). */
+static void flip_rows(void *a, int nx, int ny, size_t size, void *tmp)
+{
+    size_t row = (size_t)nx * size;
+    unsigned char *p = a;
+    for (int r = 0; r < ny / 2; r++) {
+        unsigned char *top = p + (size_t)r * row;
+        unsigned char *bot = p + (size_t)(ny - 1 - r) * row;
+        memcpy(tmp, top, row);
+        memcpy(top, bot, row);
+        memcpy(bot, tmp, row);
+    }
+}
+
+/* Read band b (nx x ny) as doubles into out, in grid order. */
+static int read_band_grid_order(GDALRasterBandH b, int nx, int ny, const double *gt,
+                                double *out)
+{
+    if (GDALRasterIO(b, GF_Read, 0, 0, nx, ny, out, nx, ny, GDT_Float64, 0, 0) != CE_None)
+        return -1;
+    if (north_up(gt)) {
+        double *tmp = malloc((size_t)nx * sizeof *tmp);
+        if (!tmp)
+            return -2;
+        flip_rows(out, nx, ny, sizeof *out, tmp);
+        free(tmp);
+    }
+    return 0;
+}
+
+/* Mark cells outside the band's mask (alpha band, per-dataset mask, ...)
+ * in `valid`, which is in grid order.  Bands whose only mask is the nodata
+ * value, or that have none, need no read: the caller tests the value. */
+static int apply_mask(GDALRasterBandH b, int nx, int ny, const double *gt, uint8_t *valid)
+{
+    int flags = GDALGetMaskFlags(b);
+    if ((flags & GMF_ALL_VALID) || flags == GMF_NODATA)
+        return 0;
+    GDALRasterBandH m = GDALGetMaskBand(b);
+    if (!m)
+        return -1;
+    size_t n = (size_t)nx * (size_t)ny;
+    uint8_t *mask = malloc(n);
+    uint8_t *tmp = malloc((size_t)nx);
+    int rc = 0;
+    if (!mask || !tmp)
+        rc = -2;
+    else if (GDALRasterIO(m, GF_Read, 0, 0, nx, ny, mask, nx, ny, GDT_Byte, 0, 0) != CE_None)
+        rc = -1;
+    if (rc == 0) {
+        if (north_up(gt))
+            flip_rows(mask, nx, ny, 1, tmp);
+        for (size_t k = 0; k < n; k++)
+            if (mask[k] == 0)
+                valid[k] = 0;
+    }
+    free(mask);
+    free(tmp);
+    return rc;
+}
+
+/* ---- geographic cell sizes ------------------------------------------ */
+
+/* Cell size in metres of a cell dlon x dlat radians at latitude phi, on
+ * the ellipsoid (a, 1/f): east-west along the parallel uses the prime
+ * vertical radius N cos(phi), north-south the meridional radius M, with
+ * N = a / W, M = a (1 - e^2) / W^3, W = sqrt(1 - e^2 sin^2 phi)
+ * (e.g. Snyder 1987, "Map Projections - A Working Manual", eqs. 4-18, 4-20). */
+static void ellipsoid_cell_m(double a, double inv_f, double phi, double dlon, double dlat,
+                             double *dx_m, double *dy_m)
+{
+    double f = inv_f > 0.0 ? 1.0 / inv_f : 0.0; /* inv_f 0 means a sphere */
+    double e2 = f * (2.0 - f);
+    double s = sin(phi);
+    double w = sqrt(1.0 - e2 * s * s);
+    double n = a / w;
+    double m = a * (1.0 - e2) / (w * w * w);
+    *dx_m = dlon * n * cos(phi);
+    *dy_m = dlat * m;
+}
+
+/* ---- reading the DEM ------------------------------------------------ */
+
+/* "1.8 kB", "12.0 MB", "3.2 GB" (SI units). */
+static void format_bytes(double b, char *buf, size_t size)
+{
+    static const char *unit[] = {"bytes", "kB", "MB", "GB", "TB", "PB"};
+    int u = 0;
+    while (b >= 1000.0 && u < 5) {
+        b /= 1000.0;
+        u++;
+    }
+    snprintf(buf, size, u == 0 ? "%.0f %s" : "%.1f %s", b, unit[u]);
+}
+
+static void georef_init(rp_georef *ref)
+{
+    memset(ref, 0, sizeof *ref);
+}
+
+/* Append a sentence to ref->note ("; " between sentences). */
+static void add_note(rp_georef *ref, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void add_note(rp_georef *ref, const char *fmt, ...)
+{
+    size_t used = strlen(ref->note);
+    if (used > 0 && used + 2 < sizeof ref->note) {
+        memcpy(ref->note + used, "; ", 3);
+        used += 2;
+    }
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(ref->note + used, sizeof ref->note - used, fmt, ap);
+    va_end(ap);
+}
+
+/* Metres per unit of a band's height unit (GDALGetRasterUnitType), 1 for
+ * metres and for no unit (the documented assumption), 0 for a unit we do
+ * not know (taken as metres, with a note).  Feet: international 0.3048 m exactly, US survey 1200/3937 m
+ * (NIST Handbook 44, Appendix C). */
+static double height_unit_m(const char *u)
+{
+    static const struct { const char *name; double m; } units[] = {
+        {"", 1.0}, {"m", 1.0}, {"metre", 1.0}, {"metres", 1.0}, {"meter", 1.0},
+        {"meters", 1.0}, {"ft", 0.3048}, {"foot", 0.3048}, {"feet", 0.3048},
+        {"international foot", 0.3048}, {"us-ft", 1200.0 / 3937.0},
+        {"us survey foot", 1200.0 / 3937.0}, {"ftus", 1200.0 / 3937.0},
+        {"cm", 0.01}, {"mm", 0.001}, {"dm", 0.1},
+    };
+    for (size_t k = 0; k < sizeof units / sizeof *units; k++)
+        if (strcasecmp(u, units[k].name) == 0)
+            return units[k].m;
+    return 0.0;
+}
+
+rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
+                             double **dem, uint8_t **valid, rp_georef *ref,
+                             rp_error *err)
+{
+    rp_status st = RP_OK;
+    gdal_scope sc;
+    GDALDatasetH ds = NULL;
+    double *z = NULL;
+    uint8_t *ok = NULL;
+
+    *dem = NULL;
+    *valid = NULL;
+    georef_init(ref);
+    scope_begin(&sc);
+
+    ds = GDALOpenEx(name, GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, NULL,
+                    NULL, NULL);
+    if (!ds) {
+        st = rp_fail(err, RP_ERR_INPUT, "cannot open DEM <%s>: %s", name,
+                     scope_why(&sc, "not a raster GDAL can read"));
+        goto done;
+    }
+    int nbands = GDALGetRasterCount(ds);
+    if (band < 1 || band > nbands) {
+        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has %d band%s; band %d does not exist",
+                     name, nbands, nbands == 1 ? "" : "s", band);
+        goto done;
+    }
+    int nx = GDALGetRasterXSize(ds), ny = GDALGetRasterYSize(ds);
+    if (nx < 1 || ny < 1) {
+        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> is empty (%d x %d cells)", name, nx, ny);
+        goto done;
+    }
+    size_t n = (size_t)nx * (size_t)ny;
+    /* a limit raised past what size_t can count in bytes (n doubles, the
+     * mask, the solver's arrays) is no limit: cap it */
+    if (max_cells > SIZE_MAX / 64)
+        max_cells = SIZE_MAX / 64;
+    if (n > max_cells) {
+        char need[32];
+        format_bytes((double)n * RP_BYTES_PER_CELL, need, sizeof need);
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has %d x %d = %zu cells, which would need about %s of "
+                     "solver state (%.0f bytes a cell); the limit is %zu cells "
+                     "(--max-cells raises it)",
+                     name, nx, ny, n, need, RP_BYTES_PER_CELL, max_cells);
+        goto done;
+    }
+
+    double *gt = ref->geotransform;
+    if (GDALGetGeoTransform(ds, gt) != CE_None) {
+        /* No georeferencing (a plain image): keep the picture's top row
+         * as north, with 1 m cells, and say so. */
+        double def[6] = {0.0, 1.0, 0.0, (double)ny, 0.0, -1.0};
+        memcpy(gt, def, sizeof def);
+        add_note(ref, "DEM <%s> has no geotransform: assuming 1 m cells, first row north", name);
+    }
+    for (int k = 0; k < 6; k++)
+        if (!isfinite(gt[k])) {
+            st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has a geotransform with a non-finite term "
+                         "(%g, %g, %g, %g, %g, %g)", name, gt[0], gt[1], gt[2], gt[3], gt[4],
+                         gt[5]);
+            goto done;
+        }
+    if (gt[2] != 0.0 || gt[4] != 0.0) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has a rotated geotransform (row/column terms %g, %g); "
+                     "warp it to a north-up grid first (gdalwarp)",
+                     name, gt[2], gt[4]);
+        goto done;
+    }
+    if (!(gt[1] > 0.0) || gt[5] == 0.0) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has an unusable geotransform (cell size %g x %g; columns "
+                     "must run east)", name, gt[1], gt[5]);
+        goto done;
+    }
+    /* Cell centres must be told apart in double precision, with room to
+     * spare: 2^40 cells' widths from 0 to the far edge leaves 12 bits for
+     * positions inside a cell (a source's centre, a resampled raster). */
+    if ((fabs(gt[0]) + nx * gt[1]) / gt[1] > 0x1p40
+        || (fabs(gt[3]) + ny * fabs(gt[5])) / fabs(gt[5]) > 0x1p40) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has cells of %g x %g at coordinates up to %g, %g: too small to "
+                     "tell apart in double precision; its geotransform is broken", name, gt[1],
+                     fabs(gt[5]), fabs(gt[0]) + nx * gt[1], fabs(gt[3]) + ny * fabs(gt[5]));
+        goto done;
+    }
+
+    const char *wkt = GDALGetProjectionRef(ds);
+    ref->crs_wkt = strdup(wkt ? wkt : "");
+    if (!ref->crs_wkt) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
+        goto done;
+    }
+
+    ref->g.nx = nx;
+    ref->g.ny = ny;
+    ref->g.dx = fabs(gt[1]);
+    ref->g.dy = fabs(gt[5]);
+
+    OGRSpatialReferenceH srs = GDALGetSpatialRef(ds);
+    if (srs && OSRIsGeographic(srs)) {
+        double rad_per_unit = OSRGetAngularUnits(srs, NULL); /* 0.01745... for degrees */
+        OGRErr e1 = OGRERR_NONE, e2 = OGRERR_NONE;
+        double a = OSRGetSemiMajor(srs, &e1);
+        double inv_f = OSRGetInvFlattening(srs, &e2);
+        int own_ellipsoid = (e1 == OGRERR_NONE && e2 == OGRERR_NONE && a > 0.0);
+        if (!own_ellipsoid) {
+            a = WGS84_A;
+            inv_f = WGS84_INV_F;
+        }
+        if (!(rad_per_unit > 0.0))
+            rad_per_unit = M_PI / 180.0;
+        double lat_top = gt[3], lat_bot = gt[3] + ny * gt[5];
+        double lat_c = 0.5 * (lat_top + lat_bot) * rad_per_unit;
+        double dx_m, dy_m;
+        ellipsoid_cell_m(a, inv_f, lat_c, ref->g.dx * rad_per_unit,
+                         ref->g.dy * rad_per_unit, &dx_m, &dy_m);
+        if (!(dx_m > 0.0) || !(dy_m > 0.0) || !isfinite(dx_m) || !isfinite(dy_m)) {
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "DEM <%s> is in geographic coordinates centred at latitude %g, "
+                         "where its cells have no usable size in metres; project it first",
+                         name, lat_c / rad_per_unit);
+            goto done;
+        }
+        /* How far the constant dx_m is off at the tile's edge parallels. */
+        double lat_far = fmax(fabs(lat_top), fabs(lat_bot)) * rad_per_unit;
+        if (lat_far > M_PI / 2 * (1.0 + 1e-12)) {
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "DEM <%s> is in geographic coordinates and reaches latitude %g, "
+                         "beyond the pole; its geotransform is broken", name,
+                         lat_far / rad_per_unit);
+            goto done;
+        }
+        double off = lat_far < M_PI / 2 ? fabs(1.0 - cos(lat_far) / cos(lat_c)) : 1.0;
+        ref->geographic = 1;
+        add_note(ref, "DEM <%s> is in geographic coordinates: cells of %g x %g (CRS units) "
+                 "taken as %.3f x %.3f m at the central latitude %.6f (radii of the %s "
+                 "ellipsoid, a = %.1f m, 1/f = %.6f); east-west distances are off by up "
+                 "to %.2f%% at the edges",
+                 name, ref->g.dx, ref->g.dy, dx_m, dy_m, lat_c / rad_per_unit,
+                 own_ellipsoid ? "CRS's" : "WGS84", a, inv_f, 100.0 * off);
+        ref->g.dx = dx_m;
+        ref->g.dy = dy_m;
+    } else if (srs && OSRIsProjected(srs)) {
+        /* A projected CRS in feet (US State Plane, ...): cell sizes to
+         * metres; map coordinates stay as they are. */
+        const char *unit = NULL;
+        double m_per_unit = OSRGetLinearUnits(srs, (char **)&unit);
+        if (m_per_unit > 0.0 && fabs(m_per_unit - 1.0) > 1e-12) {
+            add_note(ref, "DEM <%s> has map units of %s (%.10g m): cells of %g x %g units "
+                     "taken as %.6g x %.6g m", name, unit ? unit : "?", m_per_unit, ref->g.dx,
+                     ref->g.dy, ref->g.dx * m_per_unit, ref->g.dy * m_per_unit);
+            ref->g.dx *= m_per_unit;
+            ref->g.dy *= m_per_unit;
+        }
+    }
+    /* 1 um to 10^4 km: anything outside is a broken geotransform, and
+     * would make cell areas underflow or volumes overflow. */
+    if (!(ref->g.dx >= RP_MIN_CELL_M && ref->g.dy >= RP_MIN_CELL_M
+          && ref->g.dx <= RP_MAX_CELL_M && ref->g.dy <= RP_MAX_CELL_M)) {
+        st = rp_fail(err, RP_ERR_INPUT,
+                     "DEM <%s> has cells of %g x %g m; repose takes cells from %g m to %g m "
+                     "(is the geotransform broken?)", name, ref->g.dx, ref->g.dy,
+                     RP_MIN_CELL_M, RP_MAX_CELL_M);
+        goto done;
+    }
+
+    GDALRasterBandH b = GDALGetRasterBand(ds, band);
+    if (!b) {
+        st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
+                     scope_why(&sc, "no such band"));
+        goto done;
+    }
+    int has_nd = 0;
+    double nd = GDALGetRasterNoDataValue(b, &has_nd);
+    ref->has_nodata = has_nd != 0;
+    ref->nodata = has_nd ? nd : 0.0;
+    const char *zunit = GDALGetRasterUnitType(b);
+    double z_m = height_unit_m(zunit ? zunit : "");
+    if (z_m == 0.0) {
+        add_note(ref, "DEM <%s>: band %d gives its heights in <%s>, a unit repose does not "
+                 "know: taken as metres", name, band, zunit);
+        z_m = 1.0;
+    } else if (z_m != 1.0)
+        add_note(ref, "DEM <%s>: heights in %s converted to metres (x %.10g); the output "
+                 "rasters are in metres", name, zunit, z_m);
+
+    z = malloc(n * sizeof *z);
+    ok = malloc(n);
+    if (!z || !ok) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for DEM <%s> (%d x %d cells)",
+                     name, nx, ny);
+        goto done;
+    }
+    int rc = read_band_grid_order(b, nx, ny, gt, z);
+    if (rc == 0) {
+        memset(ok, 1, n);
+        rc = apply_mask(b, nx, ny, gt, ok);
+    }
+    if (rc == -2) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
+        goto done;
+    }
+    if (rc != 0) {
+        st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
+                     scope_why(&sc, "read failed"));
+        goto done;
+    }
+    /* GDAL compares a Float32 band's values with its nodata value in
+     * single precision (a nodata of -9999.9 is stored as the float nearest
+     * it), so do the same; other types compare exactly. */
+    int single = GDALGetRasterDataType(b) == GDT_Float32;
+    float ndf = (float)nd;
+    for (size_t k = 0; k < n; k++) {
+        double v = z[k];
+        int is_nd = !isfinite(v);
+        if (has_nd && !is_nd)
+            is_nd = single ? (float)v == ndf : v == nd;
+        if (is_nd)
+            ok[k] = 0;
+        if (!ok[k]) {
+            z[k] = NAN; /* never read: the domain looks at valid first */
+            continue;
+        }
+        z[k] = v * z_m;
+        if (!(fabs(z[k]) <= RP_MAX_ABS_HEIGHT_M)) {
+            /* k is in grid order: report the file's column and row */
+            size_t i = k % (size_t)nx, j = k / (size_t)nx;
+            size_t row = north_up(gt) ? (size_t)ny - 1 - j : j;
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "DEM <%s> has a height of %g m at column %zu, row %zu (counted from "
+                         "0 in the file), beyond +-%g m; if it marks missing data, declare it "
+                         "as the band's nodata value (gdal_edit.py -a_nodata %g)", name, z[k],
+                         i, row, RP_MAX_ABS_HEIGHT_M, v);
+            goto done;
+        }
+    }
+    *dem = z;
+    *valid = ok;
+    z = NULL;
+    ok = NULL;
+
+done:
+    free(z);
+    free(ok);
+    if (ds)
+        GDALClose(ds);
+    scope_end();
+    if (st != RP_OK)
+        rp_georef_free(ref);
+    return st;
+}
+
+/* ---- reading a raster onto the DEM's grid --------------------------- */
+
+/* Do two geotransforms describe the same grid, to 1e-9 relative?  The
+ * scale of each term is its own size or the cell size, whichever is larger,
+ * so that an origin at 0 still compares sensibly. */
+static int same_geotransform(const double *a, const double *b)
+{
+    double cell = fmax(fmax(fabs(a[1]), fabs(a[5])), fmax(fabs(b[1]), fabs(b[5])));
+    for (int k = 0; k < 6; k++) {
+        double scale = fmax(fmax(fabs(a[k]), fabs(b[k])), cell);
+        if (fabs(a[k] - b[k]) > 1e-9 * scale)
+            return 0;
+    }
+    return 1;
+}
+
+/* Warp band 1 of src onto a MEM dataset with ref's grid (bilinear).  The
+ * MEM raster starts at 0, and INIT_DEST=0 keeps cells that no source cell
+ * reaches (or only nodata cells reach) at 0. */
+static int warp_onto(GDALDatasetH src, const char *src_wkt, const rp_georef *ref,
+                     const char *dst_wkt, double *out)
+{
+    int nx = ref->g.nx, ny = ref->g.ny;
+    GDALDriverH mem = GDALGetDriverByName("MEM");
+    if (!mem)
+        return -1;
+    GDALDatasetH dst = GDALCreate(mem, "", nx, ny, 1, GDT_Float64, NULL);
+    if (!dst)
+        return -1;
+    int rc = 0;
+    GDALWarpOptions *wo = NULL;
+    double gt[6];
+    memcpy(gt, ref->geotransform, sizeof gt);
+    if (GDALSetGeoTransform(dst, gt) != CE_None)
+        rc = -1;
+    if (rc == 0 && dst_wkt[0] && GDALSetProjection(dst, dst_wkt) != CE_None)
+        rc = -1;
+    if (rc == 0) {
+        wo = GDALCreateWarpOptions();
+        if (!wo)
+            rc = -1;
+    }
+    if (rc == 0) {
+        wo->nBandCount = 1;
+        wo->panSrcBands = CPLMalloc(sizeof(int));
+        wo->panDstBands = CPLMalloc(sizeof(int));
+        wo->panSrcBands[0] = 1;
+        wo->panDstBands[0] = 1;
+        wo->papszWarpOptions = CSLSetNameValue(wo->papszWarpOptions, "INIT_DEST", "0");
+        if (GDALReprojectImage(src, src_wkt[0] ? src_wkt : NULL, dst,
+                               dst_wkt[0] ? dst_wkt : NULL, GRA_Bilinear, 0.0, 0.0,
+                               NULL, NULL, wo) != CE_None)
+            rc = -1;
+    }
+    if (rc == 0) {
+        GDALRasterBandH b = GDALGetRasterBand(dst, 1);
+        if (!b || read_band_grid_order(b, nx, ny, gt, out) != 0)
+            rc = -1;
+    }
+    if (wo)
+        GDALDestroyWarpOptions(wo);
+    GDALClose(dst);
+    return rc;
+}
+
+rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
+                              double **values, rp_error *err)
+{
+    rp_status st = RP_OK;
+    gdal_scope sc;
+    GDALDatasetH ds = NULL;
+    double *v = NULL;
+    uint8_t *ok = NULL;
+    int nx = ref->g.nx, ny = ref->g.ny;
+    size_t n = rp_ncells(&ref->g);
+
+    *values = NULL;
+    scope_begin(&sc);
+    ds = GDALOpenEx(name, GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, NULL,
+                    NULL, NULL);
+    if (!ds) {
+        st = rp_fail(err, RP_ERR_INPUT, "cannot open source raster <%s>: %s", name,
+                     scope_why(&sc, "not a raster GDAL can read"));
+        goto done;
+    }
+    if (GDALGetRasterCount(ds) < 1) {
+        st = rp_fail(err, RP_ERR_INPUT, "source raster <%s> has no band", name);
+        goto done;
+    }
+    double sgt[6];
+    int has_gt = GDALGetGeoTransform(ds, sgt) == CE_None;
+    const char *swkt = GDALGetProjectionRef(ds);
+    const char *dwkt = ref->crs_wkt ? ref->crs_wkt : "";
+    if (!swkt)
+        swkt = "";
+    /* One side without a CRS: assume both share the other's. */
+    if (!swkt[0])
+        swkt = dwkt;
+    if (!dwkt[0])
+        dwkt = swkt;
+
+    v = malloc(n * sizeof *v);
+    ok = malloc(n);
+    if (!v || !ok) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for source raster <%s>", name);
+        goto done;
+    }
+    memset(ok, 1, n);
+    /* A raster without georeferencing but of the DEM's size is taken to
+     * be on the DEM's grid, as the DEM reader takes such a file's first
+     * row as north. */
+    if (!has_gt && GDALGetRasterXSize(ds) == nx && GDALGetRasterYSize(ds) == ny) {
+        memcpy(sgt, ref->geotransform, sizeof sgt);
+        has_gt = 1;
+    }
+    GDALRasterBandH b = GDALGetRasterBand(ds, 1);
+    int same = has_gt && GDALGetRasterXSize(ds) == nx && GDALGetRasterYSize(ds) == ny &&
+               same_geotransform(sgt, ref->geotransform);
+    if (same) {
+        int rc = b ? read_band_grid_order(b, nx, ny, sgt, v) : -1;
+        if (rc == 0)
+            rc = apply_mask(b, nx, ny, sgt, ok);
+        if (rc != 0) {
+            st = rp_fail(err, rc == -2 ? RP_ERR_INTERNAL : RP_ERR_INPUT,
+                         "cannot read source raster <%s>: %s", name,
+                         scope_why(&sc, "read failed"));
+            goto done;
+        }
+        int has_nd = 0;
+        double nd = GDALGetRasterNoDataValue(b, &has_nd);
+        int single = GDALGetRasterDataType(b) == GDT_Float32;
+        for (size_t k = 0; k < n; k++) {
+            int is_nd = !isfinite(v[k]);
+            if (has_nd && !is_nd)
+                is_nd = single ? (float)v[k] == (float)nd : v[k] == nd;
+            if (is_nd || !ok[k])
+                v[k] = 0.0;
+        }
+    } else {
+        if (!has_gt) {
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "source raster <%s> has no geotransform and is not the size of "
+                         "the DEM (%d x %d), so it cannot be placed on it", name, nx, ny);
+            goto done;
+        }
+        if (warp_onto(ds, swkt, ref, dwkt, v) != 0) {
+            st = rp_fail(err, RP_ERR_INPUT,
+                         "cannot resample source raster <%s> onto the DEM grid: %s", name,
+                         scope_why(&sc, "warp failed"));
+            goto done;
+        }
+        for (size_t k = 0; k < n; k++)
+            if (!isfinite(v[k]))
+                v[k] = 0.0;
+    }
+    *values = v;
+    v = NULL;
+
+done:
+    free(v);
+    free(ok);
+    if (ds)
+        GDALClose(ds);
+    scope_end();
+    return st;
+}
+
+/* ---- writing -------------------------------------------------------- */
+
+/* Write one band from grid order, row by row into file order. */
+static CPLErr write_band(GDALRasterBandH b, rp_band_type type, const void *data, int nx,
+                         int ny, int flip)
+{
+    size_t esize = type == RP_BAND_FLOAT32 ? sizeof(float) : sizeof(int32_t);
+    GDALDataType gtype = type == RP_BAND_FLOAT32 ? GDT_Float32 : GDT_Int32;
+    const unsigned char *p = data;
+    for (int j = 0; j < ny; j++) {
+        int r = flip ? ny - 1 - j : j;
+        void *row = (void *)(p + (size_t)j * (size_t)nx * esize);
+        if (GDALRasterIO(b, GF_Write, 0, r, nx, 1, row, nx, 1, gtype, 0, 0) != CE_None)
+            return CE_Failure;
+    }
+    return CE_None;
+}
+
+/* Remove a partial output and the sidecars its driver knows of; when the
+ * driver cannot open its own half-written file, unlink the path.  Only a
+ * regular file is removed: a failed write to /dev/full must not delete
+ * the device. */
+static void remove_partial(GDALDriverH drv, const char *path)
+{
+    VSIStatBufL sb;
+    if (VSIStatL(path, &sb) != 0 || !VSI_ISREG(sb.st_mode))
+        return;
+    if (GDALDeleteDataset(drv, path) != CE_None)
+        VSIUnlink(path);
+}
+
+static int driver_has(GDALDriverH drv, const char *cap)
+{
+    const char *v = GDALGetMetadataItem(drv, cap, NULL);
+    return v && CPLTestBool(v);
+}
+
+/* Fill an open dataset: georeferencing, metadata, bands.  Returns the
+ * first failing step's description, or NULL. */
+static const char *fill_dataset(GDALDatasetH ds, const rp_georef *ref, rp_band_type type,
+                                int nbands, const void *const *bands,
+                                const char *const *band_names, const rp_meta_item *meta,
+                                size_t n_meta, double float_nodata, int use_float_nodata)
+{
+    double gt[6];
+    memcpy(gt, ref->geotransform, sizeof gt);
+    if (GDALSetGeoTransform(ds, gt) != CE_None)
+        return "setting the geotransform";
+    if (ref->crs_wkt && ref->crs_wkt[0] && GDALSetProjection(ds, ref->crs_wkt) != CE_None)
+        return "setting the CRS";
+    if (n_meta > 0) {
+        /* One GDALSetMetadata with the whole list, not an item at a time:
+         * GDAL 3.6's netCDF driver writes each item yet reports failure
+         * from SetMetadataItem. */
+        char **md = CSLDuplicate(GDALGetMetadata(ds, NULL));
+        for (size_t m = 0; m < n_meta; m++)
+            md = CSLSetNameValue(md, meta[m].key, meta[m].value);
+        CPLErr e = GDALSetMetadata(ds, md, NULL);
+        CSLDestroy(md);
+        if (e != CE_None)
+            return "setting metadata";
+    }
+    for (int k = 0; k < nbands; k++) {
+        GDALRasterBandH b = GDALGetRasterBand(ds, k + 1);
+        if (!b)
+            return "getting a band";
+        if (band_names && band_names[k])
+            GDALSetDescription(b, band_names[k]);
+        /* Int bands (lake labels, 0 = no lake) carry no nodata value:
+         * every cell has a meaning. */
+        if (type == RP_BAND_FLOAT32 && use_float_nodata &&
+            GDALSetRasterNoDataValue(b, float_nodata) != CE_None)
+            return "setting the nodata value";
+        if (write_band(b, type, bands[k], ref->g.nx, ref->g.ny, north_up(gt)) != CE_None)
+            return "writing pixels";
+    }
+    return NULL;
+}
+
+rp_status rp_raster_write(const char *path, const char *driver,
+                          const rp_georef *ref, rp_band_type type, int nbands,
+                          const void *const *bands, const char *const *band_names,
+                          const rp_meta_item *meta, size_t n_meta,
+                          double float_nodata, int use_float_nodata,
+                          rp_error *err)
+{
+    rp_status st = RP_OK;
+    gdal_scope sc;
+    GDALDatasetH ds = NULL, mem = NULL, out = NULL;
+    char **opts = NULL;
+    int created = 0; /* path now holds (part of) our file */
+    const char *step = NULL;
+    int nx = ref->g.nx, ny = ref->g.ny;
+    GDALDataType gtype = type == RP_BAND_FLOAT32 ? GDT_Float32 : GDT_Int32;
+
+    scope_begin(&sc);
+    GDALDriverH drv = GDALGetDriverByName(driver);
+    if (!drv) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: GDAL has no driver <%s>", path,
+                     driver);
+        goto done;
+    }
+    int can_create = driver_has(drv, GDAL_DCAP_CREATE);
+    int can_copy = driver_has(drv, GDAL_DCAP_CREATECOPY);
+    if (!can_create && !can_copy) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: GDAL driver <%s> cannot write "
+                     "rasters", path, driver);
+        goto done;
+    }
+    if (nbands < 1 || nx < 1 || ny < 1) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "cannot write <%s>: %d bands of %d x %d cells",
+                     path, nbands, nx, ny);
+        goto done;
+    }
+    if (strcmp(driver, "GTiff") == 0) {
+        opts = CSLSetNameValue(opts, "COMPRESS", "DEFLATE");
+        /* Compression can push a file past 4 GB where the raw size did
+         * not; IF_SAFER switches to BigTIFF early enough. */
+        opts = CSLSetNameValue(opts, "BIGTIFF", "IF_SAFER");
+        if (nx >= 256 && ny >= 256)
+            opts = CSLSetNameValue(opts, "TILED", "YES");
+    }
+
+    if (can_create) {
+        ds = GDALCreate(drv, path, nx, ny, nbands, gtype, opts);
+        if (!ds) {
+            st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                         scope_why(&sc, "create failed"));
+            goto done;
+        }
+        created = 1;
+        step = fill_dataset(ds, ref, type, nbands, bands, band_names, meta, n_meta,
+                            float_nodata, use_float_nodata);
+    } else {
+        GDALDriverH memdrv = GDALGetDriverByName("MEM");
+        mem = memdrv ? GDALCreate(memdrv, "", nx, ny, nbands, gtype, NULL) : NULL;
+        if (!mem) {
+            st = rp_fail(err, RP_ERR_INTERNAL, "cannot write <%s>: no memory dataset: %s",
+                         path, scope_why(&sc, "MEM driver failed"));
+            goto done;
+        }
+        step = fill_dataset(mem, ref, type, nbands, bands, band_names, meta, n_meta,
+                            float_nodata, use_float_nodata);
+        if (!step) {
+            out = GDALCreateCopy(drv, path, mem, FALSE, opts, NULL, NULL);
+            created = 1; /* CreateCopy may leave a partial file behind */
+            if (!out)
+                step = "writing the file";
+        }
+    }
+    if (step || sc.failed) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s%s%s", path,
+                     step ? step : "", step ? ": " : "", scope_why(&sc, "the driver gave no reason"));
+        goto done;
+    }
+    /* Flush and close here, not in the cleanup, so that a late write
+     * error (full disk) is caught.  GDALClose returns nothing in GDAL
+     * 3.6; its failures arrive through the error handler. */
+    GDALDatasetH fin = ds ? ds : out;
+    GDALFlushCache(fin);
+    GDALClose(fin);
+    ds = out = NULL;
+    if (sc.failed) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                     scope_why(&sc, "closing failed"));
+        goto done;
+    }
+
+done:
+    if (ds)
+        GDALClose(ds);
+    if (out)
+        GDALClose(out);
+    if (mem)
+        GDALClose(mem);
+    if (st != RP_OK && created)
+        remove_partial(drv, path);
+    CSLDestroy(opts);
+    scope_end();
+    return st;
+}
+
+/* ---- coordinates ---------------------------------------------------- */
+
+double rp_georef_x(const rp_georef *ref, int i)
+{
+    return ref->geotransform[0] + (i + 0.5) * ref->geotransform[1];
+}
+
+double rp_georef_y(const rp_georef *ref, int j)
+{
+    const double *gt = ref->geotransform;
+    int r = north_up(gt) ? ref->g.ny - 1 - j : j;
+    return gt[3] + (r + 0.5) * gt[5];
+}
+
+int rp_georef_cell(const rp_georef *ref, double x, double y, int *i, int *j)
+{
+    const double *gt = ref->geotransform;
+    double c = floor((x - gt[0]) / gt[1]);
+    double r = floor((y - gt[3]) / gt[5]);
+    if (!(c >= 0.0 && c < ref->g.nx && r >= 0.0 && r < ref->g.ny))
+        return 0;
+    *i = (int)c;
+    *j = north_up(gt) ? ref->g.ny - 1 - (int)r : (int)r;
+    return 1;
+}
+
+int rp_raster_driver_ok(const char *name)
+{
+    if (!name)
+        return 0;
+    if (GDALGetDriverCount() == 0)
+        GDALAllRegister();
+    GDALDriverH drv = GDALGetDriverByName(name);
+    if (!drv || !driver_has(drv, GDAL_DCAP_RASTER))
+        return 0;
+    return driver_has(drv, GDAL_DCAP_CREATE) || driver_has(drv, GDAL_DCAP_CREATECOPY);
+}
+
+void rp_georef_free(rp_georef *ref)
+{
+    if (!ref)
+        return;
+    free(ref->crs_wkt);
+    ref->crs_wkt = NULL;
+}
+
+/* ---- quicklooks ------------------------------------------------------ */
+
+rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, const double *h,
+                                    const double *h0, const uint8_t *valid, double thick_m,
+                                    rp_error *err)
+{
+    rp_status st = RP_OK;
+    gdal_scope sc;
+    int nx = ref->g.nx, ny = ref->g.ny;
+    size_t n = (size_t)nx * (size_t)ny;
+    GDALDatasetH src = NULL, hs = NULL, rgb = NULL, out = NULL;
+    GDALDEMProcessingOptions *o = NULL;
+    float *z = malloc(n * sizeof *z);
+    /* small grids are enlarged (pixel replication) to about 480 pixels */
+    int up = 480 / (nx > ny ? nx : ny);
+    up = up < 1 ? 1 : up > 8 ? 8 : up;
+    int ux = nx * up, uy = ny * up;
+    size_t un = (size_t)ux * (size_t)uy;
+    unsigned char *shade = malloc(n), *band[3] = {malloc(un), malloc(un), malloc(un)};
+    if (!z || !shade || !band[0] || !band[1] || !band[2]) {
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for the quicklook <%s>", path);
+        goto early;
+    }
+    scope_begin(&sc);
+    GDALDriverH mem = GDALGetDriverByName("MEM"), png = GDALGetDriverByName("PNG");
+    if (!mem || !png) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: GDAL lacks the %s driver", path,
+                     mem ? "PNG" : "MEM");
+        goto done;
+    }
+    /* h in file order (north row first), nodata where the DEM has none */
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
+            z[r] = valid[k] ? (float)h[k] : -9999.0f;
+        }
+    src = GDALCreate(mem, "", nx, ny, 1, GDT_Float32, NULL);
+    if (!src)
+        goto gdal_fail;
+    /* a square pixel of the cell size: hillshade's slope is then true */
+    double gt[6] = {0.0, ref->g.dx, 0.0, ny * ref->g.dy, 0.0, -ref->g.dy};
+    GDALSetGeoTransform(src, gt);
+    GDALRasterBandH b = GDALGetRasterBand(src, 1);
+    GDALSetRasterNoDataValue(b, -9999.0);
+    if (GDALRasterIO(b, GF_Write, 0, 0, nx, ny, z, nx, ny, GDT_Float32, 0, 0) != CE_None)
+        goto gdal_fail;
+    char *args[] = {"-of", "MEM", "-compute_edges", "-alt", "50", NULL};
+    o = GDALDEMProcessingOptionsNew(args, NULL);
+    int usage = 0;
+    hs = o ? GDALDEMProcessing("", src, "hillshade", NULL, o, &usage) : NULL;
+    if (!hs)
+        goto gdal_fail;
+    if (GDALRasterIO(GDALGetRasterBand(hs, 1), GF_Read, 0, 0, nx, ny, shade, nx, ny, GDT_Byte, 0,
+                     0) != CE_None)
+        goto gdal_fail;
+    /* grey relief; sand tinted ochre, deeper with its thickness */
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
+            /* lift the shade so that faces turned away stay readable */
+            double s = 60.0 + 0.75 * (shade[r] ? shade[r] : 128.0);
+            double d = valid[k] ? h[k] - h0[k] : 0.0;
+            double a = thick_m > 0.0 && d > 1e-9 ? 0.35 + 0.65 * fmin(1.0, d / thick_m) : 0.0;
+            const double tint[3] = {1.0, 0.78, 0.35};
+            unsigned char px[3];
+            for (int c = 0; c < 3; c++) {
+                double v = s * (1.0 - a) + s * tint[c] * a * 1.15;
+                px[c] = valid[k] ? (unsigned char)fmin(255.0, fmax(0.0, v)) : 255;
+            }
+            size_t row0 = (size_t)(ny - 1 - j) * (size_t)up, col0 = (size_t)i * (size_t)up;
+            for (int a2 = 0; a2 < up; a2++)
+                for (int b2 = 0; b2 < up; b2++)
+                    for (int c = 0; c < 3; c++)
+                        band[c][(row0 + (size_t)a2) * (size_t)ux + col0 + (size_t)b2] = px[c];
+        }
+    rgb = GDALCreate(mem, "", ux, uy, 3, GDT_Byte, NULL);
+    if (!rgb)
+        goto gdal_fail;
+    for (int c = 0; c < 3; c++)
+        if (GDALRasterIO(GDALGetRasterBand(rgb, c + 1), GF_Write, 0, 0, ux, uy, band[c], ux, uy,
+                         GDT_Byte, 0, 0) != CE_None)
+            goto gdal_fail;
+    out = GDALCreateCopy(png, path, rgb, FALSE, NULL, NULL, NULL);
+    if (!out) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                     scope_why(&sc, "PNG create failed"));
+        remove_partial(png, path);
+        goto done;
+    }
+    GDALClose(out); /* void in GDAL < 3.8: a failure shows in the scope */
+    out = NULL;
+    if (sc.failed) {
+        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
+                     scope_why(&sc, "closing failed"));
+        remove_partial(png, path);
+    }
+    goto done;
+gdal_fail:
+    st = rp_fail(err, RP_ERR_OUTPUT, "cannot render the quicklook <%s>: %s", path,
+                 scope_why(&sc, "GDAL failed"));
+done:
+    if (o)
+        GDALDEMProcessingOptionsFree(o);
+    if (hs)
+        GDALClose(hs);
+    if (rgb)
+        GDALClose(rgb);
+    if (src)
+        GDALClose(src);
+    scope_end();
+early:
+    free(z);
+    free(shade);
+    for (int c = 0; c < 3; c++)
+        free(band[c]);
+    return st;
+}

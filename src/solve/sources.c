@@ -1,0 +1,161 @@
+/* sources.c - the job's sources laid on the grid; see sources.h.
+ *
+ * Shapes select cells by their centres: a disk takes the cells whose
+ * centre lies within radius_m of its centre, a ring those with
+ * inner_m <= r < outer_m.  A disk with a radius under one cell
+ * (radius_m < min(dx, dy)) is a point source on the cell holding its
+ * centre.  A discharge (m^3/s) is spread evenly over the selected cells.
+ * Centres are in map units, radii in metres: distances are measured in
+ * metres, with the reader's metres per map unit on each axis (1 for a
+ * metric CRS; the local scale at the tile's latitude for degrees, the
+ * unit's length for feet), so that a 100 m disk on a geographic DEM is
+ * 100 m wide and not 100 degrees. */
+#include "repose/solve/sources.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static void describe(const rp_job *job, size_t s, char *buf, size_t len)
+{
+    const rp_source *src = &job->sources[s];
+    const char *file = job->job_path ? job->job_path : "job";
+    if (src->line > 0)
+        snprintf(buf, len, "%s:%d:%d: sources[%zu] (%s)", file, src->line, src->column, s,
+                 rp_shape_name(src->shape));
+    else /* given by a --set override, which has no line */
+        snprintf(buf, len, "%s: sources[%zu] (%s, from --set)", file, s, rp_shape_name(src->shape));
+}
+
+static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_georef *ref,
+                         double *rate, const char *where, rp_error *err)
+{
+    const rp_grid *g = &d->g;
+    size_t n = rp_ncells(g), count = 0;
+    uint8_t *sel = calloc(n, 1);
+    if (!sel)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory laying out a source");
+    rp_status st = RP_OK;
+    if (src->shape == RP_SHAPE_RASTER) {
+        double *v = NULL;
+        st = rp_raster_read_onto(src->path, ref, &v, err);
+        if (st != RP_OK) {
+            rp_error_prefix(err, "%s", where);
+            free(sel);
+            return st;
+        }
+        for (size_t k = 0; k < n; k++) {
+            double x = isfinite(v[k]) && v[k] > 0.0 ? v[k] : 0.0;
+            rate[k] = d->type[k] == RP_CELL_WALL ? 0.0 : x;
+            if (rate[k] > 0.0)
+                count++;
+        }
+        free(v);
+        free(sel);
+        if (count == 0)
+            return rp_fail(err, RP_ERR_INPUT, "%s: raster <%s> gives no positive rate on the DEM's cells",
+                           where, src->path);
+        return RP_OK;
+    }
+    int point = src->shape == RP_SHAPE_DISK && src->radius_m < fmin(g->dx, g->dy);
+    if (point) {
+        int i, j;
+        if (rp_georef_cell(ref, src->center_x, src->center_y, &i, &j) &&
+            d->type[rp_idx(g, i, j)] != RP_CELL_WALL) {
+            sel[rp_idx(g, i, j)] = 1;
+            count = 1;
+        }
+    } else {
+        double mx = g->dx / fabs(ref->geotransform[1]), my = g->dy / fabs(ref->geotransform[5]);
+        for (int j = 0; j < g->ny; j++) {
+            double y = rp_georef_y(ref, j);
+            for (int i = 0; i < g->nx; i++) {
+                size_t k = rp_idx(g, i, j);
+                if (d->type[k] == RP_CELL_WALL)
+                    continue;
+                double x = rp_georef_x(ref, i);
+                double r = hypot((x - src->center_x) * mx, (y - src->center_y) * my);
+                int in = src->shape == RP_SHAPE_UNIFORM ||
+                         (src->shape == RP_SHAPE_DISK && r <= src->radius_m) ||
+                         (src->shape == RP_SHAPE_RING && r >= src->inner_m && r < src->outer_m);
+                if (in) {
+                    sel[k] = 1;
+                    count++;
+                }
+            }
+        }
+    }
+    if (count == 0) {
+        free(sel);
+        return rp_fail(err, RP_ERR_INPUT,
+                       "%s: the source covers no cell of the DEM (centre %g, %g in map coordinates)",
+                       where, src->center_x, src->center_y);
+    }
+    double r = src->intensity == RP_INTENSITY_DISCHARGE
+                   ? src->discharge_m3_per_s / ((double)count * g->dx * g->dy)
+                   : src->rate_m_per_s;
+    for (size_t k = 0; k < n; k++)
+        rate[k] = sel[k] ? r : 0.0;
+    free(sel);
+    return st;
+}
+
+rp_status rp_sources_init(rp_sources *s, const rp_job *job, const rp_domain *d,
+                          const rp_georef *ref, rp_error *err)
+{
+    memset(s, 0, sizeof *s);
+    s->n_cells = rp_ncells(&d->g);
+    if (job->n_sources == 0)
+        return RP_OK;
+    s->rate = calloc(job->n_sources, sizeof *s->rate);
+    s->start_s = calloc(job->n_sources, sizeof *s->start_s);
+    s->end_s = calloc(job->n_sources, sizeof *s->end_s);
+    if (!s->rate || !s->start_s || !s->end_s) {
+        rp_sources_free(s);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
+    }
+    for (size_t a = 0; a < job->n_sources; a++) {
+        s->n = a + 1;
+        s->rate[a] = malloc(s->n_cells * sizeof(double));
+        if (!s->rate[a]) {
+            rp_sources_free(s);
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
+        }
+        char where[512];
+        describe(job, a, where, sizeof where);
+        rp_status st = lay_one(&job->sources[a], d, ref, s->rate[a], where, err);
+        if (st != RP_OK) {
+            rp_sources_free(s);
+            return st;
+        }
+        s->start_s[a] = job->sources[a].start_s;
+        s->end_s[a] = job->sources[a].end_s;
+    }
+    return RP_OK;
+}
+
+void rp_sources_rate(const rp_sources *s, double t0_s, double t1_s, double *w)
+{
+    memset(w, 0, s->n_cells * sizeof *w);
+    double len = t1_s - t0_s;
+    for (size_t a = 0; a < s->n; a++) {
+        double lo = fmax(t0_s, s->start_s[a]), hi = fmin(t1_s, s->end_s[a]);
+        if (!(hi > lo) || !(len > 0.0))
+            continue;
+        double frac = (hi - lo) / len;
+        for (size_t k = 0; k < s->n_cells; k++)
+            w[k] += frac * s->rate[a][k];
+    }
+}
+
+void rp_sources_free(rp_sources *s)
+{
+    if (s->rate)
+        for (size_t a = 0; a < s->n; a++)
+            free(s->rate[a]);
+    free(s->rate);
+    free(s->start_s);
+    free(s->end_s);
+    memset(s, 0, sizeof *s);
+}
