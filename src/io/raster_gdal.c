@@ -842,31 +842,7 @@ done:
     return st;
 }
 
-/* ---- coordinates ---------------------------------------------------- */
-
-double rp_georef_x(const rp_georef *ref, int i)
-{
-    return ref->geotransform[0] + (i + 0.5) * ref->geotransform[1];
-}
-
-double rp_georef_y(const rp_georef *ref, int j)
-{
-    const double *gt = ref->geotransform;
-    int r = north_up(gt) ? ref->g.ny - 1 - j : j;
-    return gt[3] + (r + 0.5) * gt[5];
-}
-
-int rp_georef_cell(const rp_georef *ref, double x, double y, int *i, int *j)
-{
-    const double *gt = ref->geotransform;
-    double c = floor((x - gt[0]) / gt[1]);
-    double r = floor((y - gt[3]) / gt[5]);
-    if (!(c >= 0.0 && c < ref->g.nx && r >= 0.0 && r < ref->g.ny))
-        return 0;
-    *i = (int)c;
-    *j = north_up(gt) ? ref->g.ny - 1 - (int)r : (int)r;
-    return 1;
-}
+/* ---- drivers ---------------------------------------------------------- */
 
 int rp_raster_driver_ok(const char *name)
 {
@@ -878,14 +854,6 @@ int rp_raster_driver_ok(const char *name)
     if (!drv || !driver_has(drv, GDAL_DCAP_RASTER))
         return 0;
     return driver_has(drv, GDAL_DCAP_CREATE) || driver_has(drv, GDAL_DCAP_CREATECOPY);
-}
-
-void rp_georef_free(rp_georef *ref)
-{
-    if (!ref)
-        return;
-    free(ref->crs_wkt);
-    ref->crs_wkt = NULL;
 }
 
 /* ---- quicklooks ------------------------------------------------------ */

@@ -17,19 +17,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void describe(const rp_job *job, size_t s, char *buf, size_t len)
-{
-    const rp_source *src = &job->sources[s];
-    const char *file = job->job_path ? job->job_path : "job";
-    if (src->line > 0)
-        snprintf(buf, len, "%s:%d:%d: sources[%zu] (%s)", file, src->line, src->column, s,
-                 rp_shape_name(src->shape));
-    else /* given by a --set override, which has no line */
-        snprintf(buf, len, "%s: sources[%zu] (%s, from --set)", file, s, rp_shape_name(src->shape));
-}
-
-static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_georef *ref,
-                         double *rate, const char *where, rp_error *err)
+static rp_status lay_one(const rp_source_spec *src, const rp_domain *d, const rp_georef *ref,
+                         double *rate, rp_error *err)
 {
     const rp_grid *g = &d->g;
     size_t n = rp_ncells(g), count = 0;
@@ -37,25 +26,19 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
     if (!sel)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory laying out a source");
     rp_status st = RP_OK;
+    const char *where = src->where ? src->where : "source";
     if (src->shape == RP_SHAPE_RASTER) {
-        double *v = NULL;
-        st = rp_raster_read_onto(src->path, ref, &v, err);
-        if (st != RP_OK) {
-            rp_error_prefix(err, "%s", where);
-            free(sel);
-            return st;
-        }
+        const double *v = src->field;
         for (size_t k = 0; k < n; k++) {
             double x = isfinite(v[k]) && v[k] > 0.0 ? v[k] : 0.0;
             rate[k] = d->type[k] == RP_CELL_WALL ? 0.0 : x;
             if (rate[k] > 0.0)
                 count++;
         }
-        free(v);
         free(sel);
         if (count == 0)
             return rp_fail(err, RP_ERR_INPUT, "%s: raster <%s> gives no positive rate on the DEM's cells",
-                           where, src->path);
+                           where, src->field_name ? src->field_name : "?");
         return RP_OK;
     }
     int point = src->shape == RP_SHAPE_DISK && src->radius_m < fmin(g->dx, g->dy);
@@ -67,7 +50,7 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
             count = 1;
         }
     } else {
-        double mx = g->dx / fabs(ref->geotransform[1]), my = g->dy / fabs(ref->geotransform[5]);
+        double mx = rp_georef_mx(ref), my = rp_georef_my(ref);
         for (int j = 0; j < g->ny; j++) {
             double y = rp_georef_y(ref, j);
             for (int i = 0; i < g->nx; i++) {
@@ -92,7 +75,7 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
                        "%s: the source covers no cell of the DEM (centre %g, %g in map coordinates)",
                        where, src->center_x, src->center_y);
     }
-    double r = src->intensity == RP_INTENSITY_DISCHARGE
+    double r = src->is_discharge
                    ? src->discharge_m3_per_s / ((double)count * g->dx * g->dy)
                    : src->rate_m_per_s;
     for (size_t k = 0; k < n; k++)
@@ -101,36 +84,39 @@ static rp_status lay_one(const rp_source *src, const rp_domain *d, const rp_geor
     return st;
 }
 
-rp_status rp_sources_init(rp_sources *s, const rp_job *job, const rp_domain *d,
-                          const rp_georef *ref, rp_error *err)
+rp_status rp_sources_init(rp_sources *s, const rp_source_spec *spec, size_t n_spec,
+                          const rp_domain *d, const rp_georef *ref, rp_error *err)
 {
     memset(s, 0, sizeof *s);
     s->n_cells = rp_ncells(&d->g);
-    if (job->n_sources == 0)
+    if (n_spec == 0)
         return RP_OK;
-    s->rate = calloc(job->n_sources, sizeof *s->rate);
-    s->start_s = calloc(job->n_sources, sizeof *s->start_s);
-    s->end_s = calloc(job->n_sources, sizeof *s->end_s);
+    s->rate = calloc(n_spec, sizeof *s->rate);
+    s->start_s = calloc(n_spec, sizeof *s->start_s);
+    s->end_s = calloc(n_spec, sizeof *s->end_s);
     if (!s->rate || !s->start_s || !s->end_s) {
         rp_sources_free(s);
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
     }
-    for (size_t a = 0; a < job->n_sources; a++) {
+    for (size_t a = 0; a < n_spec; a++) {
         s->n = a + 1;
         s->rate[a] = malloc(s->n_cells * sizeof(double));
         if (!s->rate[a]) {
             rp_sources_free(s);
             return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
         }
-        char where[512];
-        describe(job, a, where, sizeof where);
-        rp_status st = lay_one(&job->sources[a], d, ref, s->rate[a], where, err);
+        if (spec[a].shape == RP_SHAPE_RASTER && !spec[a].field) {
+            rp_sources_free(s);
+            return rp_fail(err, RP_ERR_INTERNAL, "%s: a raster source without its values",
+                           spec[a].where ? spec[a].where : "source");
+        }
+        rp_status st = lay_one(&spec[a], d, ref, s->rate[a], err);
         if (st != RP_OK) {
             rp_sources_free(s);
             return st;
         }
-        s->start_s[a] = job->sources[a].start_s;
-        s->end_s[a] = job->sources[a].end_s;
+        s->start_s[a] = spec[a].start_s;
+        s->end_s[a] = spec[a].end_s;
     }
     return RP_OK;
 }

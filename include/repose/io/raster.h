@@ -12,21 +12,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "repose/core/georef.h"
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
 
-typedef struct {
-    rp_grid g;               /* dx, dy in metres (converted when geographic) */
-    double geotransform[6];  /* as stored in the file */
-    char *crs_wkt;           /* malloc'ed, "" when the file has none */
-    int has_nodata;
-    double nodata;           /* the band's nodata value, when has_nodata */
-    int geographic;          /* CRS in degrees: dx, dy converted to metres
-                                at the tile's central latitude */
-    char note[1024];         /* what the reader decided that a user should
-                                be told (the degree or feet conversion, a
-                                missing geotransform), or "" */
-} rp_georef;
 
 /* Default limit on cells read (--max-cells raises it): 2^28 cells, at
  * about 120 bytes of solver state per cell some 32 GB, more than the
@@ -78,12 +67,6 @@ rp_status rp_raster_write(const char *path, const char *driver,
                           double float_nodata, int use_float_nodata,
                           rp_error *err);
 
-/* Map coordinates of cell centres: x of column i, y of row j (grid order). */
-double rp_georef_x(const rp_georef *ref, int i);
-double rp_georef_y(const rp_georef *ref, int j);
-/* Cell (i, j) holding map point (x, y); returns 0 when outside the grid. */
-int rp_georef_cell(const rp_georef *ref, double x, double y, int *i, int *j);
-
 /* A PNG quicklook of the surface h (grid order): GDAL's multidirectional
  * hillshade of h, sand (h - h0 > 0) tinted by its thickness up to thick_m,
  * white where valid is 0.  RP_ERR_OUTPUT when it cannot be written (a
@@ -94,7 +77,5 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
 
 /* Does GDAL know driver `name`, and can it write? */
 int rp_raster_driver_ok(const char *name);
-
-void rp_georef_free(rp_georef *ref);
 
 #endif

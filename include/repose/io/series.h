@@ -18,7 +18,7 @@
 #ifndef REPOSE_SERIES_H
 #define REPOSE_SERIES_H
 
-#include "repose/io/raster.h"
+#include "repose/core/georef.h"
 #include "repose/core/status.h"
 
 typedef struct rp_series rp_series;

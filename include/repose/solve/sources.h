@@ -8,10 +8,33 @@
 #ifndef REPOSE_SOURCES_H
 #define REPOSE_SOURCES_H
 
+#include "repose/core/georef.h"
 #include "repose/core/grid.h"
-#include "repose/job/job.h"
-#include "repose/io/raster.h"
 #include "repose/core/status.h"
+
+typedef enum {
+    RP_SHAPE_UNIFORM = 0, RP_SHAPE_DISK, RP_SHAPE_RING, RP_SHAPE_RASTER
+} rp_shape;
+
+/* One source as the numerics see it: plain numbers, and for a raster
+ * source its values already read onto the grid by the caller (the solve
+ * layer never opens a file). */
+typedef struct {
+    rp_shape shape;
+    int is_discharge;           /* 1: discharge_m3_per_s spread over the cells;
+                                   0: rate_m_per_s of depth on each */
+    double rate_m_per_s;
+    double discharge_m3_per_s;
+    double center_x, center_y;  /* disk, ring: map coordinates */
+    double radius_m;            /* disk */
+    double inner_m, outer_m;    /* ring */
+    const double *field;        /* raster: m/s per cell in grid order (nx*ny);
+                                   non-finite and negative values count as 0 */
+    const char *field_name;     /* raster: its name, for messages */
+    double start_s, end_s;      /* on during [start_s, end_s) */
+    const char *where;          /* names the source in messages
+                                   ("job.yaml:9:5: sources[0] (disk)") */
+} rp_source_spec;
 
 typedef struct {
     size_t n;          /* number of sources */
@@ -20,11 +43,11 @@ typedef struct {
     size_t n_cells;
 } rp_sources;
 
-/* Lay the job's sources on the domain.  A source that covers no cell of
- * the domain (a disk outside the DEM, say) is an RP_ERR_INPUT naming the
- * source and where the job defines it. */
-rp_status rp_sources_init(rp_sources *s, const rp_job *job, const rp_domain *d,
-                          const rp_georef *ref, rp_error *err);
+/* Lay n sources on the domain (ref gives the map coordinates of its
+ * cells).  A source that covers no cell of the domain (a disk outside the
+ * DEM, say) is an RP_ERR_INPUT whose message starts with its `where`. */
+rp_status rp_sources_init(rp_sources *s, const rp_source_spec *spec, size_t n,
+                          const rp_domain *d, const rp_georef *ref, rp_error *err);
 
 /* Mean rate over [t0_s, t1_s] (m/s per cell) into w (nx*ny). */
 void rp_sources_rate(const rp_sources *s, double t0_s, double t1_s, double *w);
