@@ -38,6 +38,8 @@ static void help(FILE *f)
             "  9 repose compare: IoU below --fail-below-iou\n"
             "  10 stopped by SIGINT/SIGTERM at a step's end; checkpoint written, --resume continues\n"
             "  11 a batch finished, but some tiles failed (see batch.csv)\n"
+            "  12 finished and outputs written, but some steps did not converge\n"
+            "     (solver.on_no_convergence: warn; the warnings name the steps and checks)\n"
             "A failed run never puts an output in place; summary.json marks a finished run.\n",
             REPOSE_VERSION);
 }

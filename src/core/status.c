@@ -56,6 +56,7 @@ const char *rp_status_name(rp_status s)
     case RP_ERR_LOCKED: return "output folder in use";
     case RP_ERR_INTERRUPTED: return "interrupted";
     case RP_ERR_BATCH: return "some tiles failed";
+    case RP_DONE_NOT_CONVERGED: return "not_converged";
     }
     return "unknown status";
 }

@@ -912,7 +912,7 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
     rep->iterations = n > s->p.max_iterations ? s->p.max_iterations : n;
     rep->criterion = res.crit;
     rep->mass_residual_m = s->full ? res.mass : 0.0;
-    rep->uphill_residual = res.downhill;
+    rep->downhill_residual = res.downhill;
     rep->repose_residual = res.repose;
     rep->split_residual = res.split;
     rep->volume_out_m3 = rp_mac_volume_out(d, s->q, s->w, s->dt);

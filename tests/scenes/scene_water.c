@@ -74,6 +74,20 @@ static const char *solver_line(const char *method)
     return !strcmp(method, "alg") ? ALG_JOB_EXTRA : "solver: {method: direct}\n";
 }
 
+/* A run's exit: 0, or for alg 12 exactly when a step did not converge
+ * (its log then holds a warning naming it). */
+static void assert_run_exit(const char *job, int rc, int expect_exact)
+{
+    char log[1200], cmd[1400];
+    snprintf(log, sizeof log, "%s.log", job);
+    snprintf(cmd, sizeof cmd, "grep -q 'did not converge' '%s'", log);
+    int warned = system(cmd) == 0;
+    if (expect_exact)
+        assert_int_equal(rc, 0);
+    else
+        assert_int_equal(rc, warned ? 12 : 0);
+}
+
 static void bowl(const char *method, int expect_exact)
 {
     const char *dem = make_dem("bowl", expect_exact ? 0 : 12);
@@ -84,7 +98,7 @@ static void bowl(const char *method, int expect_exact)
         "time: {end: 12h, step: %s}\n%soutput: {dir: %s}\n", dem, expect_exact ? "1h" : "4h",
         solver_line(method), out);
     int rc = run_job(job);
-    assert_int_equal(rc, 0);
+    assert_run_exit(job, rc, expect_exact);
     raster d0, depth, surf;
     assert_int_equal(read_raster(dem, 1, &d0), 0);
     char p[1100];
@@ -188,7 +202,7 @@ static void two_reservoirs(const char *method, int expect_exact)
         "    radius_m: 0\n    discharge_m3_per_s: %g\ntime: {end: %g, step: %g, output_every: %g}\n"
         "%soutput: {dir: %s}\n", dem, Q, tend, dt, dt, solver_line(method), out);
     int rc = run_job(job);
-    assert_int_equal(rc, 0);
+    assert_run_exit(job, rc, expect_exact);
     raster d0;
     assert_int_equal(read_raster(dem, 1, &d0), 0);
     const rp_grid *g = &d0.ref.g;
@@ -290,7 +304,7 @@ static void plane(const char *method, int expect_exact)
     const char *job = write_job(method,
         "dem: %s\nboundary: open\nsources:\n  - shape: uniform\n    rate_mm_per_h: 10\n"
         "time: {end: 2h, step: 30min}\n%soutput: {dir: %s}\n", dem, solver_line(method), out);
-    assert_int_equal(run_job(job), 0);
+    assert_run_exit(job, run_job(job), expect_exact);
     char p[1100];
     snprintf(p, sizeof p, "%s/flux.tif", out);
     raster fx, mag, depth;

@@ -68,7 +68,15 @@ time: {end: 0.2, step: 0.1}
 solver: {max_iterations: 30}
 output: {dir: out-plat}
 Y
-rp run "$T/plat.yaml" 2>"$T/plat.log" || bad "platform run exit $?"
+rp run "$T/plat.yaml" 2>"$T/plat.log"; rc=$?
+# a run with a step that did not converge finishes with exit 12, never 0
+if grep -q "did not converge" "$T/plat.log"; then
+    [ $rc -eq 12 ] || bad "platform run with non-converged steps exit $rc, not 12"
+    json "$T/out-plat/summary.json" 's["status"]["name"] == "not_converged" and s["status"]["exit_code"] == 12' \
+        || bad "summary.json of a non-converged run does not say not_converged"
+else
+    [ $rc -eq 0 ] || bad "platform run exit $rc"
+fi
 grep -q "full formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
     || bad "the log does not say full"
 json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "full" and s["method"]["steep_cells"] > 0' \

@@ -23,7 +23,9 @@ typedef enum {
     RP_ERR_LOCKED = 8,   /* another run holds the output folder */
     /* 9 is `repose compare --fail-below-iou` (cmd_compare.c) */
     RP_ERR_INTERRUPTED = 10, /* SIGINT/SIGTERM: checkpoint written, --resume continues */
-    RP_ERR_BATCH = 11    /* a batch finished, but some tiles failed */
+    RP_ERR_BATCH = 11,   /* a batch finished, but some tiles failed */
+    RP_DONE_NOT_CONVERGED = 12 /* finished and outputs written, but some steps did not
+                                  converge (on_no_convergence: warn) */
 } rp_status;
 
 #define RP_ERROR_MSG_MAX 2048

@@ -14,13 +14,13 @@
 #include <stddef.h>
 
 #include "repose/core/status.h"
+#include "repose/solve/sources.h" /* rp_shape */
+#include "repose/solve/fill.h"    /* RP_LAKE_THRESHOLD_DEFAULT_M */
+#include "repose/solve/step.h"    /* RP_FLAT_THRESHOLD_DEFAULT_M */
 
 typedef enum { RP_MATERIAL_WATER = 0, RP_MATERIAL_SAND = 1 } rp_material;
 typedef enum { RP_BOUNDARY_OPEN = 0, RP_BOUNDARY_CLOSED = 1 } rp_boundary;
 typedef enum { RP_NODATA_OUTLET = 0, RP_NODATA_WALL = 1 } rp_nodata_rule;
-typedef enum {
-    RP_SHAPE_UNIFORM = 0, RP_SHAPE_DISK, RP_SHAPE_RING, RP_SHAPE_RASTER
-} rp_shape;
 /* Which intensity key the user gave: a depth rate over the shape
  * (rate_mm_per_h or rate_m_per_s, stored in m/s), or a discharge spread
  * over the shape's cells (discharge_m3_per_s). */
@@ -53,6 +53,9 @@ typedef struct {
     double theta;          /* multiplier step factor */
     double omega;          /* over-relaxation factor of the inner solves */
     double tolerance;      /* section V criterion threshold, default 1e-3 */
+    double flat_threshold_m; /* the solvers' own depth threshold (flat faces, wet
+                                and sand cells, stopping tests), > 0; default
+                                RP_FLAT_THRESHOLD_DEFAULT_M (step.h) */
     int max_iterations;    /* outer iterations per step */
     int fail_on_no_convergence; /* on_no_convergence: fail (1) or warn (0) */
 } rp_solver_opts;
@@ -92,7 +95,8 @@ typedef struct {
     rp_solver_opts solver;
 
     char *output_dir;      /* output.dir, resolved against job_dir; default "out" */
-    double lake_threshold_m; /* default 1e-3 */
+    double lake_threshold_m; /* outputs and compare only: a lake cell has depth >
+                                this; default RP_LAKE_THRESHOLD_DEFAULT_M */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
     char *format;          /* GDAL driver short name, default GTiff */
     char *compare_with;    /* output.compare_with: a reference lake raster

@@ -1,0 +1,117 @@
+/* step_alg.c - the paper's augmented Lagrangian for water (alg.h) behind
+ * the step interface (step.h).  alg computes the face flux with the step;
+ * it is kept here until the recipe asks for it. */
+#include "repose/solve/alg.h"
+#include "repose/solve/step.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    rp_alg *a;
+    double *qx, *qy; /* the last step's flux */
+    size_t nfx, nfy;
+} step_alg;
+
+static void alg_free(void *self)
+{
+    step_alg *s = self;
+    if (!s)
+        return;
+    rp_alg_free(s->a);
+    free(s->qx);
+    free(s->qy);
+    free(s);
+}
+
+static rp_status alg_create(void **self, const rp_domain *d, const rp_step_params *p,
+                            rp_error *err)
+{
+    *self = NULL;
+    step_alg *s = calloc(1, sizeof *s);
+    if (!s)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg step");
+    s->nfx = rp_nfx(&d->g);
+    s->nfy = rp_nfy(&d->g);
+    s->qx = calloc(s->nfx, sizeof *s->qx);
+    s->qy = calloc(s->nfy, sizeof *s->qy);
+    if (!s->qx || !s->qy) {
+        alg_free(s);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg step");
+    }
+    rp_alg_params ap = {.r1 = p->r1, .r2 = p->r2, .r3 = p->r3, .r4 = p->r4,
+                        .theta = p->theta, .omega = p->omega, .tolerance = p->tolerance,
+                        .max_iterations = p->max_iterations,
+                        .lake_threshold_m = p->flat_threshold_m};
+    rp_status st = rp_alg_create(&s->a, d, &ap, err);
+    if (st != RP_OK) {
+        alg_free(s);
+        return st;
+    }
+    *self = s;
+    return RP_OK;
+}
+
+static rp_status alg_step(void *self, double dt_s, const double *h_prev, const double *w,
+                          double *h, rp_step_report *rep, rp_error *err)
+{
+    step_alg *s = self;
+    memset(rep, 0, sizeof *rep);
+    return rp_alg_step(s->a, dt_s, h_prev, w, h, s->qx, s->qy, rep, err);
+}
+
+static rp_status alg_flux(void *self, double *qx, double *qy, unsigned *failed, rp_error *err)
+{
+    const step_alg *s = self;
+    (void)failed;
+    (void)err;
+    memcpy(qx, s->qx, s->nfx * sizeof *qx);
+    memcpy(qy, s->qy, s->nfy * sizeof *qy);
+    return RP_OK;
+}
+
+static size_t alg_state_size(const void *self)
+{
+    return rp_alg_state_size(((const step_alg *)self)->a);
+}
+
+static void alg_state_get(const void *self, double *state)
+{
+    rp_alg_state_get(((const step_alg *)self)->a, state);
+}
+
+static rp_status alg_state_set(void *self, const double *state, rp_error *err)
+{
+    return rp_alg_state_set(((step_alg *)self)->a, state, err);
+}
+
+static void alg_describe(const void *self, rp_step_description *dd)
+{
+    (void)self;
+    memset(dd, 0, sizeof *dd);
+    dd->method = "alg";
+    strcpy(dd->formulation, "water: q, h, zeta with multipliers lambda, mu1, mu2 and the r4 "
+                            "anti-swirl term; no p, no nu, no constraint (14)");
+}
+
+static void alg_report_text(const rp_step_report *rep, char *buf, size_t size)
+{
+    snprintf(buf, size, "iterations=%d inner=%ld criterion=%.3g mass_residual=%.3gm uphill=%.3g",
+             rep->iterations, rep->inner_iterations, rep->criterion, rep->mass_residual_m,
+             rep->uphill_residual);
+}
+
+const rp_step_method rp_step_alg = {
+    .name = "alg",
+    .sand = 0,
+    .create = alg_create,
+    .step = alg_step,
+    .flux = alg_flux,
+    .state_size = alg_state_size,
+    .state_get = alg_state_get,
+    .state_set = alg_state_set,
+    .describe = alg_describe,
+    .report_text = alg_report_text,
+    .free = alg_free,
+};
