@@ -120,7 +120,7 @@ solver:
   # r4: penalty weight, dimensionless, > 0.  Default 0.075.
   # Paper's range [0.05, 0.1].
   r4: 0.075
-  # theta: multiplier step factor, 0 < theta < 2.  Default 1.0.
+  # theta: multiplier step factor, 0 < theta <= 2.  Default 1.0.
   # Paper's range [0.8, 1.2].
   theta: 1.0
   # omega: over-relaxation factor of the inner solves, 0 < omega < 2.
@@ -129,6 +129,11 @@ solver:
   # tolerance: convergence threshold of each step (section V criterion),
   # dimensionless, > 0.  Default 1e-3.
   tolerance: 1e-3
+  # flat_threshold_m: the solvers' own depth threshold in metres, > 0:
+  # alg's flat faces and wet cells (the outflow faces of (13), the lakes of
+  # section V's criterion), sand's sand cells (the repose residual).
+  # Default 1e-3.  (output.lake_threshold_m is for the outputs only.)
+  flat_threshold_m: 1e-3
   # max_iterations: outer iterations per step, integer >= 1.  Default 300
   # for water, 20000 for sand (its ADMM contracts slowly).
   max_iterations: 300
@@ -140,8 +145,11 @@ output:
   # dir: folder for the outputs, resolved against this file's folder.
   # Default out.
   dir: out
-  # lake_threshold_m: depth in metres above which a cell counts as lake,
-  # >= 0.  Default 1e-3.
+  # lake_threshold_m: a cell is lake when its depth is greater than this,
+  # in metres, >= 0 (lakes.tif, lake counts and areas in the series and
+  # summary, output.compare_with; the same rule as `repose compare
+  # --threshold-m` and `repose fill --threshold-m`).  It does not change
+  # the solution (solver.flat_threshold_m is the solvers').  Default 1e-3.
   lake_threshold_m: 1e-3
   # rasters: which rasters to write, a list of depth, surface, flux,
   # lakes.  Default all four; [] writes none.

@@ -49,7 +49,7 @@ static void usage(FILE *f)
             "  drainage_area / surface_water__discharge when both have them) or a repose\n"
             "  output folder.\n"
             "options:\n"
-            "  --threshold-m T          a lake cell has depth >= T metres (default %g)\n"
+            "  --threshold-m T          a lake cell is deeper than T metres (default %g)\n"
             "  --dem DEM                subtract DEM from filled-surface inputs\n"
             "  --align                  resample the candidate onto the reference grid\n"
             "                           (nearest neighbour) over their overlap\n"
@@ -69,6 +69,15 @@ static void usage(FILE *f)
 }
 
 
+static int parse_kind(const char *v, void *dest)
+{
+    rp_compare_kind k = rp_compare_kind_parse(v);
+    if (k == RP_KIND_AUTO)
+        return -1;
+    *(rp_compare_kind *)dest = k;
+    return 0;
+}
+
 /* 0 ok, -1 help printed, else RP_ERR_USAGE after printing why. */
 static int parse_args(int argc, char **argv, cmp_opts *o)
 {
@@ -78,109 +87,37 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
     o->connectivity = 4;
     o->max_cells = RP_DEFAULT_MAX_CELLS;
     o->list = 10;
+    static const char *const formats[] = {"text", "json", "csv", NULL}; /* out_format order */
+    static const char *const conns[] = {"4", "8", NULL};
+    int conn = 0, format = 0;
+    const char *kinds = "depth, mask, surface, flood-status or lake-id";
+    const rp_opt opts[] = {
+        {.name = "threshold-m", .kind = RP_OPT_DOUBLE, .dest = &o->threshold_m, .min = 0,
+         .max = 1e300, .what = "metres >= 0"},
+        {.name = "format", .kind = RP_OPT_CHOICE, .dest = &format, .choices = formats},
+        {.name = "dem", .kind = RP_OPT_STRING, .dest = &o->dem},
+        {.name = "align", .kind = RP_OPT_FLAG, .dest = &o->align},
+        {.name = "fail-below-iou", .kind = RP_OPT_DOUBLE, .dest = &o->fail_below, .min = 0,
+         .max = 1, .what = "a number in [0, 1]"},
+        {.name = "connectivity", .kind = RP_OPT_CHOICE, .dest = &conn, .choices = conns,
+         .what = "4 or 8"},
+        {.name = "reference-kind", .kind = RP_OPT_CUSTOM, .dest = &o->ref_kind,
+         .parse = parse_kind, .what = kinds},
+        {.name = "candidate-kind", .kind = RP_OPT_CUSTOM, .dest = &o->cand_kind,
+         .parse = parse_kind, .what = kinds},
+        {.name = "max-cells", .kind = RP_OPT_COUNT, .dest = &o->max_cells, .min = 1, .max = 1e18,
+         .what = "a number of cells >= 1"},
+        {.name = "list", .kind = RP_OPT_INT, .dest = &o->list, .min = 0, .max = 1e6,
+         .what = "a count >= 0"},
+    };
     const char *pos[2];
     int npos = 0;
-    for (int a = 1; a < argc; a++) {
-        const char *arg = argv[a];
-        if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            usage(stdout);
-            return -1;
-        }
-        if (!strcmp(arg, "--"))
-            continue;
-        if (strncmp(arg, "--", 2) != 0) {
-            if (npos == 2) {
-                fprintf(stderr, PFX "unexpected argument <%s>: expected REFERENCE CANDIDATE\n",
-                        arg);
-                return RP_ERR_USAGE;
-            }
-            pos[npos++] = arg;
-            continue;
-        }
-        if (!strcmp(arg, "--align")) {
-            o->align = 1;
-            continue;
-        }
-        char name[64];
-        const char *eq = strchr(arg, '=');
-        size_t len = eq ? (size_t)(eq - arg) : strlen(arg);
-        if (len >= sizeof name) {
-            fprintf(stderr, PFX "unknown option <%s>; try `repose compare --help`\n", arg);
-            return RP_ERR_USAGE;
-        }
-        memcpy(name, arg, len);
-        name[len] = 0;
-        static const char *const known[] = {"--threshold-m", "--format", "--dem",
-                                            "--fail-below-iou", "--connectivity",
-                                            "--reference-kind", "--candidate-kind",
-                                            "--max-cells", "--list"};
-        int ok = 0;
-        for (size_t q = 0; q < sizeof known / sizeof *known; q++)
-            ok |= !strcmp(name, known[q]);
-        if (!ok) {
-            fprintf(stderr, PFX "unknown option <%s>; try `repose compare --help`\n", name);
-            return RP_ERR_USAGE;
-        }
-        const char *val = rp_arg_value(argc, argv, &a, eq);
-        if (!val) {
-            fprintf(stderr, PFX "option <%s> needs a value\n", name);
-            return RP_ERR_USAGE;
-        }
-        long long l;
-        if (!strcmp(name, "--threshold-m")) {
-            if (rp_arg_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
-                fprintf(stderr, PFX "--threshold-m <%s>: expected metres >= 0\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--format")) {
-            if (!strcmp(val, "text")) o->format = OUT_TEXT;
-            else if (!strcmp(val, "json")) o->format = OUT_JSON;
-            else if (!strcmp(val, "csv")) o->format = OUT_CSV;
-            else {
-                fprintf(stderr, PFX "--format <%s>: expected text, json or csv\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--dem")) {
-            o->dem = val;
-        } else if (!strcmp(name, "--fail-below-iou")) {
-            if (rp_arg_double(val, &o->fail_below) || o->fail_below < 0.0 || o->fail_below > 1.0) {
-                fprintf(stderr, PFX "--fail-below-iou <%s>: expected a number in [0, 1]\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--connectivity")) {
-            if (rp_arg_long(val, &l) || (l != 4 && l != 8)) {
-                fprintf(stderr, PFX "--connectivity <%s>: expected 4 or 8\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->connectivity = (int)l;
-        } else if (!strcmp(name, "--reference-kind") || !strcmp(name, "--candidate-kind")) {
-            rp_compare_kind k = rp_compare_kind_parse(val);
-            if (k == RP_KIND_AUTO) {
-                fprintf(stderr, PFX "%s <%s>: expected depth, mask, surface, flood-status or "
-                        "lake-id\n", name, val);
-                return RP_ERR_USAGE;
-            }
-            if (name[2] == 'r') o->ref_kind = k;
-            else o->cand_kind = k;
-        } else if (!strcmp(name, "--max-cells")) {
-            if (rp_arg_long(val, &l) || l < 1) {
-                fprintf(stderr, PFX "--max-cells <%s>: expected a number of cells >= 1\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->max_cells = (size_t)l;
-        } else if (!strcmp(name, "--list")) {
-            if (rp_arg_long(val, &l) || l < 0 || l > 1000000) {
-                fprintf(stderr, PFX "--list <%s>: expected a count >= 0\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->list = (int)l;
-        }
-    }
-    if (npos < 2) {
-        fprintf(stderr, PFX "expected REFERENCE CANDIDATE%s; try `repose compare --help`\n",
-                npos == 1 ? " (CANDIDATE is missing)" : "");
-        return RP_ERR_USAGE;
-    }
+    int rc = rp_args_parse("compare", argc, argv, opts, sizeof opts / sizeof *opts, pos, 2, 2,
+                           &npos, "REFERENCE CANDIDATE", usage);
+    if (rc != 0)
+        return rc;
+    o->connectivity = conn ? 8 : 4;
+    o->format = (out_format)format;
     o->ref = pos[0];
     o->cand = pos[1];
     if (o->ref_kind == RP_KIND_AUTO)

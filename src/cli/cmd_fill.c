@@ -95,112 +95,37 @@ static int parse_args(int argc, char **argv, fill_opts *o)
     o->format = "GTiff";
     o->max_cells = RP_DEFAULT_MAX_CELLS;
     o->variant = RP_FILL_ZHOU;
+    static const char *const boundaries[] = {"closed", "open", NULL};   /* index = open_edge */
+    static const char *const nodatas[] = {"wall", "outlet", NULL};      /* index = outlet */
+    static const char *const variants[] = {"original", "improved", "zhou", NULL};
+    static const char *const conns[] = {"4", "8", NULL};
+    int conn = 0, variant = 2;
+    const rp_opt opts[] = {
+        {.name = "repose-angle-deg", .kind = RP_OPT_DOUBLE, .dest = &o->repose_angle_deg,
+         .min = 0, .max = 90 - 1e-9, .what = "degrees in [0, 90) (0 = water)"},
+        {.name = "boundary", .kind = RP_OPT_CHOICE, .dest = &o->open_edge, .choices = boundaries,
+         .what = "open or closed"},
+        {.name = "nodata", .kind = RP_OPT_CHOICE, .dest = &o->nodata_outlet, .choices = nodatas,
+         .what = "outlet or wall"},
+        {.name = "connectivity", .kind = RP_OPT_CHOICE, .dest = &conn, .choices = conns,
+         .what = "4 or 8", .given = &o->connectivity_given},
+        {.name = "threshold-m", .kind = RP_OPT_DOUBLE, .dest = &o->threshold_m, .min = 0,
+         .max = 1e300, .what = "metres >= 0"},
+        {.name = "band", .kind = RP_OPT_INT, .dest = &o->band, .min = 1, .max = 1e6,
+         .what = "a band number >= 1"},
+        {.name = "format", .kind = RP_OPT_STRING, .dest = &o->format},
+        {.name = "max-cells", .kind = RP_OPT_COUNT, .dest = &o->max_cells, .min = 1, .max = 1e18,
+         .what = "a number of cells >= 1"},
+        {.name = "variant", .kind = RP_OPT_CHOICE, .dest = &variant, .choices = variants},
+    };
     const char *pos[2];
     int npos = 0;
-    for (int a = 1; a < argc; a++) {
-        const char *arg = argv[a];
-        if (!strcmp(arg, "-h") || !strcmp(arg, "--help")) {
-            usage(stdout);
-            return -1;
-        }
-        if (strncmp(arg, "--", 2) != 0 || !strcmp(arg, "--")) {
-            if (!strcmp(arg, "--"))
-                continue;
-            if (npos == 2) {
-                fprintf(stderr, PFX "unexpected argument <%s>: expected DEM OUT_DIR\n", arg);
-                return RP_ERR_USAGE;
-            }
-            pos[npos++] = arg;
-            continue;
-        }
-        /* --name value or --name=value */
-        char name[64];
-        const char *val = NULL;
-        const char *eq = strchr(arg, '=');
-        size_t len = eq ? (size_t)(eq - arg) : strlen(arg);
-        if (len >= sizeof name) {
-            fprintf(stderr, PFX "unknown option <%s>; try `repose fill --help`\n", arg);
-            return RP_ERR_USAGE;
-        }
-        memcpy(name, arg, len);
-        name[len] = 0;
-        static const char *const known[] = {"--repose-angle-deg", "--boundary", "--nodata",
-                                            "--connectivity", "--threshold-m", "--band",
-                                            "--format", "--max-cells", "--variant"};
-        int ok = 0;
-        for (size_t q = 0; q < sizeof known / sizeof *known; q++)
-            ok |= !strcmp(name, known[q]);
-        if (!ok) {
-            fprintf(stderr, PFX "unknown option <%s>; try `repose fill --help`\n", name);
-            return RP_ERR_USAGE;
-        }
-        if (!(val = rp_arg_value(argc, argv, &a, eq))) {
-            fprintf(stderr, PFX "option <%s> needs a value\n", name);
-            return RP_ERR_USAGE;
-        }
-        long long l;
-        if (!strcmp(name, "--repose-angle-deg")) {
-            if (rp_arg_double(val, &o->repose_angle_deg) || o->repose_angle_deg < 0.0 ||
-                o->repose_angle_deg >= 90.0) {
-                fprintf(stderr, PFX "--repose-angle-deg <%s>: expected degrees in [0, 90) "
-                        "(0 = water)\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--boundary")) {
-            if (!strcmp(val, "open")) o->open_edge = 1;
-            else if (!strcmp(val, "closed")) o->open_edge = 0;
-            else {
-                fprintf(stderr, PFX "--boundary <%s>: expected open or closed\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--nodata")) {
-            if (!strcmp(val, "outlet")) o->nodata_outlet = 1;
-            else if (!strcmp(val, "wall")) o->nodata_outlet = 0;
-            else {
-                fprintf(stderr, PFX "--nodata <%s>: expected outlet or wall\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--connectivity")) {
-            if (rp_arg_long(val, &l) || (l != 4 && l != 8)) {
-                fprintf(stderr, PFX "--connectivity <%s>: expected 4 or 8\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->connectivity = (int)l;
-            o->connectivity_given = 1;
-        } else if (!strcmp(name, "--threshold-m")) {
-            if (rp_arg_double(val, &o->threshold_m) || o->threshold_m < 0.0) {
-                fprintf(stderr, PFX "--threshold-m <%s>: expected metres >= 0\n", val);
-                return RP_ERR_USAGE;
-            }
-        } else if (!strcmp(name, "--band")) {
-            if (rp_arg_long(val, &l) || l < 1 || l > 1000000) {
-                fprintf(stderr, PFX "--band <%s>: expected a band number >= 1\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->band = (int)l;
-        } else if (!strcmp(name, "--format")) {
-            o->format = val;
-        } else if (!strcmp(name, "--max-cells")) {
-            if (rp_arg_long(val, &l) || l < 1) {
-                fprintf(stderr, PFX "--max-cells <%s>: expected a number of cells >= 1\n", val);
-                return RP_ERR_USAGE;
-            }
-            o->max_cells = (size_t)l;
-        } else if (!strcmp(name, "--variant")) {
-            if (!strcmp(val, "original")) o->variant = RP_FILL_ORIGINAL;
-            else if (!strcmp(val, "improved")) o->variant = RP_FILL_IMPROVED;
-            else if (!strcmp(val, "zhou")) o->variant = RP_FILL_ZHOU;
-            else {
-                fprintf(stderr, PFX "--variant <%s>: expected original, improved or zhou\n", val);
-                return RP_ERR_USAGE;
-            }
-        }
-    }
-    if (npos < 2) {
-        fprintf(stderr, PFX "expected DEM OUT_DIR%s; try `repose fill --help`\n",
-                npos == 1 ? " (OUT_DIR is missing)" : "");
-        return RP_ERR_USAGE;
-    }
+    int rc = rp_args_parse("fill", argc, argv, opts, sizeof opts / sizeof *opts, pos, 2, 2, &npos,
+                           "DEM OUT_DIR", usage);
+    if (rc != 0)
+        return rc;
+    o->connectivity = conn ? 8 : 4;
+    o->variant = variant == 0 ? RP_FILL_ORIGINAL : variant == 1 ? RP_FILL_IMPROVED : RP_FILL_ZHOU;
     o->dem = pos[0];
     o->out_dir = pos[1];
     if (!o->out_dir[0]) {

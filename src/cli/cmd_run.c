@@ -6,7 +6,8 @@
  * glob patterns in `dem:`) into output.dir/<tile-stem>/, this machine's
  * share of them (--shard I/N), N at a time (--jobs N, one process each),
  * and write the batch table (batch.csv, batch.json).  A batch does every
- * tile even when some fail, and then exits RP_ERR_BATCH.
+ * tile even when some fail, and then exits RP_ERR_BATCH; when none failed
+ * but some had steps that did not converge, RP_DONE_NOT_CONVERGED.
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -36,6 +37,7 @@ static void usage_run(FILE *f)
     fprintf(f,
             "usage: repose run JOB.yaml [--set KEY=VALUE]... [--quiet] [--log FILE]\n"
             "                  [--max-cells N] [--resume] [--jobs N] [--shard I/N]\n"
+            "  (every option also as --name=VALUE; -- ends the options)\n"
             "  --set KEY=VALUE  override a job key (solver.r2=8, time.step=30min, dem=[a.tif,b.tif])\n"
             "  --quiet          only warnings and errors on stderr (for cron)\n"
             "  --log FILE       append every log line to FILE as well\n"
@@ -220,7 +222,7 @@ static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int s
             }
     }
     rp_batch_row *rows = calloc(nt ? nt : 1, sizeof *rows);
-    int failed = 0, interrupted = 0;
+    int failed = 0, interrupted = 0, unconverged = 0;
     for (size_t k = 0; k < nt && rows; k++) {
         tile *t = &tiles[k];
         rp_batch_row *r = &rows[k];
@@ -229,6 +231,7 @@ static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int s
         r->output_dir = t->have_job ? t->job.output_dir : "";
         r->exit_code = t->started ? (int)t->res.status : RP_ERR_INTERRUPTED;
         r->status = !t->started ? "not run" : t->res.status == RP_OK ? "ok"
+                    : t->res.status == RP_DONE_NOT_CONVERGED ? "not_converged"
                     : t->res.status == RP_ERR_INTERRUPTED ? "interrupted" : "failed";
         r->message = t->started ? t->res.message : "not started: the batch was interrupted";
         r->lake_count = t->res.lake_count;
@@ -239,6 +242,8 @@ static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int s
         r->wall_seconds = t->res.wall_seconds;
         if (r->exit_code == RP_ERR_INTERRUPTED)
             interrupted++;
+        else if (r->exit_code == RP_DONE_NOT_CONVERGED)
+            unconverged++;
         else if (r->exit_code != 0)
             failed++;
     }
@@ -257,79 +262,57 @@ static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int s
         run_log(&o, 1, "error: %s", err.msg);
         return st;
     }
-    run_log(&o, failed || interrupted, "batch: %zu tiles, %zu ok, %d failed, %d interrupted or "
-            "not run; table in <%s/batch%s.csv>", nt, nt - failed - interrupted, failed,
-            interrupted, job->output_dir, suffix);
+    run_log(&o, failed || interrupted || unconverged,
+            "batch: %zu tiles, %zu ok, %d not converged, %d failed, %d interrupted or not run; "
+            "table in <%s/batch%s.csv>", nt, nt - failed - interrupted - unconverged, unconverged,
+            failed, interrupted, job->output_dir, suffix);
+    /* the worst first: an interruption, then failures, then unconverged steps */
     if (interrupted)
         return RP_ERR_INTERRUPTED;
-    return failed ? RP_ERR_BATCH : RP_OK;
+    if (failed)
+        return RP_ERR_BATCH;
+    return unconverged ? RP_DONE_NOT_CONVERGED : RP_OK;
+}
+
+static int parse_shard(const char *v, void *dest)
+{
+    int *s = dest, i = 0, n = 0;
+    char tail;
+    if (sscanf(v, "%d/%d%c", &i, &n, &tail) != 2 || n < 1 || i < 1 || i > n)
+        return -1;
+    s[0] = i;
+    s[1] = n;
+    return 0;
 }
 
 int rp_cmd_run(int argc, char **argv)
 {
     run_opts o = {0, 0, 0, NULL, RP_DEFAULT_MAX_CELLS, NULL, &g_stop};
     const char *job_path = NULL, *log_path = NULL;
-    const char **sets = calloc((size_t)argc, sizeof *sets);
+    const char **sets = calloc((size_t)argc + 1, sizeof *sets);
     size_t n_sets = 0;
-    int jobs = 1, shard_i = 1, shard_n = 1;
+    int jobs = 1, shard[2] = {1, 1}, n_operands = 0;
     if (!sets)
         return RP_ERR_INTERNAL;
-    for (int a = 1; a < argc; a++) {
-        const char *v = argv[a];
-        int more = a + 1 < argc;
-        if (!strcmp(v, "--quiet"))
-            o.quiet = 1;
-        else if (!strcmp(v, "--resume"))
-            o.resume = 1;
-        else if (!strcmp(v, "--log") && more)
-            log_path = argv[++a];
-        else if (!strcmp(v, "--set") && more)
-            sets[n_sets++] = argv[++a];
-        else if (!strncmp(v, "--set=", 6))
-            sets[n_sets++] = v + 6;
-        else if (!strcmp(v, "--max-cells") && more) {
-            double x;
-            if (rp_arg_double(argv[++a], &x) || !(x >= 1) || x > 1e18) {
-                fprintf(stderr, "repose run: --max-cells wants a positive number, not <%s>\n", argv[a]);
-                free(sets);
-                return RP_ERR_USAGE;
-            }
-            o.max_cells = (size_t)x;
-        } else if (!strcmp(v, "--jobs") && more) {
-            long long x;
-            if (rp_arg_long(argv[++a], &x) || x < 1 || x > 256) {
-                fprintf(stderr, "repose run: --jobs wants a number from 1 to 256, not <%s>\n", argv[a]);
-                free(sets);
-                return RP_ERR_USAGE;
-            }
-            jobs = (int)x;
-        } else if (!strcmp(v, "--shard") && more) {
-            int i = 0, nn = 0;
-            char tail;
-            if (sscanf(argv[++a], "%d/%d%c", &i, &nn, &tail) != 2 || nn < 1 || i < 1 || i > nn) {
-                fprintf(stderr, "repose run: --shard wants I/N with 1 <= I <= N, not <%s>\n", argv[a]);
-                free(sets);
-                return RP_ERR_USAGE;
-            }
-            shard_i = i;
-            shard_n = nn;
-        } else if (!strcmp(v, "-h") || !strcmp(v, "--help")) {
-            usage_run(stdout);
-            free(sets);
-            return RP_OK;
-        } else if (v[0] == '-' || job_path) {
-            fprintf(stderr, "repose run: unexpected argument <%s>\n", v);
-            usage_run(stderr);
-            free(sets);
-            return RP_ERR_USAGE;
-        } else
-            job_path = v;
-    }
-    if (!job_path) {
-        usage_run(stderr);
+    const rp_opt opts[] = {
+        {.name = "set", .kind = RP_OPT_LIST, .dest = sets, .n = &n_sets},
+        {.name = "quiet", .kind = RP_OPT_FLAG, .dest = &o.quiet},
+        {.name = "resume", .kind = RP_OPT_FLAG, .dest = &o.resume},
+        {.name = "log", .kind = RP_OPT_STRING, .dest = &log_path},
+        {.name = "max-cells", .kind = RP_OPT_COUNT, .dest = &o.max_cells, .min = 1, .max = 1e18,
+         .what = "a number of cells >= 1"},
+        {.name = "jobs", .kind = RP_OPT_INT, .dest = &jobs, .min = 1, .max = 256,
+         .what = "a number from 1 to 256"},
+        {.name = "shard", .kind = RP_OPT_CUSTOM, .dest = shard, .parse = parse_shard,
+         .what = "I/N with 1 <= I <= N"},
+    };
+    int rc = rp_args_parse("run", argc, argv, opts, sizeof opts / sizeof *opts, &job_path, 1, 1,
+                           &n_operands, "JOB.yaml", usage_run);
+    if (rc != 0) {
         free(sets);
-        return RP_ERR_USAGE;
+        return rc < 0 ? RP_OK : rc;
     }
+    int shard_i = shard[0], shard_n = shard[1];
     if (log_path && !(o.log = fopen(log_path, "a"))) {
         fprintf(stderr, "repose run: cannot open log file <%s>: %s\n", log_path, strerror(errno));
         free(sets);
@@ -357,7 +340,6 @@ int rp_cmd_run(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
 
-    int rc;
     if (job.dem_batch || shard_n > 1) {
         rc = run_batch(&job, o, jobs, shard_i, shard_n);
     } else {
@@ -370,28 +352,26 @@ int rp_cmd_run(int argc, char **argv)
     return rc;
 }
 
+static void usage_validate(FILE *f)
+{
+    fprintf(f, "usage: repose validate JOB.yaml [--set KEY=VALUE]...\n"
+               "Parse and check the job, print it resolved with defaults; touches no raster.\n");
+}
+
 int rp_cmd_validate(int argc, char **argv)
 {
     const char *path = NULL;
     const char **sets = calloc((size_t)argc + 1, sizeof *sets);
     size_t n_sets = 0;
-    int help = 0, bad = 0;
-    for (int a = 1; a < argc && sets; a++) {
-        if (!strcmp(argv[a], "--help") || !strcmp(argv[a], "-h"))
-            help = 1;
-        else if (!strcmp(argv[a], "--set") && a + 1 < argc)
-            sets[n_sets++] = argv[++a];
-        else if (argv[a][0] == '-' || path)
-            bad = 1;
-        else
-            path = argv[a];
-    }
-    if (help || bad || !path || !sets) {
-        fprintf(help ? stdout : stderr,
-                "usage: repose validate JOB.yaml [--set KEY=VALUE]...\n"
-                "Parse and check the job, print it resolved with defaults; touches no raster.\n");
+    int n_operands = 0;
+    if (!sets)
+        return RP_ERR_INTERNAL;
+    const rp_opt opts[] = {{.name = "set", .kind = RP_OPT_LIST, .dest = sets, .n = &n_sets}};
+    int rc = rp_args_parse("validate", argc, argv, opts, 1, &path, 1, 1, &n_operands, "JOB.yaml",
+                           usage_validate);
+    if (rc != 0) {
         free(sets);
-        return help ? RP_OK : RP_ERR_USAGE;
+        return rc < 0 ? RP_OK : rc;
     }
     rp_job job;
     rp_error err = {RP_OK, ""};

@@ -76,9 +76,10 @@ void rp_job_defaults(rp_job *job)
     job->solver.theta = 1.0;
     job->solver.omega = 1.4;
     job->solver.tolerance = 1e-3;
+    job->solver.flat_threshold_m = RP_FLAT_THRESHOLD_DEFAULT_M;
     job->solver.max_iterations = DEFAULT_MAX_ITERATIONS;
     job->solver.fail_on_no_convergence = 0;
-    job->lake_threshold_m = 1e-3;
+    job->lake_threshold_m = RP_LAKE_THRESHOLD_DEFAULT_M;
     job->rasters = RP_RASTER_ALL;
     /* output_dir and format stay NULL until rp_job_finish: the default
      * directory depends on job_dir, and allocating here could fail with no

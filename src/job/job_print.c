@@ -194,6 +194,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
         && pr_number(e, "theta", o->theta)
         && pr_number(e, "omega", o->omega)
         && pr_number(e, "tolerance", o->tolerance)
+        && pr_number(e, "flat_threshold_m", o->flat_threshold_m)
         && pr_int(e, "max_iterations", o->max_iterations)
         && pr_name(e, "on_no_convergence", rp_job_on_no_convergence_names, 2,
                    o->fail_on_no_convergence ? 1 : 0)

@@ -788,16 +788,17 @@ static rp_status rd_time_key(rd_ctx *r, int key, const yaml_node_t *kn,
 
 enum {
     V_METHOD, V_R1, V_R2, V_R3, V_R4, V_THETA, V_OMEGA, V_TOLERANCE, V_MAX_ITERATIONS,
-    V_ON_NO_CONVERGENCE, V_FORMULATION, N_SOLVER_KEYS
+    V_ON_NO_CONVERGENCE, V_FORMULATION, V_FLAT_THRESHOLD, N_SOLVER_KEYS
 };
 static const char *const solver_keys[N_SOLVER_KEYS] = {
     "method", "r1", "r2", "r3", "r4", "theta", "omega", "tolerance", "max_iterations",
-    "on_no_convergence", "formulation"
+    "on_no_convergence", "formulation", "flat_threshold_m"
 };
 
-/* Penalties must be positive, and theta and omega inside (0, 2), where the
- * multiplier step and over-relaxation can converge at all; the ranges the
- * paper (section V) ran with only warn. */
+/* Penalties must be positive, theta in (0, 2] and omega in (0, 2), where
+ * the multiplier step and over-relaxation can converge at all; the ranges
+ * the paper (section V) ran with only warn.  These are the only checks of
+ * the solver parameters: the numerics take them as given. */
 static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
                                const yaml_node_t *v, const char *path, void *obj)
 {
@@ -822,14 +823,18 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
         double *x = key == V_THETA ? &o->theta : &o->omega;
         if ((st = rd_number(r, v, path, x)) != RP_OK)
             return st;
-        if ((st = rd_require(r, v, path, *x > 0.0 && *x < 2.0,
-                             "must be between 0 and 2 (exclusive)")) != RP_OK)
+        /* the multiplier step converges for 0 < theta <= 2 (the paper's
+         * range, section IV), over-relaxation for 0 < omega < 2 */
+        if ((st = rd_require(r, v, path, *x > 0.0 && (key == V_THETA ? *x <= 2.0 : *x < 2.0),
+                             key == V_THETA ? "must be in (0, 2]" : "must be in (0, 2)")) != RP_OK)
             return st;
         return key == V_THETA ? rd_paper_range(r, v, path, *x, 0.8, 1.2)
                               : rd_paper_range(r, v, path, *x, 1.2, 1.6);
     }
     case V_TOLERANCE:
         return rd_number_min(r, v, path, 0.0, 1, &o->tolerance);
+    case V_FLAT_THRESHOLD:
+        return rd_number_min(r, v, path, 0.0, 1, &o->flat_threshold_m);
     case V_MAX_ITERATIONS:
         if ((st = rd_int(r, v, path, &o->max_iterations)) != RP_OK)
             return st;

@@ -37,7 +37,7 @@ static int cmp_lake(const void *x, const void *y)
 
 static int is_lake(double v, int is_depth, double t)
 {
-    return is_depth ? v >= t : v > 0.0;
+    return is_depth ? v > t : v > 0.0;
 }
 
 static double depth_of(double v)

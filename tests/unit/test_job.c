@@ -127,6 +127,7 @@ static void test_defaults_filled(void **state)
     assert_true(job.solver.theta == 1.0);
     assert_true(job.solver.omega == 1.4);
     assert_true(job.solver.tolerance == 1e-3);
+    assert_true(job.solver.flat_threshold_m == RP_FLAT_THRESHOLD_DEFAULT_M);
     assert_int_equal(job.solver.max_iterations, 300);
     assert_int_equal(job.solver.fail_on_no_convergence, 0);
     assert_string_equal(job.output_dir, in_tmp("out"));
@@ -352,9 +353,9 @@ static void test_impossible_values(void **state)
 {
     (void)state;
     expect_error(BASE "solver:\n  theta: 2.5\n", RP_ERR_JOB,
-                 ":5:10: solver.theta: must be between 0 and 2 (exclusive), got <2.5>", NULL);
+                 ":5:10: solver.theta: must be in (0, 2], got <2.5>", NULL);
     expect_error(BASE "solver:\n  omega: 0\n", RP_ERR_JOB,
-                 ":5:10: solver.omega: must be between 0 and 2 (exclusive), got <0>", NULL);
+                 ":5:10: solver.omega: must be in (0, 2), got <0>", NULL);
     expect_error(BASE "solver:\n  r1: -1\n", RP_ERR_JOB, ":5:7: solver.r1: must be > 0, got <-1>", NULL);
     expect_error(BASE "solver:\n  r4: 0\n", RP_ERR_JOB, ":5:7: solver.r4: must be > 0, got <0>", NULL);
     expect_error(BASE "solver:\n  tolerance: 0\n", RP_ERR_JOB,
@@ -364,6 +365,14 @@ static void test_impossible_values(void **state)
     expect_error(BASE "band: 0\n", RP_ERR_JOB, ":4:7: band: must be >= 1", NULL);
     expect_error(BASE "output:\n  lake_threshold_m: -1e-3\n", RP_ERR_JOB,
                  ":5:21: output.lake_threshold_m: must be >= 0, got <-1e-3>", NULL);
+    expect_error(BASE "solver:\n  flat_threshold_m: 0\n", RP_ERR_JOB,
+                 ":5:21: solver.flat_threshold_m: must be > 0, got <0>", NULL);
+    /* theta's range is (0, 2]: 2 itself is allowed (with the paper-range warning) */
+    rp_job job;
+    load_ok(BASE "solver:\n  theta: 2\n  flat_threshold_m: 0.01\n", &job);
+    assert_true(job.solver.theta == 2.0 && job.solver.flat_threshold_m == 0.01);
+    assert_true(job.lake_threshold_m == RP_LAKE_THRESHOLD_DEFAULT_M); /* untouched */
+    rp_job_free(&job);
     expect_error(BASE "sources:\n  - {shape: uniform, rate_mm_per_h: -2}\n", RP_ERR_JOB,
                  ":5:37: sources[0].rate_mm_per_h: must be >= 0, got <-2>", NULL);
 }

@@ -1,8 +1,9 @@
 /* compare.h - how far a candidate lake map is from a reference one, on one
  * grid: pure numerics (no I/O; compare_io.h reads the rasters).
  *
- * A cell is a lake cell when its depth is at least threshold_m (depth
- * inputs) or its value is positive (masks and label rasters).  Over the
+ * A cell is a lake cell when its depth is greater than threshold_m (depth
+ * inputs; the rule of fill.h, everywhere) or its value is positive (masks
+ * and label rasters).  Over the
  * cells valid in both inputs:
  *   IoU = TP / (TP + FP + FN), precision = TP / (TP + FP),
  *   recall = TP / (TP + FN), F1 = 2 TP / (2 TP + FP + FN),
@@ -33,6 +34,7 @@
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
+#include "repose/solve/fill.h" /* RP_LAKE_THRESHOLD_DEFAULT_M */
 
 /* Exit status of `repose compare --fail-below-iou X` when IoU < X: apart
  * from every rp_status value, so that a script can tell "worse than asked"
@@ -40,10 +42,10 @@
 #define RP_COMPARE_EXIT_BELOW 9
 
 /* Default lake threshold: the job's output.lake_threshold_m default. */
-#define RP_COMPARE_DEFAULT_THRESHOLD_M 1e-3
+#define RP_COMPARE_DEFAULT_THRESHOLD_M RP_LAKE_THRESHOLD_DEFAULT_M
 
 typedef struct {
-    double threshold_m;   /* lake cell: depth >= threshold_m */
+    double threshold_m;   /* lake cell: depth > threshold_m */
     int connectivity;     /* 4 or 8, for the per-lake matching */
     int ref_is_depth;     /* 1: values are depths; 0: a mask or labels (> 0 = lake) */
     int cand_is_depth;

@@ -39,6 +39,12 @@
 /* Depression-filled surface of d->h0 by Priority-Flood (Barnes et al. 2014), seeded from every OUTLET cell,
    connectivity 4 or 8; WALL cells never entered; filled[k] for ACTIVE cells >= h0, = h0 on OUTLET cells, h0 on WALL. */
 rp_status rp_fill_water(const rp_domain *d, int connectivity, double *filled, rp_error *err);
+/* The one rule of what a lake cell is, everywhere (lakes.tif, the lake
+ * counts, `repose compare`, `repose fill --threshold-m`): depth > threshold.
+ * The default threshold (output.lake_threshold_m, compare --threshold-m):
+ * 1 mm, a film of rain is not a lake anybody maps. */
+#define RP_LAKE_THRESHOLD_DEFAULT_M 1e-3
+
 /* Lake labels of a filled surface: connected (4- or 8-) components of cells with filled - h0 > threshold_m, 1..n, 0 = none. */
 rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m, int connectivity, int32_t *labels, int *n_lakes, rp_error *err);
 
