@@ -7,6 +7,7 @@
 
 #include "repose/job/job.h"
 #include "repose/core/status.h"
+#include "repose/io/outdir.h" /* rp_output_file */
 
 typedef struct {
     const char *version;
@@ -35,11 +36,31 @@ typedef struct {
     const char *const *warnings;
     size_t n_warnings;
     const char *compare_json;    /* output.compare_with: the report as JSON text, or NULL */
+    /* provenance, for checks by readers and by later runs (outdir.h, --skip-done) */
+    const char *job_sha256;      /* SHA-256 of the resolved job's YAML text, or NULL */
+    const char *dem_sha256;      /* SHA-256 of the DEM as read (grid, georeference, heights) */
+    const char *resume_command;  /* the command line that resumes or reruns this run, or NULL */
+    const rp_output_file *files; /* every other file the run wrote, with size and SHA-256 */
+    size_t n_files;
 } rp_summary;
 
 /* Write summary.json to exactly `path` (RP_ERR_OUTPUT on failure). */
 rp_status rp_summary_write(const char *path, const rp_job *job,
                            const rp_summary *s, rp_error *err);
+
+/* What a later run needs of an earlier summary.json. */
+typedef struct {
+    int exit_code;               /* status.exit_code; -1 when absent */
+    char job_sha256[RP_SHA256_HEX], dem_sha256[RP_SHA256_HEX]; /* "" when absent */
+    rp_output_file *files;       /* the "files" list (malloc'ed), n_files entries */
+    size_t n_files;
+} rp_summary_info;
+
+/* Parse summary.json text.  RP_ERR_INPUT when it is not JSON or not an
+ * object; absent members stay at their "absent" values.  Free with
+ * rp_summary_info_free (also after a failure). */
+rp_status rp_summary_parse(const char *text, rp_summary_info *info, rp_error *err);
+void rp_summary_info_free(rp_summary_info *info);
 
 /* One tile of a batch: a row of batch.csv and batch.json. */
 typedef struct {
@@ -52,6 +73,12 @@ typedef struct {
     long iterations;
     double wall_seconds;
 } rp_batch_row;
+
+/* Read a batch.json text back: *rows gets n rows whose strings are
+ * malloc'ed copies (free with rp_batch_rows_free).  RP_ERR_INPUT when it
+ * is not a batch table. */
+rp_status rp_batch_read_json(const char *text, rp_batch_row **rows, size_t *n, rp_error *err);
+void rp_batch_rows_free(rp_batch_row *rows, size_t n);
 
 /* Write batch.json to exactly `path` (RP_ERR_OUTPUT on failure). */
 rp_status rp_batch_write_json(const char *path, const char *job_file, const rp_batch_row *rows,
