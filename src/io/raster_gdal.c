@@ -32,10 +32,10 @@
 #include <gdalwarper.h>
 #include <ogr_srs_api.h>
 
-/* Bytes of solver state per cell (15 doubles), the design estimate for the
- * alg method; used only to tell a user how much memory a refused DEM
- * would need. */
-#define RP_BYTES_PER_CELL 120.0
+/* Bytes per cell that reading a DEM takes: the heights as doubles and the
+ * validity mask (what rp_raster_read_dem allocates); the run's own figure
+ * per method is the command layer's (run_tile.c). */
+#define RP_READ_BYTES_PER_CELL 9.0
 
 /* Cell sizes and heights a DEM may have (metres).  Outside, the
  * geotransform or the values are broken: cells of 10^-300 m make areas
@@ -238,152 +238,102 @@ static double height_unit_m(const char *u)
     return 0.0;
 }
 
-rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
-                             double **dem, uint8_t **valid, rp_georef *ref,
-                             rp_error *err)
+/* The DEM's geotransform, checked: north-up, finite, cells that can be
+ * told apart.  A raster without one is taken as 1 m cells, first row
+ * north, and said so. */
+static rp_status read_geotransform(GDALDatasetH ds, const char *name, int nx, int ny,
+                                   rp_georef *ref, rp_error *err)
 {
-    rp_status st = RP_OK;
-    gdal_scope sc;
-    GDALDatasetH ds = NULL;
-    double *z = NULL;
-    uint8_t *ok = NULL;
-
-    *dem = NULL;
-    *valid = NULL;
-    georef_init(ref);
-    scope_begin(&sc);
-
-    ds = GDALOpenEx(name, GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, NULL,
-                    NULL, NULL);
-    if (!ds) {
-        st = rp_fail(err, RP_ERR_INPUT, "cannot open DEM <%s>: %s", name,
-                     scope_why(&sc, "not a raster GDAL can read"));
-        goto done;
-    }
-    int nbands = GDALGetRasterCount(ds);
-    if (band < 1 || band > nbands) {
-        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has %d band%s; band %d does not exist",
-                     name, nbands, nbands == 1 ? "" : "s", band);
-        goto done;
-    }
-    int nx = GDALGetRasterXSize(ds), ny = GDALGetRasterYSize(ds);
-    if (nx < 1 || ny < 1) {
-        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> is empty (%d x %d cells)", name, nx, ny);
-        goto done;
-    }
-    size_t n = (size_t)nx * (size_t)ny;
-    /* a limit raised past what size_t can count in bytes (n doubles, the
-     * mask, the solver's arrays) is no limit: cap it */
-    if (max_cells > SIZE_MAX / 64)
-        max_cells = SIZE_MAX / 64;
-    if (n > max_cells) {
-        char need[32];
-        format_bytes((double)n * RP_BYTES_PER_CELL, need, sizeof need);
-        st = rp_fail(err, RP_ERR_INPUT,
-                     "DEM <%s> has %d x %d = %zu cells, which would need about %s of "
-                     "solver state (%.0f bytes a cell); the limit is %zu cells "
-                     "(--max-cells raises it)",
-                     name, nx, ny, n, need, RP_BYTES_PER_CELL, max_cells);
-        goto done;
-    }
-
     double *gt = ref->geotransform;
     if (GDALGetGeoTransform(ds, gt) != CE_None) {
-        /* No georeferencing (a plain image): keep the picture's top row
-         * as north, with 1 m cells, and say so. */
         double def[6] = {0.0, 1.0, 0.0, (double)ny, 0.0, -1.0};
         memcpy(gt, def, sizeof def);
         add_note(ref, "DEM <%s> has no geotransform: assuming 1 m cells, first row north", name);
     }
     for (int k = 0; k < 6; k++)
-        if (!isfinite(gt[k])) {
-            st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has a geotransform with a non-finite term "
-                         "(%g, %g, %g, %g, %g, %g)", name, gt[0], gt[1], gt[2], gt[3], gt[4],
-                         gt[5]);
-            goto done;
-        }
-    if (gt[2] != 0.0 || gt[4] != 0.0) {
-        st = rp_fail(err, RP_ERR_INPUT,
-                     "DEM <%s> has a rotated geotransform (row/column terms %g, %g); "
-                     "warp it to a north-up grid first (gdalwarp)",
-                     name, gt[2], gt[4]);
-        goto done;
-    }
-    if (!(gt[1] > 0.0) || gt[5] == 0.0) {
-        st = rp_fail(err, RP_ERR_INPUT,
-                     "DEM <%s> has an unusable geotransform (cell size %g x %g; columns "
-                     "must run east)", name, gt[1], gt[5]);
-        goto done;
-    }
+        if (!isfinite(gt[k]))
+            return rp_fail(err, RP_ERR_INPUT, "DEM <%s> has a geotransform with a non-finite term "
+                           "(%g, %g, %g, %g, %g, %g)", name, gt[0], gt[1], gt[2], gt[3], gt[4],
+                           gt[5]);
+    if (gt[2] != 0.0 || gt[4] != 0.0)
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> has a rotated geotransform (row/column terms "
+                       "%g, %g); warp it to a north-up grid first (gdalwarp)", name, gt[2], gt[4]);
+    if (!(gt[1] > 0.0) || gt[5] == 0.0)
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> has an unusable geotransform (cell size %g x "
+                       "%g; columns must run east)", name, gt[1], gt[5]);
     /* Cell centres must be told apart in double precision, with room to
      * spare: 2^40 cells' widths from 0 to the far edge leaves 12 bits for
      * positions inside a cell (a source's centre, a resampled raster). */
-    if ((fabs(gt[0]) + nx * gt[1]) / gt[1] > 0x1p40
-        || (fabs(gt[3]) + ny * fabs(gt[5])) / fabs(gt[5]) > 0x1p40) {
-        st = rp_fail(err, RP_ERR_INPUT,
-                     "DEM <%s> has cells of %g x %g at coordinates up to %g, %g: too small to "
-                     "tell apart in double precision; its geotransform is broken", name, gt[1],
-                     fabs(gt[5]), fabs(gt[0]) + nx * gt[1], fabs(gt[3]) + ny * fabs(gt[5]));
-        goto done;
-    }
-
-    const char *wkt = GDALGetProjectionRef(ds);
-    ref->crs_wkt = strdup(wkt ? wkt : "");
-    if (!ref->crs_wkt) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
-        goto done;
-    }
-
+    if ((fabs(gt[0]) + nx * gt[1]) / gt[1] > 0x1p40 ||
+        (fabs(gt[3]) + ny * fabs(gt[5])) / fabs(gt[5]) > 0x1p40)
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> has cells of %g x %g at coordinates up to %g, "
+                       "%g: too small to tell apart in double precision; its geotransform is "
+                       "broken", name, gt[1], fabs(gt[5]), fabs(gt[0]) + nx * gt[1],
+                       fabs(gt[3]) + ny * fabs(gt[5]));
     ref->g.nx = nx;
     ref->g.ny = ny;
     ref->g.dx = fabs(gt[1]);
     ref->g.dy = fabs(gt[5]);
+    return RP_OK;
+}
 
+/* Geographic cells in metres at the tile's central latitude. */
+static rp_status geographic_cells(OGRSpatialReferenceH srs, const char *name, rp_georef *ref,
+                                  rp_error *err)
+{
+    const double *gt = ref->geotransform;
+    double rad_per_unit = OSRGetAngularUnits(srs, NULL); /* 0.01745... for degrees */
+    OGRErr e1 = OGRERR_NONE, e2 = OGRERR_NONE;
+    double a = OSRGetSemiMajor(srs, &e1);
+    double inv_f = OSRGetInvFlattening(srs, &e2);
+    int own_ellipsoid = (e1 == OGRERR_NONE && e2 == OGRERR_NONE && a > 0.0);
+    if (!own_ellipsoid) {
+        a = WGS84_A;
+        inv_f = WGS84_INV_F;
+    }
+    if (!(rad_per_unit > 0.0))
+        rad_per_unit = M_PI / 180.0;
+    double lat_top = gt[3], lat_bot = gt[3] + ref->g.ny * gt[5];
+    double lat_c = 0.5 * (lat_top + lat_bot) * rad_per_unit;
+    double dx_m, dy_m;
+    ellipsoid_cell_m(a, inv_f, lat_c, ref->g.dx * rad_per_unit, ref->g.dy * rad_per_unit, &dx_m,
+                     &dy_m);
+    if (!(dx_m > 0.0) || !(dy_m > 0.0) || !isfinite(dx_m) || !isfinite(dy_m))
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> is in geographic coordinates centred at "
+                       "latitude %g, where its cells have no usable size in metres; project it "
+                       "first", name, lat_c / rad_per_unit);
+    /* How far the constant dx_m is off at the tile's edge parallels. */
+    double lat_far = fmax(fabs(lat_top), fabs(lat_bot)) * rad_per_unit;
+    if (lat_far > M_PI / 2 * (1.0 + 1e-12))
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> is in geographic coordinates and reaches "
+                       "latitude %g, beyond the pole; its geotransform is broken", name,
+                       lat_far / rad_per_unit);
+    double off = lat_far < M_PI / 2 ? fabs(1.0 - cos(lat_far) / cos(lat_c)) : 1.0;
+    ref->geographic = 1;
+    add_note(ref, "DEM <%s> is in geographic coordinates: cells of %g x %g (CRS units) "
+             "taken as %.3f x %.3f m at the central latitude %.6f (radii of the %s "
+             "ellipsoid, a = %.1f m, 1/f = %.6f); east-west distances are off by up "
+             "to %.2f%% at the edges",
+             name, ref->g.dx, ref->g.dy, dx_m, dy_m, lat_c / rad_per_unit,
+             own_ellipsoid ? "CRS's" : "WGS84", a, inv_f, 100.0 * off);
+    ref->g.dx = dx_m;
+    ref->g.dy = dy_m;
+    return RP_OK;
+}
+
+/* The CRS, and cell sizes in metres (degrees at the central latitude,
+ * feet by the CRS's unit), checked against 1 um .. 10^4 km. */
+static rp_status read_crs(GDALDatasetH ds, const char *name, rp_georef *ref, rp_error *err)
+{
+    const char *wkt = GDALGetProjectionRef(ds);
+    ref->crs_wkt = strdup(wkt ? wkt : "");
+    if (!ref->crs_wkt)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
     OGRSpatialReferenceH srs = GDALGetSpatialRef(ds);
-    if (srs && OSRIsGeographic(srs)) {
-        double rad_per_unit = OSRGetAngularUnits(srs, NULL); /* 0.01745... for degrees */
-        OGRErr e1 = OGRERR_NONE, e2 = OGRERR_NONE;
-        double a = OSRGetSemiMajor(srs, &e1);
-        double inv_f = OSRGetInvFlattening(srs, &e2);
-        int own_ellipsoid = (e1 == OGRERR_NONE && e2 == OGRERR_NONE && a > 0.0);
-        if (!own_ellipsoid) {
-            a = WGS84_A;
-            inv_f = WGS84_INV_F;
-        }
-        if (!(rad_per_unit > 0.0))
-            rad_per_unit = M_PI / 180.0;
-        double lat_top = gt[3], lat_bot = gt[3] + ny * gt[5];
-        double lat_c = 0.5 * (lat_top + lat_bot) * rad_per_unit;
-        double dx_m, dy_m;
-        ellipsoid_cell_m(a, inv_f, lat_c, ref->g.dx * rad_per_unit,
-                         ref->g.dy * rad_per_unit, &dx_m, &dy_m);
-        if (!(dx_m > 0.0) || !(dy_m > 0.0) || !isfinite(dx_m) || !isfinite(dy_m)) {
-            st = rp_fail(err, RP_ERR_INPUT,
-                         "DEM <%s> is in geographic coordinates centred at latitude %g, "
-                         "where its cells have no usable size in metres; project it first",
-                         name, lat_c / rad_per_unit);
-            goto done;
-        }
-        /* How far the constant dx_m is off at the tile's edge parallels. */
-        double lat_far = fmax(fabs(lat_top), fabs(lat_bot)) * rad_per_unit;
-        if (lat_far > M_PI / 2 * (1.0 + 1e-12)) {
-            st = rp_fail(err, RP_ERR_INPUT,
-                         "DEM <%s> is in geographic coordinates and reaches latitude %g, "
-                         "beyond the pole; its geotransform is broken", name,
-                         lat_far / rad_per_unit);
-            goto done;
-        }
-        double off = lat_far < M_PI / 2 ? fabs(1.0 - cos(lat_far) / cos(lat_c)) : 1.0;
-        ref->geographic = 1;
-        add_note(ref, "DEM <%s> is in geographic coordinates: cells of %g x %g (CRS units) "
-                 "taken as %.3f x %.3f m at the central latitude %.6f (radii of the %s "
-                 "ellipsoid, a = %.1f m, 1/f = %.6f); east-west distances are off by up "
-                 "to %.2f%% at the edges",
-                 name, ref->g.dx, ref->g.dy, dx_m, dy_m, lat_c / rad_per_unit,
-                 own_ellipsoid ? "CRS's" : "WGS84", a, inv_f, 100.0 * off);
-        ref->g.dx = dx_m;
-        ref->g.dy = dy_m;
-    } else if (srs && OSRIsProjected(srs)) {
+    rp_status st;
+    if (srs && OSRIsGeographic(srs) && (st = geographic_cells(srs, name, ref, err)))
+        return st;
+    if (srs && OSRIsProjected(srs)) {
         /* A projected CRS in feet (US State Plane, ...): cell sizes to
          * metres; map coordinates stay as they are. */
         const char *unit = NULL;
@@ -398,56 +348,63 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
     }
     /* 1 um to 10^4 km: anything outside is a broken geotransform, and
      * would make cell areas underflow or volumes overflow. */
-    if (!(ref->g.dx >= RP_MIN_CELL_M && ref->g.dy >= RP_MIN_CELL_M
-          && ref->g.dx <= RP_MAX_CELL_M && ref->g.dy <= RP_MAX_CELL_M)) {
-        st = rp_fail(err, RP_ERR_INPUT,
-                     "DEM <%s> has cells of %g x %g m; repose takes cells from %g m to %g m "
-                     "(is the geotransform broken?)", name, ref->g.dx, ref->g.dy,
-                     RP_MIN_CELL_M, RP_MAX_CELL_M);
-        goto done;
-    }
+    if (!(ref->g.dx >= RP_MIN_CELL_M && ref->g.dy >= RP_MIN_CELL_M &&
+          ref->g.dx <= RP_MAX_CELL_M && ref->g.dy <= RP_MAX_CELL_M))
+        return rp_fail(err, RP_ERR_INPUT, "DEM <%s> has cells of %g x %g m; repose takes cells "
+                       "from %g m to %g m (is the geotransform broken?)", name, ref->g.dx,
+                       ref->g.dy, RP_MIN_CELL_M, RP_MAX_CELL_M);
+    return RP_OK;
+}
 
-    GDALRasterBandH b = GDALGetRasterBand(ds, band);
-    if (!b) {
-        st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
-                     scope_why(&sc, "no such band"));
-        goto done;
-    }
-    int has_nd = 0;
-    double nd = GDALGetRasterNoDataValue(b, &has_nd);
-    ref->has_nodata = has_nd != 0;
-    ref->nodata = has_nd ? nd : 0.0;
+/* How a band's stored numbers become heights in metres: GDAL's scale and
+ * offset (value = stored x scale + offset, GDALGetRasterScale/Offset),
+ * then the unit type; each said in a note.  Complex bands are refused. */
+typedef struct {
+    double scale, offset, to_m;
+} band_transform;
+
+static rp_status height_transform(GDALRasterBandH b, const char *name, int band,
+                                  rp_georef *ref, band_transform *t, rp_error *err)
+{
+    GDALDataType type = GDALGetRasterDataType(b);
+    if (GDALDataTypeIsComplex(type))
+        return rp_fail(err, RP_ERR_INPUT, "band %d of DEM <%s> holds complex numbers (%s): "
+                       "heights must be real", band, name, GDALGetDataTypeName(type));
+    int has_s = 0, has_o = 0;
+    t->scale = GDALGetRasterScale(b, &has_s);
+    t->offset = GDALGetRasterOffset(b, &has_o);
+    if (!has_s || !isfinite(t->scale))
+        t->scale = 1.0;
+    if (!has_o || !isfinite(t->offset))
+        t->offset = 0.0;
+    if (t->scale == 0.0)
+        return rp_fail(err, RP_ERR_INPUT, "band %d of DEM <%s> has a scale of 0: every height "
+                       "would be its offset", band, name);
+    if (t->scale != 1.0 || t->offset != 0.0)
+        add_note(ref, "DEM <%s>: band %d's scale %.10g and offset %.10g applied (value = stored "
+                 "x scale + offset)", name, band, t->scale, t->offset);
     const char *zunit = GDALGetRasterUnitType(b);
-    double z_m = height_unit_m(zunit ? zunit : "");
-    if (z_m == 0.0) {
+    t->to_m = height_unit_m(zunit ? zunit : "");
+    if (t->to_m == 0.0) {
         add_note(ref, "DEM <%s>: band %d gives its heights in <%s>, a unit repose does not "
                  "know: taken as metres", name, band, zunit);
-        z_m = 1.0;
-    } else if (z_m != 1.0)
+        t->to_m = 1.0;
+    } else if (t->to_m != 1.0) {
         add_note(ref, "DEM <%s>: heights in %s converted to metres (x %.10g); the output "
-                 "rasters are in metres", name, zunit, z_m);
+                 "rasters are in metres", name, zunit, t->to_m);
+    }
+    return RP_OK;
+}
 
-    z = malloc(n * sizeof *z);
-    ok = malloc(n);
-    if (!z || !ok) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for DEM <%s> (%d x %d cells)",
-                     name, nx, ny);
-        goto done;
-    }
-    int rc = read_band_grid_order(b, nx, ny, gt, z);
-    if (rc == 0) {
-        memset(ok, 1, n);
-        rc = apply_mask(b, nx, ny, gt, ok);
-    }
-    if (rc == -2) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
-        goto done;
-    }
-    if (rc != 0) {
-        st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
-                     scope_why(&sc, "read failed"));
-        goto done;
-    }
+/* Nodata (declared, NaN, +-Inf, masked) to valid = 0 and NaN; the rest
+ * through the band's transform into metres, within +-RP_MAX_ABS_HEIGHT_M. */
+static rp_status heights_in_metres(GDALRasterBandH b, const char *name, const rp_georef *ref,
+                                   const band_transform *t, double *z, uint8_t *ok, rp_error *err)
+{
+    int nx = ref->g.nx, ny = ref->g.ny;
+    size_t n = (size_t)nx * (size_t)ny;
+    int has_nd = 0;
+    double nd = GDALGetRasterNoDataValue(b, &has_nd);
     /* GDAL compares a Float32 band's values with its nodata value in
      * single precision (a nodata of -9999.9 is stored as the float nearest
      * it), so do the same; other types compare exactly. */
@@ -464,25 +421,122 @@ rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
             z[k] = NAN; /* never read: the domain looks at valid first */
             continue;
         }
-        z[k] = v * z_m;
+        z[k] = (v * t->scale + t->offset) * t->to_m;
         if (!(fabs(z[k]) <= RP_MAX_ABS_HEIGHT_M)) {
             /* k is in grid order: report the file's column and row */
             size_t i = k % (size_t)nx, j = k / (size_t)nx;
-            size_t row = north_up(gt) ? (size_t)ny - 1 - j : j;
-            st = rp_fail(err, RP_ERR_INPUT,
-                         "DEM <%s> has a height of %g m at column %zu, row %zu (counted from "
-                         "0 in the file), beyond +-%g m; if it marks missing data, declare it "
-                         "as the band's nodata value (gdal_edit.py -a_nodata %g)", name, z[k],
-                         i, row, RP_MAX_ABS_HEIGHT_M, v);
-            goto done;
+            size_t row = north_up(ref->geotransform) ? (size_t)ny - 1 - j : j;
+            return rp_fail(err, RP_ERR_INPUT,
+                           "DEM <%s> has a height of %g m at column %zu, row %zu (counted from "
+                           "0 in the file), beyond +-%g m; if it marks missing data, declare it "
+                           "as the band's nodata value (gdal_edit.py -a_nodata %g)", name, z[k],
+                           i, row, RP_MAX_ABS_HEIGHT_M, v);
         }
     }
-    *dem = z;
-    *valid = ok;
-    z = NULL;
-    ok = NULL;
+    return RP_OK;
+}
 
-done:
+/* Open name and check band and size: what every reader of a DEM does
+ * first.  *ds is NULL after a failure. */
+static rp_status open_band(const char *name, int band, size_t max_cells, gdal_scope *sc,
+                           GDALDatasetH *ds, GDALRasterBandH *b, rp_error *err)
+{
+    *ds = GDALOpenEx(name, GDAL_OF_RASTER | GDAL_OF_READONLY | GDAL_OF_VERBOSE_ERROR, NULL,
+                     NULL, NULL);
+    if (!*ds)
+        return rp_fail(err, RP_ERR_INPUT, "cannot open DEM <%s>: %s", name,
+                       scope_why(sc, "not a raster GDAL can read"));
+    int nbands = GDALGetRasterCount(*ds);
+    int nx = GDALGetRasterXSize(*ds), ny = GDALGetRasterYSize(*ds);
+    rp_status st = RP_OK;
+    if (band < 1 || band > nbands)
+        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has %d band%s; band %d does not exist", name,
+                     nbands, nbands == 1 ? "" : "s", band);
+    else if (nx < 1 || ny < 1)
+        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> is empty (%d x %d cells)", name, nx, ny);
+    else if (!(*b = GDALGetRasterBand(*ds, band)))
+        st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
+                     scope_why(sc, "no such band"));
+    /* a limit raised past what size_t can count in bytes (n doubles, the
+     * mask, the solver's arrays) is no limit: cap it */
+    size_t n = (size_t)nx * (size_t)ny;
+    if (max_cells > SIZE_MAX / 1024)
+        max_cells = SIZE_MAX / 1024;
+    if (st == RP_OK && n > max_cells) {
+        char need[32];
+        format_bytes((double)n * RP_READ_BYTES_PER_CELL, need, sizeof need);
+        st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> has %d x %d = %zu cells, more than the limit "
+                     "of %zu cells (--max-cells raises it); reading it alone would take %s",
+                     name, nx, ny, n, max_cells, need);
+    }
+    if (st != RP_OK) {
+        GDALClose(*ds);
+        *ds = NULL;
+    }
+    return st;
+}
+
+rp_status rp_raster_probe(const char *name, int band, int *nx, int *ny, rp_error *err)
+{
+    gdal_scope sc;
+    GDALDatasetH ds;
+    GDALRasterBandH b;
+    scope_begin(&sc);
+    rp_status st = open_band(name, band, SIZE_MAX, &sc, &ds, &b, err);
+    if (st == RP_OK) {
+        *nx = GDALGetRasterXSize(ds);
+        *ny = GDALGetRasterYSize(ds);
+        GDALClose(ds);
+    }
+    scope_end();
+    return st;
+}
+
+rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
+                             double **dem, uint8_t **valid, rp_georef *ref,
+                             rp_error *err)
+{
+    gdal_scope sc;
+    GDALDatasetH ds = NULL;
+    GDALRasterBandH b = NULL;
+    double *z = NULL;
+    uint8_t *ok = NULL;
+    band_transform t = {1.0, 0.0, 1.0};
+    *dem = NULL;
+    *valid = NULL;
+    georef_init(ref);
+    scope_begin(&sc);
+    rp_status st = open_band(name, band, max_cells, &sc, &ds, &b, err);
+    if (st == RP_OK)
+        st = read_geotransform(ds, name, GDALGetRasterXSize(ds), GDALGetRasterYSize(ds), ref, err);
+    if (st == RP_OK)
+        st = read_crs(ds, name, ref, err);
+    if (st == RP_OK)
+        st = height_transform(b, name, band, ref, &t, err);
+    size_t n = rp_ncells(&ref->g);
+    if (st == RP_OK && (!(z = malloc(n * sizeof *z)) || !(ok = malloc(n))))
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for DEM <%s> (%d x %d cells)", name,
+                     ref->g.nx, ref->g.ny);
+    if (st == RP_OK) {
+        int rc = read_band_grid_order(b, ref->g.nx, ref->g.ny, ref->geotransform, z);
+        if (rc == 0) {
+            memset(ok, 1, n);
+            rc = apply_mask(b, ref->g.nx, ref->g.ny, ref->geotransform, ok);
+        }
+        if (rc == -2)
+            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory reading DEM <%s>", name);
+        else if (rc != 0)
+            st = rp_fail(err, RP_ERR_INPUT, "cannot read band %d of DEM <%s>: %s", band, name,
+                         scope_why(&sc, "read failed"));
+    }
+    if (st == RP_OK)
+        st = heights_in_metres(b, name, ref, &t, z, ok, err);
+    if (st == RP_OK) {
+        *dem = z;
+        *valid = ok;
+        z = NULL;
+        ok = NULL;
+    }
     free(z);
     free(ok);
     if (ds)
@@ -513,7 +567,7 @@ static int same_geotransform(const double *a, const double *b)
  * MEM raster starts at 0, and INIT_DEST=0 keeps cells that no source cell
  * reaches (or only nodata cells reach) at 0. */
 static int warp_onto(GDALDatasetH src, const char *src_wkt, const rp_georef *ref,
-                     const char *dst_wkt, double *out)
+                     const char *dst_wkt, int nan_outside, double *out)
 {
     int nx = ref->g.nx, ny = ref->g.ny;
     GDALDriverH mem = GDALGetDriverByName("MEM");
@@ -541,7 +595,15 @@ static int warp_onto(GDALDatasetH src, const char *src_wkt, const rp_georef *ref
         wo->panDstBands = CPLMalloc(sizeof(int));
         wo->panSrcBands[0] = 1;
         wo->panDstBands[0] = 1;
-        wo->papszWarpOptions = CSLSetNameValue(wo->papszWarpOptions, "INIT_DEST", "0");
+        /* cells no source cell reaches: 0, or NaN when the caller must
+         * tell them apart (a scale and offset are applied afterwards) */
+        wo->papszWarpOptions = CSLSetNameValue(wo->papszWarpOptions, "INIT_DEST",
+                                               nan_outside ? "NO_DATA" : "0");
+        if (nan_outside) {
+            wo->padfDstNoDataReal = CPLMalloc(sizeof(double));
+            wo->padfDstNoDataReal[0] = NAN;
+            GDALSetRasterNoDataValue(GDALGetRasterBand(dst, 1), NAN);
+        }
         if (GDALReprojectImage(src, src_wkt[0] ? src_wkt : NULL, dst,
                                dst_wkt[0] ? dst_wkt : NULL, GRA_Bilinear, 0.0, 0.0,
                                NULL, NULL, wo) != CE_None)
@@ -556,6 +618,38 @@ static int warp_onto(GDALDatasetH src, const char *src_wkt, const rp_georef *ref
         GDALDestroyWarpOptions(wo);
     GDALClose(dst);
     return rc;
+}
+
+/* A rain raster's stored numbers to m/s: GDAL's scale and offset, then
+ * its unit type (none or m/s: as is; mm/h converted; another refused, since
+ * a rate read in the wrong unit is a silent wrong answer).  Complex bands
+ * are refused. */
+static rp_status rate_transform(GDALRasterBandH b, const char *name, double *scale,
+                                double *offset, rp_error *err)
+{
+    static const struct { const char *name; double f; } units[] = {
+        {"", 1.0}, {"m/s", 1.0}, {"m s-1", 1.0}, {"m s^-1", 1.0}, {"m.s-1", 1.0},
+        {"mm/h", 1e-3 / 3600.0}, {"mm h-1", 1e-3 / 3600.0}, {"mm/hr", 1e-3 / 3600.0},
+    };
+    if (!b)
+        return rp_fail(err, RP_ERR_INPUT, "source raster <%s> has no band 1", name);
+    GDALDataType type = GDALGetRasterDataType(b);
+    if (GDALDataTypeIsComplex(type))
+        return rp_fail(err, RP_ERR_INPUT, "source raster <%s> holds complex numbers (%s): "
+                       "rates must be real", name, GDALGetDataTypeName(type));
+    int has_s = 0, has_o = 0;
+    double s = GDALGetRasterScale(b, &has_s), o = GDALGetRasterOffset(b, &has_o);
+    *scale = has_s && isfinite(s) ? s : 1.0;
+    *offset = has_o && isfinite(o) ? o : 0.0;
+    const char *u = GDALGetRasterUnitType(b);
+    for (size_t k = 0; k < sizeof units / sizeof *units; k++)
+        if (strcasecmp(u ? u : "", units[k].name) == 0) {
+            *scale *= units[k].f;
+            *offset *= units[k].f;
+            return RP_OK;
+        }
+    return rp_fail(err, RP_ERR_INPUT, "source raster <%s> gives its rates in <%s>; repose reads "
+                   "m/s (or mm/h): convert it, or set its unit type", name, u);
 }
 
 rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
@@ -609,6 +703,10 @@ rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
         has_gt = 1;
     }
     GDALRasterBandH b = GDALGetRasterBand(ds, 1);
+    double scale = 1.0, offset = 0.0;
+    if ((st = rate_transform(b, name, &scale, &offset, err)))
+        goto done;
+    int plain = scale == 1.0 && offset == 0.0;
     int same = has_gt && GDALGetRasterXSize(ds) == nx && GDALGetRasterYSize(ds) == ny &&
                same_geotransform(sgt, ref->geotransform);
     if (same) {
@@ -628,8 +726,7 @@ rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
             int is_nd = !isfinite(v[k]);
             if (has_nd && !is_nd)
                 is_nd = single ? (float)v[k] == (float)nd : v[k] == nd;
-            if (is_nd || !ok[k])
-                v[k] = 0.0;
+            v[k] = is_nd || !ok[k] ? 0.0 : v[k] * scale + offset;
         }
     } else {
         if (!has_gt) {
@@ -638,15 +735,16 @@ rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
                          "the DEM (%d x %d), so it cannot be placed on it", name, nx, ny);
             goto done;
         }
-        if (warp_onto(ds, swkt, ref, dwkt, v) != 0) {
+        if (warp_onto(ds, swkt, ref, dwkt, !plain, v) != 0) {
             st = rp_fail(err, RP_ERR_INPUT,
                          "cannot resample source raster <%s> onto the DEM grid: %s", name,
                          scope_why(&sc, "warp failed"));
             goto done;
         }
+        /* bilinear weights sum to 1, so value = stored x scale + offset
+         * commutes with the resampling */
         for (size_t k = 0; k < n; k++)
-            if (!isfinite(v[k]))
-                v[k] = 0.0;
+            v[k] = isfinite(v[k]) ? v[k] * scale + offset : 0.0;
     }
     *values = v;
     v = NULL;
@@ -774,7 +872,10 @@ rp_status rp_raster_write(const char *path, const char *driver,
                      path, nbands, nx, ny);
         goto done;
     }
-    if (strcmp(driver, "GTiff") == 0) {
+    if (strcmp(driver, "COG") == 0) { /* tiled always; overviews by the driver */
+        opts = CSLSetNameValue(opts, "COMPRESS", "DEFLATE");
+        opts = CSLSetNameValue(opts, "BIGTIFF", "IF_SAFER");
+    } else if (strcmp(driver, "GTiff") == 0) {
         opts = CSLSetNameValue(opts, "COMPRESS", "DEFLATE");
         /* Compression can push a file past 4 GB where the raw size did
          * not; IF_SAFER switches to BigTIFF early enough. */
@@ -844,16 +945,129 @@ done:
 
 /* ---- drivers ---------------------------------------------------------- */
 
-int rp_raster_driver_ok(const char *name)
+static GDALDriverH find_driver(const char *name)
 {
     if (!name)
-        return 0;
+        return NULL;
     if (GDALGetDriverCount() == 0)
         GDALAllRegister();
-    GDALDriverH drv = GDALGetDriverByName(name);
-    if (!drv || !driver_has(drv, GDAL_DCAP_RASTER))
+    return GDALGetDriverByName(name);
+}
+
+/* Is `type` among the driver's DMD_CREATIONDATATYPES (a blank-separated
+ * list)?  A driver that does not say is given the benefit of the doubt:
+ * the trial write tells. */
+static int takes_type(GDALDriverH drv, const char *type)
+{
+    const char *list = GDALGetMetadataItem(drv, GDAL_DMD_CREATIONDATATYPES, NULL);
+    if (!list)
+        return 1;
+    char **items = CSLTokenizeString2(list, " ", 0);
+    int found = CSLFindString(items, type) >= 0;
+    CSLDestroy(items);
+    return found;
+}
+
+int rp_raster_format_check(const char *name, char *why, size_t n)
+{
+    GDALDriverH drv = find_driver(name);
+    if (!drv || !driver_has(drv, GDAL_DCAP_RASTER)) {
+        snprintf(why, n, "GDAL has no raster driver <%s>", name ? name : "");
+        return -1;
+    }
+    if (!driver_has(drv, GDAL_DCAP_CREATE) && !driver_has(drv, GDAL_DCAP_CREATECOPY)) {
+        snprintf(why, n, "GDAL's driver <%s> cannot write files", name);
+        return -1;
+    }
+    for (int k = 0; k < 2; k++) {
+        const char *type = k ? "Int32" : "Float32";
+        if (!takes_type(drv, type)) {
+            snprintf(why, n, "GDAL's driver <%s> cannot write %s bands (it takes: %s), and repose "
+                     "writes Float32 depths and Int32 lake labels", name, type,
+                     GDALGetMetadataItem(drv, GDAL_DMD_CREATIONDATATYPES, NULL));
+            return -1;
+        }
+    }
+    return 0;
+}
+
+int rp_raster_driver_ok(const char *name)
+{
+    char why[512];
+    return rp_raster_format_check(name, why, sizeof why) == 0;
+}
+
+const char *rp_raster_format_ext(const char *name)
+{
+    GDALDriverH drv = find_driver(name);
+    const char *e = drv ? GDALGetMetadataItem(drv, GDAL_DMD_EXTENSION, NULL) : NULL;
+    return e ? e : "";
+}
+
+/* Read back a trial file: do the first band's values equal `want`? */
+static int trial_reads_back(const char *path, rp_band_type type, const void *want, int nx, int ny,
+                            int flip)
+{
+    GDALDatasetH ds = GDALOpenEx(path, GDAL_OF_RASTER | GDAL_OF_READONLY, NULL, NULL, NULL);
+    if (!ds)
         return 0;
-    return driver_has(drv, GDAL_DCAP_CREATE) || driver_has(drv, GDAL_DCAP_CREATECOPY);
+    int same = GDALGetRasterXSize(ds) == nx && GDALGetRasterYSize(ds) == ny;
+    double got[6], exp[6];
+    GDALRasterBandH b = same ? GDALGetRasterBand(ds, 1) : NULL;
+    same = b && GDALRasterIO(b, GF_Read, 0, 0, nx, ny, got, nx, ny, GDT_Float64, 0, 0) == CE_None;
+    for (int k = 0; same && k < nx * ny; k++) {
+        exp[k] = type == RP_BAND_FLOAT32 ? ((const float *)want)[k] : ((const int32_t *)want)[k];
+        /* written in file order: north first when the grid is north-up */
+        int r = k / nx, c = k % nx;
+        double g = got[(flip ? ny - 1 - r : r) * nx + c];
+        same = g == exp[k];
+    }
+    GDALClose(ds);
+    return same;
+}
+
+int rp_raster_format_trial(const char *name, const char *dir, const rp_georef *ref, char *why,
+                           size_t n)
+{
+    rp_georef t = *ref;
+    t.g.nx = 3;
+    t.g.ny = 2;
+    t.has_nodata = 0;
+    const float fv[6] = {1.5f, -2.25f, 3.125f, 0.0f, 1e-3f, 1234.5f};
+    const int32_t iv[6] = {0, 1, 2, 70000, 5, 3};
+    const void *fb[3] = {fv, fv, fv}, *ib[1] = {iv};
+    char path[4400];
+    const char *ext = rp_raster_format_ext(name);
+    GDALDriverH drv = find_driver(name);
+    for (int k = 0; k < 2; k++) {
+        rp_error e;
+        rp_band_type type = k ? RP_BAND_INT32 : RP_BAND_FLOAT32;
+        snprintf(path, sizeof path, "%s/format-trial-%d%s%s", dir, k, ext[0] ? "." : "", ext);
+        int bands = k ? 1 : (strcmp(name, "AAIGrid") ? 3 : 1);
+        rp_status st = rp_raster_write(path, name, &t, type, bands, k ? ib : fb, NULL, NULL, 0,
+                                       0.0, 0, &e);
+        VSIStatBufL sb;
+        int exists = st == RP_OK && VSIStatL(path, &sb) == 0;
+        gdal_scope sc;
+        scope_begin(&sc);
+        int ok = exists && trial_reads_back(path, type, k ? (const void *)iv : (const void *)fv,
+                                            3, 2, north_up(t.geotransform));
+        if (exists && drv)
+            remove_partial(drv, path);
+        scope_end();
+        if (st != RP_OK) {
+            snprintf(why, n, "a trial write with GDAL's driver <%s> failed: %s", name, e.msg);
+            return -1;
+        }
+        if (!ok) {
+            snprintf(why, n, "GDAL's driver <%s> %s", name,
+                     exists ? (k ? "does not read back the Int32 lake labels written with it"
+                                 : "does not read back the Float32 values written with it")
+                            : "writes no file");
+            return -1;
+        }
+    }
+    return 0;
 }
 
 /* ---- quicklooks ------------------------------------------------------ */

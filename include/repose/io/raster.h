@@ -17,29 +17,35 @@
 #include "repose/core/status.h"
 
 
-/* Default limit on cells read (--max-cells raises it): 2^28 cells, at
- * about 120 bytes of solver state per cell some 32 GB, more than the
- * machines this runs on have. */
+/* Default limit on cells read (--max-cells raises it): 2^28 cells.  The
+ * memory a run needs is checked apart (per method, against MemAvailable or
+ * --max-memory: run_tile.c). */
 #define RP_DEFAULT_MAX_CELLS ((size_t)1 << 28)
 
 /* Read band `band` (1-based) of GDAL dataset `name`.  *dem gets nx*ny
  * heights in grid order, *valid 1 for data and 0 for nodata (the band's
  * nodata value, NaN, +-Inf and cells outside the mask).  Refuses, before
  * allocating, a raster of more than max_cells cells (the message names
- * the memory it would need and the limit), a rotated or broken
+ * the limit and what reading it would take), a complex-valued band, a
+ * rotated or broken
  * geotransform (non-finite terms, cells outside 1 um .. 10^4 km once in
  * metres, cells too small for their coordinates' precision), and heights
  * beyond +-10^6 m (an undeclared nodata value).  Cell sizes come out in
  * metres: degrees converted at the tile's central latitude, feet by the
- * CRS's unit; heights in feet or cm (the band's unit type) are converted
- * to metres; each conversion is said in ref->note.
+ * CRS's unit; stored values go through the band's scale and offset
+ * (GDAL's value = stored x scale + offset), and heights in feet or cm (the
+ * band's unit type) are converted to metres; each conversion is said in
+ * ref->note.
  * Errors are RP_ERR_INPUT with a message naming <name>. */
 rp_status rp_raster_read_dem(const char *name, int band, size_t max_cells,
                              double **dem, uint8_t **valid, rp_georef *ref,
                              rp_error *err);
 
 /* Read band 1 of `name` resampled (bilinear for a different grid, none
- * when the grids coincide) onto the grid of ref; nodata becomes 0.
+ * when the grids coincide) onto the grid of ref; nodata becomes 0.  The
+ * band's scale and offset are applied and its unit type honoured (none or
+ * m/s as is, mm/h converted to m/s, another refused); complex bands are
+ * refused (RP_ERR_INPUT).
  * *values gets nx*ny values in grid order. */
 rp_status rp_raster_read_onto(const char *name, const rp_georef *ref,
                               double **values, rp_error *err);
@@ -75,7 +81,24 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
                                     const double *h0, const uint8_t *valid, double thick_m,
                                     rp_error *err);
 
-/* Does GDAL know driver `name`, and can it write? */
+/* Can GDAL's driver `name` write repose's rasters: a raster driver that
+ * writes files (Create or CreateCopy) and takes Float32 and Int32 bands
+ * (its DMD_CREATIONDATATYPES)?  0, or -1 with the reason in why. */
+int rp_raster_format_check(const char *name, char *why, size_t n);
+/* rp_raster_format_check(name) == 0. */
 int rp_raster_driver_ok(const char *name);
+/* The driver's file extension (GDAL's DMD_EXTENSION: "tif" for GTiff and
+ * COG, "asc" for AAIGrid), "" when it names none. */
+const char *rp_raster_format_ext(const char *name);
+/* Write a 3 x 2 Float32 and an Int32 trial raster with the driver into
+ * folder dir (georeferenced like ref), read them back and remove them:
+ * 0 when the values come back; -1 with why ("writes no file", "does not
+ * read back ...", the write's error). */
+int rp_raster_format_trial(const char *name, const char *dir, const rp_georef *ref, char *why,
+                           size_t n);
+
+/* The size of band `band` of `name` without reading it (RP_ERR_INPUT as
+ * rp_raster_read_dem says it, for a missing file or band). */
+rp_status rp_raster_probe(const char *name, int band, int *nx, int *ny, rp_error *err);
 
 #endif
