@@ -22,6 +22,8 @@
 #include <math.h>
 #include <stdlib.h>
 
+#define CANCEL_SWEEPS 16 /* sweeps between looks at rp_inner_control.cancel */
+
 typedef struct {
     rp_inner base;
     size_t max_line;
@@ -81,6 +83,10 @@ static rp_status sor_solve(rp_inner *s, const rp_inner_problem *pb, const rp_inn
     r->change = 0.0;
     for (int sweep = 0; sweep < c->max_sweeps; sweep++) {
         double change = 0.0;
+        /* a stop is looked at every CANCEL_SWEEPS sweeps: a sweep of a
+         * million cells takes some 10 ms, so a stop is seen within 0.2 s */
+        if (c->cancel && *c->cancel && sweep % CANCEL_SWEEPS == 0)
+            return rp_fail(err, RP_ERR_INTERRUPTED, "SOR: stopped after %d sweeps", sweep);
         for (size_t i = 0; i < a->n; i++) {
             if (L && L->member[i])
                 continue;

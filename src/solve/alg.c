@@ -803,8 +803,8 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
     for (size_t k = 0; k < a->nc; k++)
         a->h[k] = is_act(a, k) ? fmax(d->h0[k], a->f[k] - dt_s * a->div[k]) : d->h0[k];
 
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * a->flux_c, a->p.omega};
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * a->depth_c, a->p.omega};
+    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * a->flux_c, a->p.omega, a->p.cancel};
+    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * a->depth_c, a->p.omega, a->p.cancel};
     const rp_inner_problem pq = {&a->Aq, a->bq, a->qlo, a->qhi, &a->qlines, &d->g, RP_INNER_FACES};
     const rp_inner_problem ph = {&a->Ah, a->bh, a->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
     double crit = INFINITY, mres = INFINITY, ures = INFINITY, fres = INFINITY;
@@ -814,6 +814,9 @@ rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double
         memcpy(a->hbar, a->h, a->nc * sizeof *a->h);
         for (int cyc = 0; cyc < INNER_CYCLES; cyc++) {
             rp_inner_result r;
+            if (a->p.cancel && *a->p.cancel)
+                return rp_fail(err, RP_ERR_INTERRUPTED, "alg step: stopped at outer iteration %d",
+                               n);
             memcpy(a->tq, a->q, a->nf * sizeof *a->q);
             memcpy(a->th, a->h, a->nc * sizeof *a->h);
             if ((st = rp_alg_assemble_q(a, err)) ||

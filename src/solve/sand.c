@@ -844,8 +844,8 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
     for (size_t k = 0; k < s->nc; k++)
         s->h[k] = is_act(s, k) ? fmax(d->h0[k], s->f[k] - dt_s * s->div[k]) : d->h0[k];
 
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * s->flux_c, s->p.omega};
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * s->depth_c, s->p.omega};
+    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * s->flux_c, s->p.omega, s->p.cancel};
+    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * s->depth_c, s->p.omega, s->p.cancel};
     const rp_inner_problem pq = {&s->Aq, s->bq, s->qlo, s->qhi, &s->qlines, &d->g, RP_INNER_FACES};
     const rp_inner_problem ph = {&s->Ah, s->bh, s->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
     residuals res = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
@@ -857,6 +857,9 @@ rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const doub
         int cycles = s->full ? INNER_CYCLES : 1;
         for (int cyc = 0; cyc < cycles; cyc++) {
             rp_inner_result r;
+            if (s->p.cancel && *s->p.cancel)
+                return rp_fail(err, RP_ERR_INTERRUPTED, "sand step: stopped at outer iteration %d",
+                               n);
             memcpy(s->tq, s->q, s->nf * sizeof *s->q);
             memcpy(s->th, s->h, s->nc * sizeof *s->h);
             if ((st = rp_sand_assemble_q(s, err)) ||

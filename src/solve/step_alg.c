@@ -43,7 +43,7 @@ static rp_status alg_create(void **self, const rp_domain *d, const rp_step_param
     rp_alg_params ap = {.r1 = p->r1, .r2 = p->r2, .r3 = p->r3, .r4 = p->r4,
                         .theta = p->theta, .omega = p->omega, .tolerance = p->tolerance,
                         .max_iterations = p->max_iterations,
-                        .lake_threshold_m = p->flat_threshold_m};
+                        .lake_threshold_m = p->flat_threshold_m, .cancel = p->cancel};
     rp_status st = rp_alg_create(&s->a, d, &ap, err);
     if (st != RP_OK) {
         alg_free(s);

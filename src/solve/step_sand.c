@@ -51,7 +51,7 @@ static rp_status sand_create(void **self, const rp_domain *d, const rp_step_para
                          .theta = p->theta, .omega = p->omega, .tolerance = p->tolerance,
                          .max_iterations = p->max_iterations,
                          .formulation = (rp_sand_formulation)p->formulation,
-                         .sand_threshold_m = p->flat_threshold_m};
+                         .sand_threshold_m = p->flat_threshold_m, .cancel = p->cancel};
     rp_status st = rp_sand_create(&s->solver, d, &sp, err);
     if (st != RP_OK) {
         sand_free(s);

@@ -21,6 +21,7 @@
 #ifndef REPOSE_INNER_H
 #define REPOSE_INNER_H
 
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -56,6 +57,9 @@ typedef struct {
     int max_sweeps;  /* work limit */
     double atol;     /* stop when one sweep changes no unknown by more than atol */
     double omega;    /* relaxation factor, (0, 2); the paper takes [1.2, 1.6] */
+    volatile sig_atomic_t *cancel; /* non-zero: stop within CANCEL_SWEEPS sweeps with
+                                      RP_ERR_INTERRUPTED (SIGINT, SIGTERM, --timeout);
+                                      may be NULL */
 } rp_inner_control;
 
 typedef struct {

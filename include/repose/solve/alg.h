@@ -11,6 +11,8 @@
 
 #include <stddef.h>
 
+#include <signal.h>
+
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
 #include "repose/solve/step.h"
@@ -25,6 +27,9 @@ typedef struct {
                                 0 takes the default 1e-3 m.  Last, so that
                                 positional initializers of the fields above
                                 leave it 0. */
+    volatile sig_atomic_t *cancel; /* non-zero: abandon the step (RP_ERR_INTERRUPTED),
+                                      looked at every outer iteration and inner cycle
+                                      and in the inner solves; may be NULL */
 } rp_alg_params;
 
 typedef struct rp_alg rp_alg;

@@ -11,6 +11,7 @@
 #ifndef REPOSE_SAND_H
 #define REPOSE_SAND_H
 
+#include <signal.h>
 #include <stddef.h>
 
 #include "repose/core/grid.h"
@@ -35,6 +36,8 @@ typedef struct {
     rp_sand_formulation formulation;
     double sand_threshold_m; /* h - h0 above this is sand (repose residual);
                                 0 takes 1e-3 m */
+    volatile sig_atomic_t *cancel; /* non-zero: abandon the step (RP_ERR_INTERRUPTED),
+                                      as alg.h's; may be NULL */
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;

@@ -116,6 +116,11 @@ typedef struct {
     /* The step's solver figures for the log line ("" for direct). */
     void (*report_text)(const rp_step_report *rep, char *buf, size_t size);
     void (*free)(void *self);
+    /* Peak bytes per DEM cell of a whole run with this method (the run's
+     * own arrays included), measured (see the method's file): the run
+     * refuses a DEM that needs more than the memory available before it
+     * allocates anything. */
+    double bytes_per_cell;
 } rp_step_method;
 
 /* The registered method named `name` for material sand (1) or water (0),
