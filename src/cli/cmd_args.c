@@ -169,3 +169,93 @@ int rp_args_parse(const char *verb, int argc, char **argv, const rp_opt *opts, s
         usage(stderr);
     return rc;
 }
+
+/* A word that the shell reads as itself. */
+static int shell_plain(const char *v)
+{
+    if (!v[0])
+        return 0;
+    for (const char *c = v; *c; c++)
+        if (!strchr("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+@%", *c))
+            return 0;
+    return 1;
+}
+
+char *rp_args_command_line(int argc, char *const *argv, const char *extra)
+{
+    size_t cap = 16 + (extra ? strlen(extra) + 1 : 0);
+    for (int a = 0; a < argc; a++)
+        cap += 4 * strlen(argv[a]) + 3;
+    char *s = malloc(cap);
+    if (!s)
+        return NULL;
+    size_t n = 0;
+    for (int a = 0; a < argc; a++) {
+        const char *v = argv[a];
+        if (a)
+            s[n++] = ' ';
+        if (shell_plain(v)) {
+            memcpy(s + n, v, strlen(v));
+            n += strlen(v);
+            continue;
+        }
+        s[n++] = '\'';
+        for (const char *c = v; *c; c++) {
+            if (*c == '\'') {
+                memcpy(s + n, "'\\''", 4);
+                n += 4;
+            } else {
+                s[n++] = *c;
+            }
+        }
+        s[n++] = '\'';
+    }
+    s[n] = 0;
+    if (extra && extra[0])
+        snprintf(s + n, cap - n, "%s%s", n ? " " : "", extra);
+    return s;
+}
+
+/* A number and what follows it, the unit: 0 when the number is finite
+ * and >= 0 and the unit one of names[], whose factor goes to *f. */
+static int number_unit(const char *s, const char *const *names, const double *factors,
+                       size_t n_units, double *v)
+{
+    char *end;
+    errno = 0;
+    double x = strtod(s, &end);
+    if (end == s || errno || !isfinite(x) || x < 0)
+        return -1;
+    while (*end == ' ')
+        end++;
+    for (size_t k = 0; k < n_units; k++)
+        if (!strcmp(end, names[k])) {
+            *v = x * factors[k];
+            return isfinite(*v) ? 0 : -1;
+        }
+    return -1;
+}
+
+int rp_arg_bytes(const char *s, void *dest)
+{
+    static const char *const names[] = {"", "B", "k", "kB", "K", "M", "MB", "G", "GB", "T",
+                                        "TB", "KiB", "MiB", "GiB", "TiB", "P", "PB"};
+    static const double f[] = {1, 1, 1e3, 1e3, 1e3, 1e6, 1e6, 1e9, 1e9, 1e12, 1e12, 1024.0,
+                               1048576.0, 1073741824.0, 1099511627776.0, 1e15, 1e15};
+    double v;
+    if (number_unit(s, names, f, sizeof f / sizeof *f, &v) != 0 || !(v >= 1))
+        return -1;
+    *(double *)dest = v;
+    return 0;
+}
+
+int rp_arg_duration(const char *s, void *dest)
+{
+    static const char *const names[] = {"", "s", "min", "h", "d"};
+    static const double f[] = {1, 1, 60, 3600, 86400};
+    double v;
+    if (number_unit(s, names, f, sizeof f / sizeof *f, &v) != 0 || !(v > 0))
+        return -1;
+    *(double *)dest = v;
+    return 0;
+}

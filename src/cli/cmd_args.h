@@ -45,6 +45,19 @@ int rp_args_parse(const char *verb, int argc, char **argv, const rp_opt *opts, s
                   const char **operands, int min_operands, int max_operands, int *n_operands,
                   const char *operand_names, void (*usage)(FILE *f));
 
+/* argv[0..argc) as one shell command line (malloc'ed; NULL when out of
+ * memory): words that need it in single quotes, with ' written '\''; then
+ * `extra` (may be NULL) appended as it is. */
+char *rp_args_command_line(int argc, char *const *argv, const char *extra);
+
+/* A size in bytes: a number with an optional unit k, M, G, T (powers of
+ * 1000) or KiB, MiB, GiB, TiB (powers of 1024), "B" optional.  For
+ * RP_OPT_CUSTOM: dest is a double. */
+int rp_arg_bytes(const char *s, void *dest);
+/* A duration: seconds, or a number with s, min, h, d ("2s", "1.5h").
+ * For RP_OPT_CUSTOM: dest is a double, > 0. */
+int rp_arg_duration(const char *s, void *dest);
+
 /* 0 and *v set when s is entirely a finite number; -1 otherwise. */
 int rp_arg_double(const char *s, double *v);
 /* 0 and *v set when s is entirely a decimal integer in range; -1 otherwise. */

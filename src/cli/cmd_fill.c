@@ -147,38 +147,12 @@ static int parse_args(int argc, char **argv, fill_opts *o)
 /* "repose fill ARGS..." with shell quoting where needed (malloc'ed). */
 static char *command_line(int argc, char **argv)
 {
-    size_t cap = 16;
-    for (int a = 0; a < argc; a++)
-        cap += 4 * strlen(argv[a]) + 3;
-    char *s = malloc(cap);
-    if (!s)
-        return NULL;
-    size_t n = (size_t)snprintf(s, cap, "repose");
-    for (int a = 0; a < argc; a++) {
-        const char *v = argv[a];
-        int plain = v[0] != 0;
-        for (const char *c = v; *c; c++)
-            if (!strchr("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
-                        "-_./=:,+@%", *c))
-                plain = 0;
-        s[n++] = ' ';
-        if (plain) {
-            memcpy(s + n, v, strlen(v));
-            n += strlen(v);
-            continue;
-        }
-        s[n++] = '\'';
-        for (const char *c = v; *c; c++) {
-            if (*c == '\'') {
-                memcpy(s + n, "'\\''", 4);
-                n += 4;
-            } else {
-                s[n++] = *c;
-            }
-        }
-        s[n++] = '\'';
-    }
-    s[n] = 0;
+    char *args = rp_args_command_line(argc, argv, NULL);
+    size_t n = args ? strlen(args) + 8 : 0;
+    char *s = args ? malloc(n) : NULL;
+    if (s)
+        snprintf(s, n, "repose %s", args);
+    free(args);
     return s;
 }
 
@@ -342,184 +316,188 @@ static rp_status write_summary(const char *path, const fill_report *R, rp_error 
 
 #define MAX_WARNINGS 8
 
+/* What the verb holds between its phases. */
+typedef struct {
+    fill_opts o;
+    char *cmd;
+    rp_georef ref;
+    rp_domain d;
+    double *surf, *depth;
+    uint8_t *valid;
+    float *fbuf;
+    int32_t *labels;
+    rp_lake *lakes;
+    int n_lakes;
+    size_t n_nodata, n_und;
+    double area, vol, maxd, t_fill, t_compute;
+    rp_outdir od;
+    char warn[MAX_WARNINGS][1024];
+    int n_warn;
+} fill_run;
+
+/* The DEM and the domain (the surface is filled in the DEM's array). */
+static rp_status fill_read(fill_run *F, rp_error *err)
+{
+    const fill_opts *o = &F->o;
+    rp_status st = rp_raster_read_dem(o->dem, o->band, o->max_cells, &F->surf, &F->valid, &F->ref,
+                                      err);
+    if (st != RP_OK)
+        return st;
+    if (F->ref.note[0] && F->n_warn < MAX_WARNINGS)
+        snprintf(F->warn[F->n_warn++], sizeof F->warn[0], "%s", F->ref.note);
+    if ((st = rp_domain_init(&F->d, &F->ref.g, F->surf, F->valid, o->open_edge, o->nodata_outlet,
+                             err)) != RP_OK) {
+        rp_error_prefix(err, "DEM <%s>", o->dem);
+        return st;
+    }
+    size_t n = rp_ncells(&F->d.g);
+    for (size_t k = 0; k < n; k++)
+        F->n_nodata += !F->valid[k];
+    return RP_OK;
+}
+
+/* Fill, label, measure. */
+static rp_status fill_compute(fill_run *F, rp_error *err)
+{
+    const fill_opts *o = &F->o;
+    const rp_domain *d = &F->d;
+    size_t n = rp_ncells(&d->g);
+    const int water = o->repose_angle_deg == 0.0;
+    F->depth = malloc(n * sizeof *F->depth);
+    F->labels = malloc(n * sizeof *F->labels);
+    F->fbuf = malloc(n * sizeof *F->fbuf);
+    if (!F->depth || !F->labels || !F->fbuf)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
+                       d->g.nx, d->g.ny);
+    double t0 = now_s();
+    rp_status st = water ? rp_fill_water_variant(d, o->connectivity, o->variant, F->surf, &F->n_und,
+                                                 err)
+                         : rp_fill_sand(d, tan(o->repose_angle_deg * M_PI / 180.0), F->surf,
+                                        &F->n_und, err);
+    F->t_fill = now_s() - t0;
+    if (st != RP_OK)
+        return st;
+    for (size_t k = 0; k < n; k++)
+        F->depth[k] = d->type[k] == RP_CELL_WALL ? 0.0 : F->surf[k] - d->h0[k];
+    if ((st = rp_label_lakes(d, F->depth, o->threshold_m, o->connectivity, F->labels, &F->n_lakes,
+                             err)))
+        return st;
+    F->lakes = malloc((size_t)(F->n_lakes > 0 ? F->n_lakes : 1) * sizeof *F->lakes);
+    if (!F->lakes)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for %d lakes", F->n_lakes);
+    if ((st = rp_lake_stats(d, F->depth, F->labels, F->n_lakes, F->lakes, err)))
+        return st;
+    F->t_compute = now_s() - t0;
+    for (int l = 0; l < F->n_lakes; l++) {
+        F->area += F->lakes[l].area_m2;
+        F->vol += F->lakes[l].volume_m3;
+        F->maxd = fmax(F->maxd, F->lakes[l].max_depth_m);
+    }
+    if (F->n_und > 0 && F->n_warn < MAX_WARNINGS)
+        snprintf(F->warn[F->n_warn++], sizeof F->warn[0],
+                 "%zu of %zu cells reach no outlet (%s): %s never comes to rest there, and "
+                 "they are left at the DEM's height%s", F->n_und, d->n_active + d->n_outlet,
+                 d->n_outlet == 0 ? "the domain has no outlet: --boundary closed and no "
+                                    "nodata outlet" : "walled off by nodata walls",
+                 water ? "water" : "sand",
+                 d->n_outlet == 0 ? "; use --boundary open or --nodata outlet" : "");
+    return RP_OK;
+}
+
+/* Surface, depth and lakes into the staging folder. */
+static rp_status fill_write(fill_run *F, const char *ext, rp_error *err)
+{
+    const fill_opts *o = &F->o;
+    const int water = o->repose_angle_deg == 0.0;
+    size_t n = rp_ncells(&F->d.g);
+    const float nod = (float)(F->ref.has_nodata ? F->ref.nodata : -9999.0);
+    const int has_nod = F->ref.has_nodata || F->n_nodata > 0;
+    char path[4400], file[300];
+    rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION}, {"REPOSE_COMMAND", F->cmd},
+                            {"REPOSE_DEM", o->dem}, {"REPOSE_LAYER", ""}};
+    const char *name[3] = {"surface", "depth", "lakes"};
+    const char *band[3] = {water ? "water surface (m)" : "sand surface (m)",
+                           water ? "water depth (m)" : "sand thickness (m)", "lake label (0 = none)"};
+    for (int q = 0; q < 3; q++) {
+        if (q < 2)
+            for (size_t k = 0; k < n; k++)
+                F->fbuf[k] = !F->valid[k] ? nod : (float)(q == 0 ? F->surf[k] : F->depth[k]);
+        snprintf(file, sizeof file, "%s%s%s", name[q], ext[0] ? "." : "", ext);
+        rp_outdir_path(&F->od, file, path, sizeof path);
+        meta[3].value = name[q];
+        const void *b[1] = {q < 2 ? (const void *)F->fbuf : (const void *)F->labels};
+        const char *bn[1] = {band[q]};
+        rp_status st = rp_raster_write(path, o->format, &F->ref, q < 2 ? RP_BAND_FLOAT32
+                                                                       : RP_BAND_INT32, 1, b, bn,
+                                       meta, 4, q < 2 ? nod : 0.0, q < 2 && has_nod, err);
+        if (st != RP_OK)
+            return st;
+    }
+    return RP_OK;
+}
+
+static void fill_free(fill_run *F)
+{
+    rp_outdir_close(&F->od);
+    free(F->cmd);
+    free(F->valid);
+    free(F->surf);
+    free(F->depth);
+    free(F->fbuf);
+    free(F->labels);
+    free(F->lakes);
+    rp_domain_free(&F->d);
+    rp_georef_free(&F->ref);
+}
+
 int rp_cmd_fill(int argc, char **argv)
 {
     double t_start = now_s();
-    fill_opts o;
-    int rc = parse_args(argc, argv, &o);
-    if (rc == -1)
-        return RP_OK;
+    fill_run F;
+    memset(&F, 0, sizeof F);
+    rp_outdir_init(&F.od);
+    int rc = parse_args(argc, argv, &F.o);
     if (rc != 0)
-        return rc;
-
-    rp_status st = RP_OK;
+        return rc == -1 ? RP_OK : rc;
+    const fill_opts *o = &F.o;
+    const int water = o->repose_angle_deg == 0.0;
     rp_error err = {0};
-    rp_georef ref;
-    memset(&ref, 0, sizeof ref);
-    rp_domain d;
-    memset(&d, 0, sizeof d);
-    double *dem = NULL, *surf = NULL, *depth = NULL;
-    uint8_t *valid = NULL;
-    float *fbuf = NULL;
-    int32_t *labels = NULL;
-    rp_lake *lakes = NULL;
-    char *cmd = NULL;
-    rp_outdir od;
-    memset(&od, 0, sizeof od);
-    od.lock_fd = -1;
-    char warn[MAX_WARNINGS][1024];
-    const char *warn_p[MAX_WARNINGS];
-    int n_warn = 0;
-    const int water = o.repose_angle_deg == 0.0;
-    const double gamma = water ? 0.0 : tan(o.repose_angle_deg * M_PI / 180.0);
-
-    cmd = command_line(argc, argv);
-    if (!cmd) {
-        st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory");
-        goto done;
-    }
-    if (!water && o.connectivity_given)
-        snprintf(warn[n_warn++], sizeof warn[0],
+    rp_status st = (F.cmd = command_line(argc, argv)) ? RP_OK
+                                                       : rp_fail(&err, RP_ERR_INTERNAL, "out of memory");
+    if (st == RP_OK && !water && o->connectivity_given)
+        snprintf(F.warn[F.n_warn++], sizeof F.warn[0],
                  "--connectivity %d applies to the lakes' labels only: sand piles by "
-                 "Euclidean distance, not along grid neighbours", o.connectivity);
-
-    /* The DEM and the domain. */
-    if ((st = rp_raster_read_dem(o.dem, o.band, o.max_cells, &dem, &valid, &ref, &err)) != RP_OK)
-        goto done;
-    if (ref.note[0] && n_warn < MAX_WARNINGS)
-        snprintf(warn[n_warn++], sizeof warn[0], "%s", ref.note);
-    if ((st = rp_domain_init(&d, &ref.g, dem, valid, o.open_edge, o.nodata_outlet, &err)) != RP_OK) {
-        rp_error_prefix(&err, "DEM <%s>", o.dem);
-        goto done;
-    }
-    const rp_grid *g = &d.g;
-    size_t n = rp_ncells(g), n_nodata = 0;
-    for (size_t k = 0; k < n; k++)
-        n_nodata += !valid[k];
-
-    /* The output folder, before the work, so that a bad path fails fast. */
-    if ((st = rp_outdir_open(&od, o.out_dir, 0, &err)))
-        goto done;
-
-    /* Fill, label, measure. */
-    /* The surface goes into the DEM's array, which the domain has copied
-     * and which is already in memory (as richdem fills in place); depth
-     * gets an array of its own. */
-    depth = malloc(n * sizeof *depth);
-    surf = dem;
-    dem = NULL;
-    labels = malloc(n * sizeof *labels);
-    fbuf = malloc(n * sizeof *fbuf);
-    if (!depth || !labels || !fbuf) {
-            st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
-                     g->nx, g->ny);
-        goto done;
-    }
-    size_t n_und = 0;
-    double t0 = now_s();
-    if (water)
-        st = rp_fill_water_variant(&d, o.connectivity, o.variant, surf, &n_und, &err);
-    else
-        st = rp_fill_sand(&d, gamma, surf, &n_und, &err);
-    double t1 = now_s();
-    if (st != RP_OK)
-        goto done;
-    for (size_t k = 0; k < n; k++)
-        depth[k] = d.type[k] == RP_CELL_WALL ? 0.0 : surf[k] - d.h0[k];
-    int n_lakes = 0;
-    if ((st = rp_label_lakes(&d, depth, o.threshold_m, o.connectivity, labels, &n_lakes, &err)))
-        goto done;
-    lakes = malloc((size_t)(n_lakes > 0 ? n_lakes : 1) * sizeof *lakes);
-    if (!lakes) {
-        st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for %d lakes", n_lakes);
-        goto done;
-    }
-    if ((st = rp_lake_stats(&d, depth, labels, n_lakes, lakes, &err)))
-        goto done;
-    double t2 = now_s();
-    double area = 0.0, vol = 0.0, maxd = 0.0;
-    for (int l = 0; l < n_lakes; l++) {
-        area += lakes[l].area_m2;
-        vol += lakes[l].volume_m3;
-        if (lakes[l].max_depth_m > maxd)
-            maxd = lakes[l].max_depth_m;
-    }
-    if (n_und > 0 && n_warn < MAX_WARNINGS)
-        snprintf(warn[n_warn++], sizeof warn[0],
-                 "%zu of %zu cells reach no outlet (%s): %s never comes to rest there, and "
-                 "they are left at the DEM's height%s",
-                 n_und, d.n_active + d.n_outlet,
-                 d.n_outlet == 0 ? "the domain has no outlet: --boundary closed and no "
-                                   "nodata outlet" : "walled off by nodata walls",
-                 water ? "water" : "sand",
-                 d.n_outlet == 0 ? "; use --boundary open or --nodata outlet" : "");
-
-    /* Rasters into the staging folder. */
-    const char *ext = rp_format_ext(o.format);
-    const float nod = (float)(ref.has_nodata ? ref.nodata : -9999.0);
-    const int has_nod = ref.has_nodata || n_nodata > 0;
+                 "Euclidean distance, not along grid neighbours", o->connectivity);
+    /* the output folder before the work, so that a bad path fails fast */
+    if (st == RP_OK && (st = fill_read(&F, &err)) == RP_OK &&
+        (st = rp_outdir_open(&F.od, o->out_dir, 0, &err)) == RP_OK &&
+        (st = fill_compute(&F, &err)) == RP_OK)
+        st = fill_write(&F, rp_raster_format_ext(o->format), &err);
+    const char *warn_p[MAX_WARNINGS];
+    for (int q = 0; q < F.n_warn; q++)
+        warn_p[q] = F.warn[q];
+    const char *ext = rp_raster_format_ext(o->format);
+    fill_report R = {o, F.cmd, &F.ref, &F.d, F.n_nodata,
+                     water ? 0.0 : tan(o->repose_angle_deg * M_PI / 180.0), F.lakes, F.n_lakes,
+                     F.area, F.vol, F.maxd, F.n_und, F.t_fill, F.t_compute, now_s() - t_start, ext,
+                     warn_p, F.n_warn};
     char path[4400];
-    rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION},
-                            {"REPOSE_COMMAND", cmd},
-                            {"REPOSE_DEM", o.dem},
-                            {"REPOSE_LAYER", ""}};
-    struct {
-        const char *name, *band;
-    } layer[2] = {{"surface", water ? "water surface (m)" : "sand surface (m)"},
-                  {"depth", water ? "water depth (m)" : "sand thickness (m)"}};
-    for (int q = 0; q < 2; q++) {
-        for (size_t k = 0; k < n; k++)
-            fbuf[k] = !valid[k] ? nod : (float)(q == 0 ? surf[k] : depth[k]);
-        snprintf(path, sizeof path, "%s/%s.%s", od.stage, layer[q].name, ext);
-        meta[3].value = layer[q].name;
-        const void *b[1] = {fbuf};
-        const char *bn[1] = {layer[q].band};
-        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_FLOAT32, 1, b, bn, meta, 4,
-                                  nod, has_nod, &err)))
-            goto done;
-    }
-    {
-        snprintf(path, sizeof path, "%s/lakes.%s", od.stage, ext);
-        meta[3].value = "lakes";
-        const void *b[1] = {labels};
-        const char *bn[1] = {"lake label (0 = none)"};
-        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_INT32, 1, b, bn, meta, 4, 0.0, 0,
-                                  &err)))
-            goto done;
-    }
-    for (int q = 0; q < n_warn; q++)
-        warn_p[q] = warn[q];
-    fill_report R = {&o, cmd, &ref, &d, n_nodata, gamma, lakes, n_lakes, area, vol, maxd,
-                     n_und, t1 - t0, t2 - t0, 0.0, ext, warn_p, n_warn};
-    R.wall_s = now_s() - t_start;
-    snprintf(path, sizeof path, "%s/summary.json", od.stage);
-    if ((st = write_summary(path, &R, &err)))
-        goto done;
-    if ((st = rp_outdir_commit(&od, &err)))
-        goto done;
-
-    for (int q = 0; q < n_warn; q++)
-        fprintf(stderr, PFX "warning: %s\n", warn[q]);
-    printf("%s: %d %s, %.6g m^2, %.6g m^3, deepest %.6g m; %s in %.3f s\n", o.dem, n_lakes,
-           water ? (n_lakes == 1 ? "lake" : "lakes") : (n_lakes == 1 ? "deposit" : "deposits"),
-           area, vol, maxd, water ? "filled" : "piled", t1 - t0);
-    printf("wrote %s/{surface,depth,lakes}.%s and %s/summary.json\n", o.out_dir, ext, o.out_dir);
-
-done:
-    if (st != RP_OK) {
+    rp_outdir_path(&F.od, "summary.json", path, sizeof path);
+    if (st == RP_OK && (st = write_summary(path, &R, &err)) == RP_OK)
+        st = rp_outdir_commit(&F.od, &err);
+    if (st == RP_OK) {
+        for (int q = 0; q < F.n_warn; q++)
+            fprintf(stderr, PFX "warning: %s\n", F.warn[q]);
+        printf("%s: %d %s, %.6g m^2, %.6g m^3, deepest %.6g m; %s in %.3f s\n", o->dem, F.n_lakes,
+               water ? (F.n_lakes == 1 ? "lake" : "lakes") : (F.n_lakes == 1 ? "deposit" : "deposits"),
+               F.area, F.vol, F.maxd, water ? "filled" : "piled", F.t_fill);
+        printf("wrote %s/{surface,depth,lakes}%s%s and %s/summary.json\n", o->out_dir,
+               ext[0] ? "." : "", ext, o->out_dir);
+    } else {
+        rp_outdir_unmask(&F.od, err.msg, sizeof err.msg);
         fprintf(stderr, PFX "%s\n", err.msg);
-        rp_outdir_discard(&od);
+        rp_outdir_discard(&F.od);
     }
-    rp_outdir_close(&od);
-    free(cmd);
-    free(dem);
-    free(valid);
-    free(surf);
-    free(depth);
-    free(fbuf);
-    free(labels);
-    free(lakes);
-    rp_domain_free(&d);
-    rp_georef_free(&ref);
+    fill_free(&F);
     return (int)st;
 }

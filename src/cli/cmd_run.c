@@ -15,11 +15,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include "repose/cli/cmd.h"
 #include "cmd_args.h"
+#include "cmd_batch.h"
 #include "repose/job/job.h"
 #include "repose/io/raster.h"
 #include "repose/io/summary.h"
@@ -27,6 +27,9 @@
 
 static volatile sig_atomic_t g_stop;
 
+/* SIGINT, SIGTERM, and SIGALRM of the --timeout timer: the run stops at
+ * the next look at the flag (within a fraction of a second: every method
+ * looks inside its long loops) with a checkpoint. */
 static void on_signal(int sig)
 {
     g_stop = sig;
@@ -36,242 +39,25 @@ static void usage_run(FILE *f)
 {
     fprintf(f,
             "usage: repose run JOB.yaml [--set KEY=VALUE]... [--quiet] [--log FILE]\n"
-            "                  [--max-cells N] [--resume] [--jobs N] [--shard I/N]\n"
+            "                  [--max-cells N] [--max-memory BYTES] [--timeout DURATION]\n"
+            "                  [--resume] [--skip-done] [--only-failed] [--jobs N] [--shard I/N]\n"
             "  (every option also as --name=VALUE; -- ends the options)\n"
             "  --set KEY=VALUE  override a job key (solver.r2=8, time.step=30min, dem=[a.tif,b.tif])\n"
             "  --quiet          only warnings and errors on stderr (for cron)\n"
             "  --log FILE       append every log line to FILE as well\n"
             "  --max-cells N    refuse DEMs of more cells (default %zu)\n"
-            "  --resume         continue an interrupted run from its checkpoint\n"
+            "  --max-memory B   memory a run may take (2G, 500M; default: MemAvailable,\n"
+            "                   shared by --jobs); a DEM that needs more is refused (exit 5)\n"
+            "  --timeout D      stop a run (each tile of a batch) after D (90s, 2h) with a\n"
+            "                   checkpoint, exit 10; --resume continues\n"
+            "  --resume         continue from the checkpoint; without one, skip complete\n"
+            "                   outputs of the same job and run the rest\n"
+            "  --skip-done      skip runs whose complete outputs the same job made from the\n"
+            "                   same DEM content (listed as skipped)\n"
+            "  --only-failed    a batch: run only the tiles the last batch.csv lists as failed\n"
             "  --jobs N         run N tiles of a batch at once, one process each\n"
             "  --shard I/N      run only tiles I, I+N, I+2N, ... (1 <= I <= N) of the sorted list\n",
             (size_t)RP_DEFAULT_MAX_CELLS);
-}
-
-static void csv_field(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; *s; s++) {
-        if (*s == '"')
-            fputc('"', f);
-        fputc(*s == '\n' ? ' ' : *s, f);
-    }
-    fputc('"', f);
-}
-
-/* batch.csv and batch.json, each written beside and renamed into place. */
-static rp_status write_batch(const rp_job *job, const char *suffix, const rp_batch_row *rows,
-                             size_t n, rp_error *err)
-{
-    char path[4200], tmp[4300];
-    snprintf(path, sizeof path, "%s/batch%s.csv", job->output_dir, suffix);
-    snprintf(tmp, sizeof tmp, "%s.partial", path);
-    FILE *f = fopen(tmp, "w");
-    if (!f)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", tmp, strerror(errno));
-    fprintf(f, "tile,dem,output_dir,status,exit_code,lake_count,lake_area_m2,lake_volume_m3,"
-               "mass_error_max_abs,iterations,wall_seconds,message\n");
-    for (size_t k = 0; k < n; k++) {
-        const rp_batch_row *r = &rows[k];
-        csv_field(f, r->tile);
-        fputc(',', f);
-        csv_field(f, r->dem);
-        fputc(',', f);
-        csv_field(f, r->output_dir);
-        fprintf(f, ",%s,%d,%d,%.10g,%.10g,%.3e,%ld,%.3f,", r->status, r->exit_code, r->lake_count,
-                r->lake_area_m2, r->lake_volume_m3, r->mass_error_max_abs, r->iterations,
-                r->wall_seconds);
-        csv_field(f, r->message);
-        fputc('\n', f);
-    }
-    int bad = fflush(f) != 0 || ferror(f);
-    if (fclose(f) != 0 || bad || rename(tmp, path) != 0) {
-        unlink(tmp);
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
-    }
-    snprintf(path, sizeof path, "%s/batch%s.json", job->output_dir, suffix);
-    snprintf(tmp, sizeof tmp, "%s.partial", path);
-    rp_status st = rp_batch_write_json(tmp, job->job_path, rows, n, err);
-    if (st == RP_OK && rename(tmp, path) != 0)
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
-    if (st != RP_OK)
-        unlink(tmp);
-    return st;
-}
-
-typedef struct {
-    rp_job job;  /* this tile as a job of its own */
-    int have_job;
-    const char *dem;
-    char stem[256];
-    tile_result res;
-    pid_t pid;
-    int fd;      /* read end of the child's result pipe */
-    int done, started;
-} tile;
-
-/* Run one tile in a child process; its result comes back through a pipe. */
-static int start_child(tile *t, run_opts o)
-{
-    int p[2];
-    if (pipe(p) != 0)
-        return -1;
-    fflush(NULL);
-    pid_t pid = fork();
-    if (pid < 0) {
-        close(p[0]);
-        close(p[1]);
-        return -1;
-    }
-    if (pid == 0) {
-        close(p[0]);
-        o.progress = 0;
-        o.tile = t->stem;
-        tile_result res;
-        run_tile(&t->job, &o, &res);
-        ssize_t w = write(p[1], &res, sizeof res);
-        (void)w;
-        close(p[1]);
-        _exit(res.status);
-    }
-    close(p[1]);
-    t->pid = pid;
-    t->fd = p[0];
-    t->started = 1;
-    return 0;
-}
-
-static void finish_child(tile *t, int wstatus)
-{
-    ssize_t got = read(t->fd, &t->res, sizeof t->res);
-    close(t->fd);
-    if (got != (ssize_t)sizeof t->res) {
-        memset(&t->res, 0, sizeof t->res);
-        t->res.status = RP_ERR_INTERNAL;
-        if (WIFSIGNALED(wstatus))
-            snprintf(t->res.message, sizeof t->res.message, "the tile's process died of signal %d",
-                     WTERMSIG(wstatus));
-        else
-            snprintf(t->res.message, sizeof t->res.message, "the tile's process exited %d without a result",
-                     WEXITSTATUS(wstatus));
-    }
-    t->done = 1;
-}
-
-static int run_batch(const rp_job *job, run_opts o, int jobs, int shard_i, int shard_n)
-{
-    size_t nt = 0;
-    tile *tiles = calloc(job->n_dems, sizeof *tiles);
-    if (!tiles) {
-        fprintf(stderr, "repose run: out of memory\n");
-        return RP_ERR_INTERNAL;
-    }
-    for (size_t k = 0; k < job->n_dems; k++) {
-        if ((int)(k % (size_t)shard_n) != shard_i - 1)
-            continue;
-        tile *t = &tiles[nt++];
-        t->dem = job->dems[k];
-        rp_job_dem_stem(t->dem, t->stem, sizeof t->stem);
-        rp_error e;
-        if (rp_job_for_tile(job, k, &t->job, &e) != RP_OK) {
-            t->res.status = e.code;
-            snprintf(t->res.message, sizeof t->res.message, "%.1000s", e.msg);
-            t->started = t->done = 1;
-            continue;
-        }
-        t->have_job = 1;
-    }
-    run_log(&o, 0, "batch of %zu tiles%s, %d at a time", nt,
-            shard_n > 1 ? " (this shard's share)" : "", jobs);
-    size_t next = 0, running = 0;
-    while (next < nt || running > 0) {
-        while (!g_stop && next < nt && (int)running < jobs) {
-            tile *t = &tiles[next++];
-            if (t->done)
-                continue;
-            if (jobs == 1) {
-                run_opts so = o;
-                so.tile = t->stem;
-                so.progress = 0;
-                run_tile(&t->job, &so, &t->res);
-                t->started = t->done = 1;
-                continue;
-            }
-            if (start_child(t, o) != 0) {
-                t->res.status = RP_ERR_INTERNAL;
-                snprintf(t->res.message, sizeof t->res.message, "cannot start a process: %s",
-                         strerror(errno));
-                t->started = t->done = 1;
-                continue;
-            }
-            running++;
-        }
-        if (running == 0)
-            break;
-        int ws;
-        pid_t pid = waitpid(-1, &ws, 0);
-        if (pid < 0) {
-            if (errno == EINTR)
-                continue;
-            break;
-        }
-        for (size_t k = 0; k < nt; k++)
-            if (tiles[k].started && !tiles[k].done && tiles[k].pid == pid) {
-                finish_child(&tiles[k], ws);
-                running--;
-            }
-    }
-    rp_batch_row *rows = calloc(nt ? nt : 1, sizeof *rows);
-    int failed = 0, interrupted = 0, unconverged = 0;
-    for (size_t k = 0; k < nt && rows; k++) {
-        tile *t = &tiles[k];
-        rp_batch_row *r = &rows[k];
-        r->tile = t->stem;
-        r->dem = t->dem;
-        r->output_dir = t->have_job ? t->job.output_dir : "";
-        r->exit_code = t->started ? (int)t->res.status : RP_ERR_INTERRUPTED;
-        r->status = !t->started ? "not run" : t->res.status == RP_OK ? "ok"
-                    : t->res.status == RP_DONE_NOT_CONVERGED ? "not_converged"
-                    : t->res.status == RP_ERR_INTERRUPTED ? "interrupted" : "failed";
-        r->message = t->started ? t->res.message : "not started: the batch was interrupted";
-        r->lake_count = t->res.lake_count;
-        r->lake_area_m2 = t->res.lake_area_m2;
-        r->lake_volume_m3 = t->res.lake_volume_m3;
-        r->mass_error_max_abs = t->res.mass_error_max_abs;
-        r->iterations = t->res.iterations;
-        r->wall_seconds = t->res.wall_seconds;
-        if (r->exit_code == RP_ERR_INTERRUPTED)
-            interrupted++;
-        else if (r->exit_code == RP_DONE_NOT_CONVERGED)
-            unconverged++;
-        else if (r->exit_code != 0)
-            failed++;
-    }
-    char suffix[64] = "";
-    if (shard_n > 1)
-        snprintf(suffix, sizeof suffix, ".shard-%d-of-%d", shard_i, shard_n);
-    rp_error err = {RP_OK, ""};
-    rp_status st = rows ? write_batch(job, suffix, rows, nt, &err)
-                        : rp_fail(&err, RP_ERR_INTERNAL, "out of memory");
-    free(rows);
-    for (size_t k = 0; k < nt; k++)
-        if (tiles[k].have_job)
-            rp_job_free(&tiles[k].job);
-    free(tiles);
-    if (st != RP_OK) {
-        run_log(&o, 1, "error: %s", err.msg);
-        return st;
-    }
-    run_log(&o, failed || interrupted || unconverged,
-            "batch: %zu tiles, %zu ok, %d not converged, %d failed, %d interrupted or not run; "
-            "table in <%s/batch%s.csv>", nt, nt - failed - interrupted - unconverged, unconverged,
-            failed, interrupted, job->output_dir, suffix);
-    /* the worst first: an interruption, then failures, then unconverged steps */
-    if (interrupted)
-        return RP_ERR_INTERRUPTED;
-    if (failed)
-        return RP_ERR_BATCH;
-    return unconverged ? RP_DONE_NOT_CONVERGED : RP_OK;
 }
 
 static int parse_shard(const char *v, void *dest)
@@ -285,23 +71,54 @@ static int parse_shard(const char *v, void *dest)
     return 0;
 }
 
+static void install_handlers(void)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal; /* no SA_RESTART: a batch's waitpid wakes up */
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGALRM, &sa, NULL);
+}
+
+/* "repose run ARGS... --resume", shell-quoted: what the resume hint prints
+ * and the checkpoint records. */
+static char *resume_command(int argc, char **argv, int resume)
+{
+    char *args = rp_args_command_line(argc, argv, resume ? NULL : "--resume");
+    size_t n = args ? strlen(args) + 8 : 0;
+    char *s = args ? malloc(n) : NULL;
+    if (s)
+        snprintf(s, n, "repose %s", args);
+    free(args);
+    return s;
+}
+
 int rp_cmd_run(int argc, char **argv)
 {
-    run_opts o = {0, 0, 0, NULL, RP_DEFAULT_MAX_CELLS, NULL, &g_stop};
+    run_opts o = {.max_cells = RP_DEFAULT_MAX_CELLS, .jobs = 1, .stop = &g_stop};
+    batch_opts b = {.jobs = 1, .shard_i = 1, .shard_n = 1};
     const char *job_path = NULL, *log_path = NULL;
     const char **sets = calloc((size_t)argc + 1, sizeof *sets);
     size_t n_sets = 0;
-    int jobs = 1, shard[2] = {1, 1}, n_operands = 0;
+    int shard[2] = {1, 1}, n_operands = 0;
     if (!sets)
         return RP_ERR_INTERNAL;
     const rp_opt opts[] = {
         {.name = "set", .kind = RP_OPT_LIST, .dest = sets, .n = &n_sets},
         {.name = "quiet", .kind = RP_OPT_FLAG, .dest = &o.quiet},
         {.name = "resume", .kind = RP_OPT_FLAG, .dest = &o.resume},
+        {.name = "skip-done", .kind = RP_OPT_FLAG, .dest = &o.skip_done},
+        {.name = "only-failed", .kind = RP_OPT_FLAG, .dest = &b.only_failed},
         {.name = "log", .kind = RP_OPT_STRING, .dest = &log_path},
         {.name = "max-cells", .kind = RP_OPT_COUNT, .dest = &o.max_cells, .min = 1, .max = 1e18,
          .what = "a number of cells >= 1"},
-        {.name = "jobs", .kind = RP_OPT_INT, .dest = &jobs, .min = 1, .max = 256,
+        {.name = "max-memory", .kind = RP_OPT_CUSTOM, .dest = &o.max_memory,
+         .parse = rp_arg_bytes, .what = "a size such as 2G, 500M or 8GiB"},
+        {.name = "timeout", .kind = RP_OPT_CUSTOM, .dest = &o.timeout_s,
+         .parse = rp_arg_duration, .what = "a duration > 0 such as 90s, 10min or 2h"},
+        {.name = "jobs", .kind = RP_OPT_INT, .dest = &b.jobs, .min = 1, .max = 256,
          .what = "a number from 1 to 256"},
         {.name = "shard", .kind = RP_OPT_CUSTOM, .dest = shard, .parse = parse_shard,
          .what = "I/N with 1 <= I <= N"},
@@ -312,43 +129,47 @@ int rp_cmd_run(int argc, char **argv)
         free(sets);
         return rc < 0 ? RP_OK : rc;
     }
-    int shard_i = shard[0], shard_n = shard[1];
+    for (int a = 1; a < argc; a++) /* as given, for messages */
+        if (!strncmp(argv[a], "--timeout", 9))
+            o.timeout_text = argv[a][9] == '=' ? argv[a] + 10 : a + 1 < argc ? argv[a + 1] : "";
+    b.shard_i = shard[0];
+    b.shard_n = shard[1];
+    o.jobs = b.jobs;
+    char *command = resume_command(argc, argv, o.resume);
+    o.command = command;
     if (log_path && !(o.log = fopen(log_path, "a"))) {
         fprintf(stderr, "repose run: cannot open log file <%s>: %s\n", log_path, strerror(errno));
         free(sets);
+        free(command);
         return RP_ERR_OUTPUT;
     }
     o.progress = !o.quiet && isatty(STDERR_FILENO);
 
     rp_job job;
     rp_error err = {RP_OK, ""};
+    install_handlers(); /* before the job loads: a signal from now on stops the run cleanly */
     rp_status st = rp_job_load_ex(job_path, sets, n_sets, &job, &err);
     free(sets);
     if (st != RP_OK) {
         run_log(&o, 1, "error: %s", err.msg);
-        if (o.log)
-            fclose(o.log);
-        return st;
-    }
-    for (size_t k = 0; k < job.n_warnings; k++)
-        run_log(&o, 1, "warning: %s", job.warnings[k]);
-
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGINT, &sa, NULL);
-    sigaction(SIGTERM, &sa, NULL);
-
-    if (job.dem_batch || shard_n > 1) {
-        rc = run_batch(&job, o, jobs, shard_i, shard_n);
+        rc = st;
     } else {
-        tile_result res;
-        rc = run_tile(&job, &o, &res);
+        for (size_t k = 0; k < job.n_warnings; k++)
+            run_log(&o, 1, "warning: %s", job.warnings[k]);
+        if (b.only_failed && !(job.dem_batch || b.shard_n > 1)) {
+            run_log(&o, 1, "error: --only-failed takes a batch (a list or pattern in dem:)");
+            rc = RP_ERR_USAGE;
+        } else if (job.dem_batch || b.shard_n > 1) {
+            rc = run_batch(&job, o, &b);
+        } else {
+            tile_result res;
+            rc = run_tile(&job, &o, &res);
+        }
+        rp_job_free(&job);
     }
-    rp_job_free(&job);
     if (o.log)
         fclose(o.log);
+    free(command);
     return rc;
 }
 

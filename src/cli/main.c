@@ -12,7 +12,8 @@ static void help(FILE *f)
             "\n"
             "usage:\n"
             "  repose run JOB.yaml [--set KEY=VALUE]... [--quiet] [--log FILE] [--max-cells N]\n"
-            "                 [--resume] [--jobs N] [--shard I/N]\n"
+            "                 [--max-memory B] [--timeout D] [--resume] [--skip-done]\n"
+            "                 [--only-failed] [--jobs N] [--shard I/N]\n"
             "                                 run a job: depth, surface, flux, lakes rasters,\n"
             "                                 series.h5 and summary.json in output.dir\n"
             "                                 (a batch of tiles: output.dir/<tile>/, batch.csv)\n"
@@ -24,6 +25,8 @@ static void help(FILE *f)
             "  repose compare REFERENCE CANDIDATE [--threshold-m T] [--align] [--format text|json|csv]\n"
             "                 [--dem DEM] [--fail-below-iou X]\n"
             "                                 lake extents and depths of two rasters\n"
+            "  repose batch-report DIR        merge a sharded batch's tables in DIR into\n"
+            "                                 batch.csv and batch.json\n"
             "  repose VERB --help             the options of one verb\n"
             "  repose --help | --version\n"
             "\n"
@@ -36,7 +39,8 @@ static void help(FILE *f)
             "  7 numerical failure (NaN or Inf; the step and iteration are named)\n"
             "  8 the output folder is in use by another run (its pid and start time are named)\n"
             "  9 repose compare: IoU below --fail-below-iou\n"
-            "  10 stopped by SIGINT/SIGTERM at a step's end; checkpoint written, --resume continues\n"
+            "  10 stopped by SIGINT/SIGTERM or --timeout (within 2 s, the step in progress\n"
+            "     abandoned); checkpoint written, --resume continues\n"
             "  11 a batch finished, but some tiles failed (see batch.csv)\n"
             "  12 finished and outputs written, but some steps did not converge\n"
             "     (solver.on_no_convergence: warn; the warnings name the steps and checks)\n"
@@ -67,6 +71,8 @@ int main(int argc, char **argv)
         return rp_cmd_fill(argc - 1, argv + 1);
     if (!strcmp(v, "compare"))
         return rp_cmd_compare(argc - 1, argv + 1);
+    if (!strcmp(v, "batch-report"))
+        return rp_cmd_batch_report(argc - 1, argv + 1);
     fprintf(stderr, "repose: unknown verb <%s>; try `repose --help`\n", v);
     return RP_ERR_USAGE;
 }

@@ -54,7 +54,8 @@ static rp_status write_raster(run_state *r, const char *name, rp_band_type type,
 {
     const rp_job *job = r->job;
     char file[256], path[4400];
-    snprintf(file, sizeof file, "%s.%s", name, rp_format_ext(job->format));
+    const char *ext = rp_raster_format_ext(job->format); /* GDAL's DMD_EXTENSION */
+    snprintf(file, sizeof file, "%s%s%s", name, ext[0] ? "." : "", ext);
     rp_outdir_path(&r->out, file, path, sizeof path);
     rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION},
                             {"REPOSE_JOB", job->job_path},

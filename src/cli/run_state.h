@@ -52,13 +52,20 @@ typedef struct {
     rp_series *series;
     char *yaml;              /* the resolved job, the outputs' provenance */
     char series_path[4400], ckpt_path[4400];
+    char ckpt_shown[4400];   /* the checkpoint as messages name it */
     int keep_stage;          /* a resumable stop keeps the staging folder */
+    int skipped;             /* the outputs were complete already: nothing to do */
+    char *cmp_json;          /* output.compare_with's report, for summary.json */
+    char job_sha256[RP_SHA256_HEX]; /* of yaml */
+    char dem_sha256[RP_SHA256_HEX]; /* of the DEM as read */
     /* the time loop */
     rp_checkpoint_meta cm;
     long nsteps;
     double t, stored, mass_err;
     lake_stats ls;
     int snapshot;            /* the step just done writes a snapshot */
+    int mid_step;            /* stopped inside a step: r->state is the one before it */
+    double ckpt_wall;        /* monotonic seconds of the last checkpoint (or start) */
     /* work arrays */
     double *h, *h_prev, *w, *qx, *qy, *depth;
     float *f1, *f2, *f3;
@@ -74,5 +81,17 @@ void run_cell_flux(const rp_grid *g, const double *qx, const double *qy, float *
                    float *mag);
 
 double run_now_s(void);
+
+/* run_guard.c */
+rp_status run_check_memory(run_state *r, rp_error *err);
+rp_status run_check_format(run_state *r, int trial, rp_error *err);
+void run_dem_digest(run_state *r);
+rp_status run_already_done(run_state *r, rp_error *err);
+void run_timer(const run_opts *o, int on);
+void run_stop_reason(const run_opts *o, char *buf, size_t size);
+rp_status run_checkpoint(run_state *r, int go_on, rp_error *err);
+rp_status run_series_as_checkpointed(run_state *r, rp_error *err);
+rp_status run_drop_checkpoint(run_state *r, rp_error *err);
+void run_warn_series_disk(run_state *r);
 
 #endif

@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "repose/cli/cmd.h"
+#include "repose/io/digest.h"
 #include "repose/io/raster.h"
 #include "repose/io/summary.h"
 #include "repose/solve/fill.h"
@@ -128,6 +129,30 @@ static rp_status open_inputs(run_state *r, rp_error *err)
     return RP_OK;
 }
 
+/* The output folder: its lock and staging folder; then the output format
+ * tried there, the folder's complete outputs looked at (--resume,
+ * --skip-done), the series' size against the free disk. */
+static rp_status open_outputs(run_state *r, rp_error *err)
+{
+    const run_opts *o = r->o;
+    int flags = (o->resume ? RP_OUTDIR_KEEP : 0) | (o->tile_folder ? RP_OUTDIR_OURS : 0);
+    rp_status st = rp_outdir_open(&r->out, r->job->output_dir, flags, err);
+    if (st != RP_OK)
+        return st;
+    if (r->out.rolled_forward)
+        run_log(o, 1, "note: a run killed while putting its outputs in place left them half "
+                "moved in <%s>; its move was finished first", r->job->output_dir);
+    if (!(r->yaml = rp_job_to_yaml(r->job)))
+        return rp_fail(err, RP_ERR_INTERNAL, "cannot print the resolved job");
+    if (rp_sha256_buffer(r->yaml, strlen(r->yaml), r->job_sha256) != 0)
+        r->job_sha256[0] = 0;
+    if ((st = run_check_format(r, 1, err)) || (st = run_already_done(r, err)))
+        return st;
+    if (!r->skipped)
+        run_warn_series_disk(r);
+    return RP_OK;
+}
+
 /* ---- the method ----------------------------------------------------------- */
 
 /* auto: direct for water, because alg does not match the exact step on
@@ -212,14 +237,19 @@ static rp_status start_or_resume(run_state *r, rp_error *err)
     const rp_job *job = r->job;
     size_t n = rp_ncells(&r->dom.g);
     rp_status st;
-    if (!(r->yaml = rp_job_to_yaml(job)))
-        return rp_fail(err, RP_ERR_INTERNAL, "cannot print the resolved job");
     rp_outdir_path(&r->out, "series.h5", r->series_path, sizeof r->series_path);
     rp_outdir_path(&r->out, "checkpoint.h5", r->ckpt_path, sizeof r->ckpt_path);
+    rp_outdir_shown(&r->out, "checkpoint.h5", r->ckpt_shown, sizeof r->ckpt_shown);
     memset(&r->cm, 0, sizeof r->cm);
     r->cm.next_out_s = job->output_every_s;
     r->nsteps = (long)ceil(job->end_s / job->step_s - 1e-9);
-    if (!r->o->resume) {
+    r->ckpt_wall = run_now_s();
+    int resume = r->o->resume && rp_outdir_has(&r->out, "checkpoint.h5", 1);
+    if (r->o->resume && !resume) {
+        run_log(r->o, 0, "no checkpoint in <%s>: starting from the beginning", r->out.stage);
+        rp_outdir_clear(&r->out);
+    }
+    if (!resume) {
         if ((st = rp_series_create(&r->series, r->series_path, &r->ref, r->yaml, r->desc.method,
                                    REPOSE_VERSION, err)))
             return st;
@@ -231,13 +261,14 @@ static rp_status start_or_resume(run_state *r, rp_error *err)
     if ((st = rp_checkpoint_read(r->ckpt_path, r->yaml, r->desc.method, &r->cm, r->h, n,
                                  r->state, r->n_state, err)) ||
         (r->n_state && (st = r->method->state_set(r->self, r->state, err))) ||
+        (st = run_series_as_checkpointed(r, err)) ||
         (st = rp_series_reopen(&r->series, r->series_path, &r->ref, r->cm.step,
                                r->cm.snapshots, err)))
         return st;
     r->wall_before = r->cm.wall_seconds;
     r->t = r->cm.t_s;
     run_log(r->o, 0, "resuming at step %ld (t = %g s) from <%s>", r->cm.step, r->cm.t_s,
-            r->ckpt_path);
+            r->ckpt_shown);
     return RP_OK;
 }
 
@@ -334,6 +365,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
+    if (r->n_state) /* the warm start before the step: what a stop inside it keeps */
+        r->method->state_get(r->self, r->state);
     rp_status st = r->method->step(r->self, dt, r->h_prev, r->w, r->h, &rep, err);
     if (st == RP_ERR_NUMERIC || rep.nonfinite)
         return rp_fail(err, RP_ERR_NUMERIC,
@@ -341,6 +374,7 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                        t1, rep.nonfinite_iteration, err->msg);
     if (st == RP_ERR_INTERRUPTED) {
         memcpy(r->h, r->h_prev, n * sizeof *r->h); /* the step in progress is abandoned */
+        r->mid_step = 1;
         return st;
     }
     if (st != RP_OK)
@@ -396,32 +430,30 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
     return RP_OK;
 }
 
-/* Stop here, at the end of a step: the checkpoint holds all a resumed run
- * needs to continue as if never stopped. */
+/* Stop here, after the last whole step: the checkpoint holds all a resumed
+ * run needs to continue as if never stopped; the message says why it
+ * stopped and the full command that resumes it. */
 static rp_status stop_with_checkpoint(run_state *r, rp_error *err)
 {
-    size_t n = rp_ncells(&r->dom.g);
-    r->cm.wall_seconds = r->wall_before + run_now_s() - r->t_start;
-    if (r->n_state)
-        r->method->state_get(r->self, r->state);
-    rp_status st = rp_series_close(r->series, err);
-    r->series = NULL;
-    if (st == RP_OK)
-        st = rp_checkpoint_write(r->ckpt_path, &r->cm, r->yaml, r->desc.method, r->h, n,
-                                 r->state, r->n_state, err);
+    rp_status st = run_checkpoint(r, 0, err);
     if (st != RP_OK)
         return st;
     r->keep_stage = 1;
-    return rp_fail(err, RP_ERR_INTERRUPTED,
-                   "stopped by signal %d after step %ld of %ld (t = %g s); checkpoint written; "
-                   "`repose run %s --resume` continues",
-                   (int)*r->o->stop, r->cm.step, r->nsteps, r->t, r->job->job_path);
+    char why[128];
+    run_stop_reason(r->o, why, sizeof why);
+    return rp_fail(err, RP_ERR_INTERRUPTED, "%s after step %ld of %ld (t = %g s)%s; checkpoint "
+                   "written; `%s` continues", why, r->cm.step, r->nsteps, r->t,
+                   r->mid_step ? ", the step in progress abandoned" : "",
+                   r->o->command ? r->o->command : "repose run JOB --resume");
 }
 
 static rp_status time_loop(run_state *r, rp_error *err)
 {
     rp_status st = RP_OK;
+    double every = r->job->checkpoint_every_s;
     for (long k = r->cm.step + 1; k <= r->nsteps && st == RP_OK; k++) {
+        if (*r->o->stop)
+            return stop_with_checkpoint(r, err);
         st = step_once(r, k, err);
         if (st == RP_ERR_INTERRUPTED) /* abandoned mid-step: the last whole step is kept */
             return stop_with_checkpoint(r, err);
@@ -430,6 +462,9 @@ static rp_status time_loop(run_state *r, rp_error *err)
         run_progress(r->o, k, r->nsteps, run_now_s() - r->t_start);
         if (st == RP_OK && *r->o->stop && k < r->nsteps)
             return stop_with_checkpoint(r, err);
+        /* output.checkpoint_every: a SIGKILL or an OOM kill loses at most that much */
+        if (st == RP_OK && k < r->nsteps && every > 0.0 && run_now_s() - r->ckpt_wall >= every)
+            st = run_checkpoint(r, 1, err);
     }
     return st;
 }
@@ -463,14 +498,14 @@ static rp_status compare_final(run_state *r, char **json, rp_error *err)
     return st;
 }
 
-static rp_status finish(run_state *r, char **cmp_json, rp_error *err)
+static rp_status finish(run_state *r, rp_error *err)
 {
     rp_status st = rp_series_close(r->series, err);
     r->series = NULL;
     if (st == RP_OK)
         st = run_write_rasters(r, err);
     if (st == RP_OK)
-        st = compare_final(r, cmp_json, err);
+        st = compare_final(r, &r->cmp_json, err);
     return st;
 }
 
@@ -515,19 +550,30 @@ static void fill_summary(const run_state *r, rp_summary *sm)
     sm->n_warnings = r->job->n_warnings;
 }
 
-static rp_status summarize(run_state *r, char *cmp_json, rp_error *err)
+/* summary.json (with every other file, its size and SHA-256), then the
+ * whole set put in place. */
+static rp_status summarize(run_state *r, rp_error *err)
 {
     rp_summary sm;
-    fill_summary(r, &sm);
-    sm.compare_json = cmp_json;
-    char path[4400];
-    rp_outdir_path(&r->out, "summary.json", path, sizeof path);
-    rp_status st = rp_summary_write(path, r->job, &sm, err);
+    rp_output_file *files = NULL;
+    size_t n_files = 0;
+    rp_status st = run_drop_checkpoint(r, err);
+    if (st == RP_OK)
+        st = rp_outdir_list(&r->out, NULL, 0, &files, &n_files, err);
     if (st != RP_OK)
         return st;
-    if (r->o->resume)
-        unlink(r->ckpt_path);
-    if ((st = rp_outdir_commit(&r->out, err)))
+    fill_summary(r, &sm);
+    sm.compare_json = r->cmp_json;
+    sm.job_sha256 = r->job_sha256;
+    sm.dem_sha256 = r->dem_sha256;
+    sm.resume_command = r->o->command;
+    sm.files = files;
+    sm.n_files = n_files;
+    char path[4400];
+    rp_outdir_path(&r->out, "summary.json", path, sizeof path);
+    st = rp_summary_write(path, r->job, &sm, err);
+    free(files);
+    if (st != RP_OK || (st = rp_outdir_commit(&r->out, err)))
         return st;
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
@@ -560,7 +606,7 @@ static void run_state_free(run_state *r, int keep_stage)
     rp_domain_free(&r->dom);
     rp_georef_free(&r->ref);
     void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->qx, r->qy, r->depth,
-                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml};
+                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml, r->cmp_json};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);
     if (r->have_cmp)
@@ -570,11 +616,19 @@ static void run_state_free(run_state *r, int keep_stage)
     rp_outdir_close(&r->out);
 }
 
-static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_result *res)
+static rp_status run_end(run_state *r, rp_status st, rp_error *err, tile_result *res)
 {
     const run_opts *o = r->o;
+    run_timer(o, 0);
+    rp_outdir_unmask(&r->out, err->msg, sizeof err->msg);
     res->status = st;
     res->wall_seconds = r->wall_before + run_now_s() - r->t_start;
+    if (st == RP_OK && r->skipped) {
+        res->skipped = 1;
+        snprintf(res->message, sizeof res->message, "skipped: the outputs were complete");
+        run_state_free(r, 0);
+        return st;
+    }
     if (st == RP_OK || st == RP_DONE_NOT_CONVERGED) {
         res->lake_count = r->ls.count;
         res->lake_area_m2 = r->ls.area;
@@ -590,7 +644,8 @@ static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_r
     }
     run_log(o, 1, "error: %s", err->msg);
     if (st == RP_ERR_INTERRUPTED)
-        run_log(o, 1, "interrupted (exit %d); the previous outputs are untouched", st);
+        run_log(o, 1, "interrupted (exit %d); the previous outputs are untouched; resume with: %s",
+                st, o->command ? o->command : "repose run JOB --resume");
     else
         run_log(o, 1, "run failed (exit %d, %s); no output of this run was put in place", st,
                 rp_status_name(st));
@@ -600,27 +655,26 @@ static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_r
     return st;
 }
 
+typedef rp_status (*run_phase)(run_state *r, rp_error *err);
+
 rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
 {
+    static const run_phase recipe[] = {
+        choose_method, open_inputs, open_outputs, make_stepper, start_or_resume, time_loop,
+        finish, summarize,
+    };
     run_state r;
     memset(&r, 0, sizeof r);
     memset(res, 0, sizeof *res);
-    r.out.lock_fd = -1;
+    rp_outdir_init(&r.out);
     r.job = job;
     r.o = o;
     r.dem = job->dem;
     r.t_start = run_now_s();
+    run_timer(o, 1);
     rp_error err = {RP_OK, ""};
-    char *cmp_json = NULL;
-    rp_status st;
-    if ((st = open_inputs(&r, &err)) == RP_OK &&
-        (st = rp_outdir_open(&r.out, job->output_dir, o->resume, &err)) == RP_OK &&
-        (st = choose_method(&r, &err)) == RP_OK &&
-        (st = make_stepper(&r, &err)) == RP_OK &&
-        (st = start_or_resume(&r, &err)) == RP_OK &&
-        (st = time_loop(&r, &err)) == RP_OK &&
-        (st = finish(&r, &cmp_json, &err)) == RP_OK)
-        st = summarize(&r, cmp_json, &err);
-    free(cmp_json);
+    rp_status st = RP_OK;
+    for (size_t k = 0; k < sizeof recipe / sizeof *recipe && st == RP_OK && !r.skipped; k++)
+        st = recipe[k](&r, &err);
     return run_end(&r, st, &err, res);
 }

@@ -13,15 +13,27 @@
 typedef struct {
     int quiet;          /* only warnings and errors on stderr */
     int progress;       /* a progress bar on stderr (a terminal) instead of step lines */
-    int resume;         /* continue from the checkpoint in the output folder */
+    int resume;         /* continue from the checkpoint in the output folder; without
+                           one, skip a run whose outputs are complete for the same
+                           resolved job, else start afresh */
+    int skip_done;      /* skip a run whose complete outputs were made by the same
+                           resolved job from the same DEM content */
     FILE *log;          /* --log FILE, or NULL */
     size_t max_cells;
+    double max_memory;  /* bytes a run may take; 0: MemAvailable / jobs */
+    int jobs;           /* runs at once (to share MemAvailable), >= 1 */
+    double timeout_s;   /* --timeout: stop a run (each tile) after this long; 0: never */
+    const char *timeout_text; /* as given, for messages */
+    int tile_folder;    /* the output folder's name is repose's (a tile): never a link */
     const char *tile;   /* the tile's name in messages, or NULL */
-    volatile sig_atomic_t *stop; /* set by SIGINT/SIGTERM: stop after the step */
+    const char *command; /* the command line that resumes the run (with --resume) */
+    volatile sig_atomic_t *stop; /* set by SIGINT/SIGTERM (the signal) or the --timeout
+                                    timer (SIGALRM): stop, with a checkpoint */
 } run_opts;
 
 typedef struct {
     rp_status status;
+    int skipped;        /* RP_OK without running: the outputs were already complete */
     char message[1024];
     int lake_count;
     double lake_area_m2, lake_volume_m3, mass_error_max_abs;

@@ -6,8 +6,11 @@
  * the numbers the interrupted one had. */
 #include "repose/io/checkpoint.h"
 
+#include <errno.h>
+#include <fcntl.h>
 #include <hdf5.h>
 #include <stdio.h>
+#include <unistd.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -96,9 +99,22 @@ static int get_vec(hid_t f, const char *name, double *v, size_t n)
     return rc;
 }
 
+/* The checkpoint must be on the disk before it replaces the last one: a
+ * power cut after the rename must not leave an empty file. */
+static int sync_file(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0)
+        return -1;
+    int rc = fsync(fd) == 0 || errno == EINVAL ? 0 : -1;
+    close(fd);
+    return rc;
+}
+
 rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
-                              const char *job_yaml, const char *method, const double *h,
-                              size_t n, const double *state, size_t m, rp_error *err)
+                              const char *job_yaml, const char *method, const char *command,
+                              const double *h, size_t n, const double *state, size_t m,
+                              rp_error *err)
 {
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", path);
@@ -109,7 +125,8 @@ rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
     double v[N_META];
     pack(meta, v);
     int bad = put_vec(f, "h", h, n) || put_vec(f, "state", state, m) ||
-              put_str(f, "job", job_yaml) || put_str(f, "method", method);
+              put_str(f, "job", job_yaml) || put_str(f, "method", method) ||
+              put_str(f, "command", command ? command : "");
     hid_t sp = H5Screate(H5S_SCALAR);
     for (int k = 0; k < N_META && !bad; k++) {
         hid_t a = H5Acreate2(f, meta_names[k], H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
@@ -118,7 +135,11 @@ rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
             bad = 1;
     }
     H5Sclose(sp);
+    if (!bad && H5Fflush(f, H5F_SCOPE_GLOBAL) < 0)
+        bad = 1;
     if (H5Fclose(f) < 0)
+        bad = 1;
+    if (!bad && sync_file(tmp) != 0)
         bad = 1;
     if (bad || rename(tmp, path) != 0) {
         remove(tmp);

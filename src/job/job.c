@@ -36,6 +36,10 @@ const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
 #define DEFAULT_OUTPUT_DIR "out"
 #define DEFAULT_FORMAT "GTiff"
 #define DEFAULT_STEPS_PER_RUN 10 /* time.step defaults to time.end / 10 */
+/* output.checkpoint_every: a SIGKILL or an OOM kill of a long run loses at
+ * most this much wall time; a checkpoint of a 1201 x 1201 DEM takes well
+ * under a second. */
+#define DEFAULT_CHECKPOINT_EVERY_S 600.0
 
 const char *rp_method_name(rp_method m)
 {
@@ -81,6 +85,7 @@ void rp_job_defaults(rp_job *job)
     job->solver.fail_on_no_convergence = 0;
     job->lake_threshold_m = RP_LAKE_THRESHOLD_DEFAULT_M;
     job->rasters = RP_RASTER_ALL;
+    job->checkpoint_every_s = DEFAULT_CHECKPOINT_EVERY_S;
     /* output_dir and format stay NULL until rp_job_finish: the default
      * directory depends on job_dir, and allocating here could fail with no
      * way to say so. */

@@ -210,6 +210,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
     ok = ok && pr_seq_end(e)
         && pr_string(e, "format", job->format)
         && (!job->compare_with || pr_string(e, "compare_with", job->compare_with))
+        && pr_number(e, "checkpoint_every", job->checkpoint_every_s)
         && pr_map_end(e);
 
     return ok && pr_map_end(e)

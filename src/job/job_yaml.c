@@ -851,9 +851,12 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
     return RP_OK;
 }
 
-enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, N_OUTPUT_KEYS };
+enum {
+    O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, O_CHECKPOINT_EVERY,
+    N_OUTPUT_KEYS
+};
 static const char *const output_keys[N_OUTPUT_KEYS] = {
-    "dir", "lake_threshold_m", "rasters", "format", "compare_with"
+    "dir", "lake_threshold_m", "rasters", "format", "compare_with", "checkpoint_every"
 };
 
 static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
@@ -878,6 +881,8 @@ static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
             return st;
         job->format = strdup(s);
         return job->format ? RP_OK : rd_oom(r);
+    case O_CHECKPOINT_EVERY:
+        return rd_duration_min(r, v, path, 1, &job->checkpoint_every_s);
     case O_COMPARE_WITH:
         if ((st = rd_string(r, v, path, &s)) != RP_OK)
             return st;

@@ -8,6 +8,7 @@ int rp_cmd_run(int argc, char **argv);
 int rp_cmd_validate(int argc, char **argv);
 int rp_cmd_fill(int argc, char **argv);
 int rp_cmd_compare(int argc, char **argv);
+int rp_cmd_batch_report(int argc, char **argv);
 
 #define REPOSE_VERSION "0.1.0"
 

@@ -21,11 +21,13 @@ typedef struct {
 } rp_checkpoint_meta;
 
 /* Write meta, the surface h (n values) and the solver state (m values,
- * may be 0) and the resolved job text to `path` (whole or not at all:
- * written beside it and renamed). */
+ * may be 0), the resolved job text and the command line that resumes the
+ * run (may be NULL; kept as the attribute `command`) to `path` (whole or
+ * not at all: written beside it, fsync'ed and renamed). */
 rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
-                              const char *job_yaml, const char *method, const double *h,
-                              size_t n, const double *state, size_t m, rp_error *err);
+                              const char *job_yaml, const char *method, const char *command,
+                              const double *h, size_t n, const double *state, size_t m,
+                              rp_error *err);
 
 /* Read a checkpoint written for a job whose resolved text is job_yaml and
  * method `method` (a mismatch is RP_ERR_INPUT naming what differs); h

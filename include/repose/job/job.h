@@ -98,6 +98,8 @@ typedef struct {
     double lake_threshold_m; /* outputs and compare only: a lake cell has depth >
                                 this; default RP_LAKE_THRESHOLD_DEFAULT_M */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
+    double checkpoint_every_s; /* output.checkpoint_every: wall seconds between
+                                  periodic checkpoints, default 600 */
     char *format;          /* GDAL driver short name, default GTiff */
     char *compare_with;    /* output.compare_with: a reference lake raster
                               (resolved against job_dir) whose comparison
