@@ -1,6 +1,8 @@
 # reference.yaml - every key of a repose job, with its default, unit and
 # allowed range.  This file is itself a valid job (`repose validate
-# config/reference.yaml`); copy it and delete what you do not need.
+# config/reference.yaml`) and runs (`repose run config/reference.yaml`
+# writes into config/out/reference/); copy it and delete what you do not
+# need.
 #
 # Conventions
 #   - Unknown keys, wrong types and impossible values are errors, reported
@@ -13,7 +15,10 @@
 #     s, min, h, d (90s, 10min, 1.5h, "30 s", 2d).
 #   - Relative paths are resolved against the folder of the job file.
 #   - Numbers are plain decimal numbers (4, 0.075, 1e-3); .inf and .nan are
-#     refused, so are quoted numbers ("4").
+#     refused, so are quoted numbers ("4") and numbers tagged as strings
+#     (!!str 4), and numbers too small for a double's normal range (1e-320:
+#     they would silently become 0 or lose their digits).
+#   - YAML merge keys (<<: *anchor) are not supported: write the keys out.
 #   - A section left empty (e.g. "solver:" with every key commented out)
 #     takes all its defaults.
 
@@ -75,11 +80,11 @@ sources:
     end: 1h
   - shape: disk
     discharge_m3_per_s: 0.5
-    center: [500, 500]
+    center: [200, 200]
     radius_m: 20
   - shape: ring
     rate_m_per_s: 1e-6
-    center: [500, 500]
+    center: [200, 200]
     inner_m: 100
     outer_m: 120
     start: 10min
@@ -90,6 +95,9 @@ time:
   # end: REQUIRED.  Simulated time, a duration > 0.
   end: 6h
   # step: time step, a duration, 0 < step <= end.  Default end / 10.
+  # At most 10^7 steps (end / step) and 10^5 snapshots (end /
+  # output_every): a job beyond either is refused, naming the counts; a
+  # series that may not fit on the disk gets a warning.
   step: 10min
   # output_every: interval between written outputs, a duration,
   # 0 < output_every <= end.  Default: step.
@@ -143,8 +151,8 @@ solver:
 
 output:
   # dir: folder for the outputs, resolved against this file's folder.
-  # Default out.
-  dir: out
+  # Default out.  This file writes into out/reference.
+  dir: out/reference
   # lake_threshold_m: a cell is lake when its depth is greater than this,
   # in metres, >= 0 (lakes.tif, lake counts and areas in the series and
   # summary, output.compare_with; the same rule as `repose compare
@@ -163,3 +171,7 @@ output:
   # metrics (IoU, per-lake matching, depth and volume errors) go into
   # summary.json under "compare".  Default: none.
   # compare_with: ../refs/lakes.tif
+  # checkpoint_every: wall time between periodic checkpoints, a duration
+  # > 0 (a run killed by SIGKILL or the OOM killer loses at most this much;
+  # `repose run JOB --resume` continues from the last one).  Default 10min.
+  checkpoint_every: 10min

@@ -30,7 +30,7 @@ typedef enum { OUT_TEXT = 0, OUT_JSON, OUT_CSV } out_format;
 typedef struct {
     const char *ref, *cand, *dem;
     double threshold_m;
-    int align;
+    int align, by_pixel;
     out_format format;
     double fail_below;  /* NaN: not asked */
     int connectivity;
@@ -52,7 +52,9 @@ static void usage(FILE *f)
             "  --threshold-m T          a lake cell is deeper than T metres (default %g)\n"
             "  --dem DEM                subtract DEM from filled-surface inputs\n"
             "  --align                  resample the candidate onto the reference grid\n"
-            "                           (nearest neighbour) over their overlap\n"
+            "                           (nearest neighbour) over their overlap (none: exit 5)\n"
+            "  --by-pixel               pair cells by row and column: rasters of one shape,\n"
+            "                           one or both without georeferencing\n"
             "  --format text|json|csv   output (default text)\n"
             "  --connectivity 4|8       lakes are 4- (default) or 8-connected components\n"
             "  --reference-kind K, --candidate-kind K\n"
@@ -61,9 +63,10 @@ static void usage(FILE *f)
             "  --fail-below-iou X       exit %d when the IoU is below X (for scripts)\n"
             "  --list N                 missed and spurious lakes listed (default 10)\n"
             "  --max-cells N            largest raster accepted (default %zu)\n"
+            "IoU is undefined (n/a, JSON null) when neither has a lake cell.\n"
             "exit status: 0 measured (whatever the score), 2 usage error, 5 input error\n"
-            "(unreadable, or grids that differ without --align), %d IoU below\n"
-            "--fail-below-iou\n",
+            "(unreadable, grids that differ without --align, rasters that do not overlap),\n"
+            "%d IoU below --fail-below-iou (or undefined)\n",
             RP_COMPARE_DEFAULT_THRESHOLD_M, RP_COMPARE_EXIT_BELOW, RP_DEFAULT_MAX_CELLS,
             RP_COMPARE_EXIT_BELOW);
 }
@@ -97,6 +100,7 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
         {.name = "format", .kind = RP_OPT_CHOICE, .dest = &format, .choices = formats},
         {.name = "dem", .kind = RP_OPT_STRING, .dest = &o->dem},
         {.name = "align", .kind = RP_OPT_FLAG, .dest = &o->align},
+        {.name = "by-pixel", .kind = RP_OPT_FLAG, .dest = &o->by_pixel},
         {.name = "fail-below-iou", .kind = RP_OPT_DOUBLE, .dest = &o->fail_below, .min = 0,
          .max = 1, .what = "a number in [0, 1]"},
         {.name = "connectivity", .kind = RP_OPT_CHOICE, .dest = &conn, .choices = conns,
@@ -118,6 +122,12 @@ static int parse_args(int argc, char **argv, cmp_opts *o)
         return rc;
     o->connectivity = conn ? 8 : 4;
     o->format = (out_format)format;
+    if (o->align && o->by_pixel) {
+        fprintf(stderr, PFX "--align and --by-pixel exclude each other: --align places cells by "
+                "their coordinates, --by-pixel by their row and column\n");
+        usage(stderr);
+        return RP_ERR_USAGE;
+    }
     o->ref = pos[0];
     o->cand = pos[1];
     if (o->ref_kind == RP_KIND_AUTO)
@@ -184,9 +194,13 @@ static void print_text(const cmp_opts *o, const rp_compare_report *r,
            r->nx, r->ny, r->dx_m, r->dy_m, L->cells_compared, L->cells_excluded);
     if (r->grid_note[0])
         printf("note: %s\n", r->grid_note);
-    printf("lake cells (depth >= %g m, or mask > 0): reference %zu, candidate %zu, both %zu\n",
+    printf("lake cells (depth > %g m, or mask > 0): reference %zu, candidate %zu, both %zu\n",
            o->threshold_m, L->tp + L->fn, L->tp + L->fp, L->tp);
-    printf("IoU %.6f  precision ", L->iou);
+    printf("IoU ");
+    num(stdout, "%.6f", L->iou);
+    if (!isfinite(L->iou))
+        printf(" (undefined: neither has a lake cell)");
+    printf("  precision ");
     num(stdout, "%.6f", L->precision);
     printf("  recall ");
     num(stdout, "%.6f", L->recall);
@@ -274,13 +288,14 @@ int rp_cmd_compare(int argc, char **argv)
     rp_compare_report rep;
     memset(&rep, 0, sizeof rep);
     rp_status st;
-    if ((st = rp_compare_input_read(o.ref, o.ref_kind, o.dem, o.align, o.max_cells, &ref, &err)))
+    int mode = o.by_pixel ? RP_COMPARE_BY_PIXEL : o.align ? RP_COMPARE_ALIGN : RP_COMPARE_SAME;
+    if ((st = rp_compare_input_read(o.ref, o.ref_kind, o.dem, mode, o.max_cells, &ref, &err)))
         goto done;
-    if ((st = rp_compare_input_read(o.cand, o.cand_kind, o.dem, o.align, o.max_cells, &cand,
+    if ((st = rp_compare_input_read(o.cand, o.cand_kind, o.dem, mode, o.max_cells, &cand,
                                     &err)))
         goto done;
     rp_compare_opts co = {o.threshold_m, o.connectivity, 1, 1};
-    if ((st = rp_compare_inputs(&ref, &cand, o.align, &co, &rep, &err)))
+    if ((st = rp_compare_inputs(&ref, &cand, mode, &co, &rep, &err)))
         goto done;
     if (o.format == OUT_JSON) {
         char *js = rp_compare_report_json(&rep, &ref, &cand, o.list);
@@ -295,16 +310,21 @@ int rp_cmd_compare(int argc, char **argv)
     } else {
         print_text(&o, &rep, &ref, &cand);
     }
-    if (o.align && o.format != OUT_TEXT)
+    if ((o.align || o.by_pixel) && o.format != OUT_TEXT)
         fprintf(stderr, PFX "%s\n", rep.grid_note);
     if (fflush(stdout) != 0) {
         st = rp_fail(&err, RP_ERR_OUTPUT, "cannot write the report to standard output: %s",
                      strerror(errno));
         goto done;
     }
-    if (isfinite(o.fail_below) && rep.lakes.iou < o.fail_below) {
-        fprintf(stderr, PFX "IoU %.6f is below --fail-below-iou %g\n", rep.lakes.iou,
-                o.fail_below);
+    /* an undefined IoU (no lake on either side) passes no threshold */
+    if (isfinite(o.fail_below) && !(rep.lakes.iou >= o.fail_below)) {
+        if (isnan(rep.lakes.iou))
+            fprintf(stderr, PFX "IoU is undefined (neither has a lake cell): --fail-below-iou "
+                    "%g fails\n", o.fail_below);
+        else
+            fprintf(stderr, PFX "IoU %.6f is below --fail-below-iou %g\n", rep.lakes.iou,
+                    o.fail_below);
         rp_compare_report_free(&rep);
         rp_compare_input_free(&ref);
         rp_compare_input_free(&cand);

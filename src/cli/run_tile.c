@@ -107,12 +107,12 @@ static rp_status open_inputs(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     rp_status st;
-    if (!rp_raster_driver_ok(job->format))
-        return rp_fail(err, RP_ERR_JOB, "%s: output.format: GDAL has no writable driver <%s>",
-                       job->job_path, job->format);
+    if ((st = run_check_format(r, 0, err)) || (st = run_check_memory(r, err)))
+        return st;
     if ((st = rp_raster_read_dem(r->dem, job->band, r->o->max_cells, &r->dem_v, &r->valid,
                                  &r->ref, err)))
         return st;
+    run_dem_digest(r);
     if (r->ref.note[0])
         run_log(r->o, 1, "note: %s", r->ref.note);
     if ((st = rp_domain_init(&r->dom, &r->ref.g, r->dem_v, r->valid,

@@ -287,87 +287,59 @@ static double *resample(const double *src, const rp_georef *sref, const rp_geore
     return v;
 }
 
-rp_status rp_compare_input_read(const char *path, rp_compare_kind kind, const char *dem,
-                                int align, size_t max_cells, rp_compare_input *in,
-                                rp_error *err)
+/* A repose output folder: its depth raster. */
+static rp_status folder_dataset(const char *path, rp_compare_input *in, rp_error *err)
 {
-    memset(in, 0, sizeof *in);
-    rp_status st = RP_OK;
-    char *nc_file = NULL, *nc_var = NULL;
-    double *z = NULL;
-    rp_georef zref;
-    memset(&zref, 0, sizeof zref);
-    in->path = strdup(path);
-    in->kind = kind;
-    if (!in->path) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-        goto done;
+    static const char *const names[] = {"depth.tif", "depth.asc", "depth.img", "depth.nc"};
+    for (size_t q = 0; q < sizeof names / sizeof *names && !in->read_as; q++) {
+        size_t n = strlen(path) + strlen(names[q]) + 2;
+        char *p = malloc(n);
+        if (!p)
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+        snprintf(p, n, "%s/%s", path, names[q]);
+        struct stat sb;
+        if (stat(p, &sb) == 0)
+            in->read_as = p;
+        else
+            free(p);
     }
-    /* Which dataset to read. */
-    int is_nc = 0;
-    if (is_dir(path)) {
-        static const char *const names[] = {"depth.tif", "depth.asc", "depth.img"};
-        for (size_t q = 0; q < 3 && !in->read_as; q++) {
-            size_t n = strlen(path) + strlen(names[q]) + 2;
-            char *p = malloc(n);
-            if (!p) {
-                st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-                goto done;
-            }
-            snprintf(p, n, "%s/%s", path, names[q]);
-            struct stat sb;
-            if (stat(p, &sb) == 0)
-                in->read_as = p;
-            else
-                free(p);
-        }
-        if (!in->read_as) {
-            st = rp_fail(err, RP_ERR_INPUT, "folder <%s> holds no repose depth raster "
-                         "(depth.tif or depth.asc)", path);
-            goto done;
-        }
-        in->kind = RP_KIND_DEPTH;
-        snprintf(in->note, sizeof in->note, "repose output folder: %s", in->read_as);
-    } else {
-        int r = split_netcdf_name(path, &nc_file, &nc_var);
-        if (r < 0) {
-            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-            goto done;
-        }
-        if (r == 0 && ends_with(path, ".nc")) {
-            nc_file = strdup(path);
-            if (!nc_file) {
-                st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-                goto done;
-            }
-        }
-        is_nc = nc_file != NULL;
-        if (is_nc && !nc_var) {
-            /* A plain landlab file: its lake depth, else its flood status. */
-            const char *want = kind == RP_KIND_FLOOD_STATUS ? "flood_status_code"
-                                                            : "depression__depth";
-            in->read_as = nc_name(nc_file, want);
-            if (!in->read_as) {
-                st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-                goto done;
-            }
-        } else {
-            in->read_as = strdup(path);
-            if (!in->read_as) {
-                st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-                goto done;
-            }
-        }
-    }
+    if (!in->read_as)
+        return rp_fail(err, RP_ERR_INPUT, "folder <%s> holds no repose depth raster "
+                       "(depth.tif or depth.asc)", path);
+    in->kind = RP_KIND_DEPTH;
+    snprintf(in->note, sizeof in->note, "repose output folder: %s", in->read_as);
+    return RP_OK;
+}
 
-    st = read_values(in->read_as, max_cells, &in->values, &in->ref, err);
-    if (st != RP_OK && is_nc && !nc_var && kind != RP_KIND_FLOOD_STATUS) {
+/* Which GDAL dataset to read for path: a folder's depth raster, a
+ * landlab netCDF's variable, or path itself.  *nc_file (and *nc_var) are
+ * set for netCDF. */
+static rp_status pick_dataset(const char *path, rp_compare_kind kind, rp_compare_input *in,
+                              char **nc_file, char **nc_var, rp_error *err)
+{
+    if (is_dir(path))
+        return folder_dataset(path, in, err);
+    int r = split_netcdf_name(path, nc_file, nc_var);
+    if (r < 0 || (r == 0 && ends_with(path, ".nc") && !(*nc_file = strdup(path))))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+    if (*nc_file && !*nc_var) /* a plain landlab file: its lake depth, else its flood status */
+        in->read_as = nc_name(*nc_file, kind == RP_KIND_FLOOD_STATUS ? "flood_status_code"
+                                                                      : "depression__depth");
+    else
+        in->read_as = strdup(path);
+    return in->read_as ? RP_OK : rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+}
+
+/* Read the values; a plain landlab netCDF without depression__depth is
+ * read as its flood status.  Then the netCDF's grid from its node arrays. */
+static rp_status read_input_values(rp_compare_input *in, rp_compare_kind kind, const char *nc_file,
+                                   const char *nc_var, size_t max_cells, rp_error *err)
+{
+    rp_status st = read_values(in->read_as, max_cells, &in->values, &in->ref, err);
+    if (st != RP_OK && nc_file && !nc_var && kind != RP_KIND_FLOOD_STATUS) {
         free(in->read_as);
-        in->read_as = nc_name(nc_file, "flood_status_code");
-        if (!in->read_as) {
-            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-            goto done;
-        }
+        if (!(in->read_as = nc_name(nc_file, "flood_status_code")))
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory");
         rp_error e2;
         if (read_values(in->read_as, max_cells, &in->values, &in->ref, &e2) == RP_OK) {
             st = RP_OK;
@@ -375,88 +347,107 @@ rp_status rp_compare_input_read(const char *path, rp_compare_kind kind, const ch
         }
     }
     if (st != RP_OK) {
-        if (is_nc && !nc_var)
+        if (nc_file && !nc_var)
             st = rp_fail(err, RP_ERR_INPUT, "netCDF <%s> has neither depression__depth nor "
                          "flood_status_code that GDAL can read", nc_file);
-        goto done;
+        return st;
     }
-    if (is_nc) {
-        int flip = 0;
-        char nn[512] = "";
-        if ((st = netcdf_georef(nc_file, max_cells, &in->ref, &flip, nn, sizeof nn, err)))
-            goto done;
-        in->ref.note[0] = 0; /* the adapter's "no geotransform" guess is replaced */
-        if (flip)
-            flip_rows(in->values, in->ref.g.nx, in->ref.g.ny);
-        in->area = netcdf_field(nc_file, "drainage_area", &in->ref, flip, max_cells);
-        in->discharge = netcdf_field(nc_file, "surface_water__discharge", &in->ref, flip,
-                                     max_cells);
-        snprintf(in->note, sizeof in->note, "%s%s%s%s", nn,
-                 in->area ? "; has drainage_area" : "",
-                 in->discharge ? "; has surface_water__discharge" : "", "");
-    } else if (in->ref.note[0] && !in->note[0]) {
-        snprintf(in->note, sizeof in->note, "%s", in->ref.note);
+    in->georeferenced = rp_raster_has_geotransform(in->read_as);
+    if (!nc_file) {
+        if (in->ref.note[0] && !in->note[0])
+            snprintf(in->note, sizeof in->note, "%s", in->ref.note);
+        return RP_OK;
     }
+    int flip = 0;
+    char nn[512] = "";
+    if ((st = netcdf_georef(nc_file, max_cells, &in->ref, &flip, nn, sizeof nn, err)))
+        return st;
+    in->georeferenced = strstr(nn, "no georeference") == NULL;
+    in->ref.note[0] = 0; /* the adapter's "no geotransform" guess is replaced */
+    if (flip)
+        flip_rows(in->values, in->ref.g.nx, in->ref.g.ny);
+    in->area = netcdf_field(nc_file, "drainage_area", &in->ref, flip, max_cells);
+    in->discharge = netcdf_field(nc_file, "surface_water__discharge", &in->ref, flip, max_cells);
+    snprintf(in->note, sizeof in->note, "%s%s%s", nn, in->area ? "; has drainage_area" : "",
+             in->discharge ? "; has surface_water__discharge" : "");
+    return RP_OK;
+}
 
+/* A filled surface minus the DEM (on its grid; resampled with --align,
+ * cell by cell with --by-pixel). */
+static rp_status surface_minus_dem(rp_compare_input *in, const char *dem, int align,
+                                   size_t max_cells, rp_error *err)
+{
+    double *z = NULL;
+    rp_georef zref;
+    memset(&zref, 0, sizeof zref);
+    if (!dem)
+        return rp_fail(err, RP_ERR_INPUT, "<%s> is a filled surface: give the DEM to subtract "
+                       "with --dem", in->path);
+    rp_status st = read_values(dem, max_cells, &z, &zref, err);
+    char why[1024];
+    int same_size = st == RP_OK && zref.g.nx == in->ref.g.nx && zref.g.ny == in->ref.g.ny;
+    if (st == RP_OK && !(align == RP_COMPARE_BY_PIXEL && same_size) &&
+        !rp_compare_same_grid(&in->ref, &zref, why, sizeof why, NULL, 0)) {
+        double *zz = align == RP_COMPARE_ALIGN ? resample(z, &zref, &in->ref, NULL) : NULL;
+        if (align != RP_COMPARE_ALIGN)
+            st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> is not on the grid of <%s>: %s; pass "
+                         "--align to resample it", dem, in->path, why);
+        else if (!zz)
+            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+        free(zz ? z : NULL);
+        z = zz ? zz : z;
+    }
     size_t n = rp_ncells(&in->ref.g);
-    double *v = in->values;
-    switch (in->kind) {
-    case RP_KIND_MASK:
-        for (size_t k = 0; k < n; k++)
-            if (!isnan(v[k]))
-                v[k] = v[k] > 0.0;
-        break;
-    case RP_KIND_FLOOD_STATUS:
-        for (size_t k = 0; k < n; k++)
-            if (!isnan(v[k]))
-                v[k] = v[k] == 3.0; /* landlab's _FLOODED */
-        break;
-    case RP_KIND_LAKE_ID:
-        for (size_t k = 0; k < n; k++)
-            if (!isnan(v[k]))
-                v[k] = v[k] >= 0.0;
-        break;
-    case RP_KIND_SURFACE: {
-        if (!dem) {
-            st = rp_fail(err, RP_ERR_INPUT, "<%s> is a filled surface: give the DEM to "
-                         "subtract with --dem", path);
-            goto done;
-        }
-        if ((st = read_values(dem, max_cells, &z, &zref, err)))
-            goto done;
-        char why[1024];
-        if (!rp_compare_same_grid(&in->ref, &zref, why, sizeof why, NULL, 0)) {
-            if (!align) {
-                st = rp_fail(err, RP_ERR_INPUT, "DEM <%s> is not on the grid of <%s>: %s; "
-                             "pass --align to resample it", dem, path, why);
-                goto done;
-            }
-            double *zz = resample(z, &zref, &in->ref, NULL);
-            if (!zz) {
-                st = rp_fail(err, RP_ERR_INTERNAL, "out of memory");
-                goto done;
-            }
-            free(z);
-            z = zz;
-        }
-        for (size_t k = 0; k < n; k++)
-            v[k] = v[k] - z[k]; /* NaN where either is nodata */
-        size_t len = strlen(in->note);
+    for (size_t k = 0; st == RP_OK && k < n; k++)
+        in->values[k] -= z[k]; /* NaN where either is nodata */
+    size_t len = strlen(in->note);
+    if (st == RP_OK)
         snprintf(in->note + len, sizeof in->note - len, "%sfilled surface minus DEM <%s>",
                  len ? "; " : "", dem);
-        break;
-    }
-    case RP_KIND_DEPTH:
-    case RP_KIND_AUTO:
-        in->kind = RP_KIND_DEPTH;
-        break;
-    }
-
-done:
-    free(nc_file);
-    free(nc_var);
     free(z);
     rp_georef_free(&zref);
+    return st;
+}
+
+/* Mask-like kinds to 0/1 lake indicators. */
+static void as_indicators(rp_compare_input *in)
+{
+    size_t n = rp_ncells(&in->ref.g);
+    double *v = in->values;
+    for (size_t k = 0; k < n; k++) {
+        if (isnan(v[k]))
+            continue;
+        if (in->kind == RP_KIND_MASK)
+            v[k] = v[k] > 0.0;
+        else if (in->kind == RP_KIND_FLOOD_STATUS)
+            v[k] = v[k] == 3.0; /* landlab's _FLOODED */
+        else if (in->kind == RP_KIND_LAKE_ID)
+            v[k] = v[k] >= 0.0;
+    }
+}
+
+rp_status rp_compare_input_read(const char *path, rp_compare_kind kind, const char *dem,
+                                int align, size_t max_cells, rp_compare_input *in,
+                                rp_error *err)
+{
+    memset(in, 0, sizeof *in);
+    char *nc_file = NULL, *nc_var = NULL;
+    in->path = strdup(path);
+    in->kind = kind;
+    rp_status st = in->path ? RP_OK : rp_fail(err, RP_ERR_INTERNAL, "out of memory");
+    if (st == RP_OK)
+        st = pick_dataset(path, kind, in, &nc_file, &nc_var, err);
+    if (st == RP_OK)
+        st = read_input_values(in, kind, nc_file, nc_var, max_cells, err);
+    if (st == RP_OK && in->kind == RP_KIND_SURFACE)
+        st = surface_minus_dem(in, dem, align, max_cells, err);
+    if (st == RP_OK && (in->kind == RP_KIND_DEPTH || in->kind == RP_KIND_AUTO))
+        in->kind = RP_KIND_DEPTH;
+    if (st == RP_OK)
+        as_indicators(in);
+    free(nc_file);
+    free(nc_var);
     if (st != RP_OK)
         rp_compare_input_free(in);
     return st;
@@ -633,6 +624,61 @@ static int is_depth_kind(rp_compare_kind k)
     return k == RP_KIND_DEPTH || k == RP_KIND_SURFACE;
 }
 
+/* --by-pixel: the same shape, cells paired by row and column; the grid
+ * (and so the cell area) is the georeferenced side's, the reference's
+ * when both are. */
+static rp_status pair_by_pixel(rp_compare_input *ref, rp_compare_input *cand,
+                               rp_compare_report *r, rp_error *err)
+{
+    if (ref->ref.g.nx != cand->ref.g.nx || ref->ref.g.ny != cand->ref.g.ny)
+        return rp_fail(err, RP_ERR_INPUT, "--by-pixel pairs cells by row and column, and <%s> "
+                       "(%d x %d) and <%s> (%d x %d) differ in size", ref->path, ref->ref.g.nx,
+                       ref->ref.g.ny, cand->path, cand->ref.g.nx, cand->ref.g.ny);
+    int from_ref = ref->georeferenced || !cand->georeferenced;
+    rp_compare_input *to = from_ref ? cand : ref;
+    const rp_compare_input *src = from_ref ? ref : cand;
+    rp_georef g;
+    memset(&g, 0, sizeof g);
+    if (georef_copy(&g, &src->ref, err) != RP_OK)
+        return RP_ERR_INTERNAL;
+    rp_georef_free(&to->ref);
+    to->ref = g;
+    snprintf(r->grid_note, sizeof r->grid_note, "--by-pixel: cells paired by row and column; "
+             "the grid and cell size (%.6g x %.6g m) are the %s's%s", g.g.dx, g.g.dy,
+             from_ref ? "reference" : "candidate",
+             src->georeferenced ? "" : " (neither side is georeferenced: 1 m cells assumed)");
+    return RP_OK;
+}
+
+/* The candidate on the reference grid: as it is, resampled (--align; no
+ * overlap is an error, not a perfect score), or cell by cell (--by-pixel). */
+static rp_status onto_reference(rp_compare_input *ref, rp_compare_input *cand, int align,
+                                rp_compare_report *r, rp_error *err)
+{
+    if (align == RP_COMPARE_BY_PIXEL)
+        return pair_by_pixel(ref, cand, r, err);
+    char why[1024];
+    if (rp_compare_same_grid(&ref->ref, &cand->ref, why, sizeof why, r->grid_note,
+                             sizeof r->grid_note))
+        return RP_OK;
+    if (align != RP_COMPARE_ALIGN)
+        return rp_fail(err, RP_ERR_INPUT, "the grids of <%s> and <%s> differ: %s; pass "
+                       "--align to resample the candidate onto the reference grid "
+                       "(nearest neighbour), or --by-pixel for rasters of one shape without "
+                       "georeferencing", ref->path, cand->path, why);
+    rp_status st = rp_compare_align(cand, &ref->ref, &r->outside, err);
+    if (st != RP_OK)
+        return st;
+    if (r->outside == rp_ncells(&ref->ref.g))
+        return rp_fail(err, RP_ERR_INPUT, "the rasters do not overlap: no cell centre of <%s> "
+                       "lies in <%s> (%s)", ref->path, cand->path, why);
+    r->aligned = 1;
+    snprintf(r->grid_note, sizeof r->grid_note, "--align: the candidate was resampled "
+             "onto the reference grid by nearest neighbour (%s); %zu reference cells lie "
+             "outside it and are left out", why, r->outside);
+    return RP_OK;
+}
+
 rp_status rp_compare_inputs(rp_compare_input *ref, rp_compare_input *cand, int align,
                             const rp_compare_opts *o, rp_compare_report *r, rp_error *err)
 {
@@ -640,29 +686,22 @@ rp_status rp_compare_inputs(rp_compare_input *ref, rp_compare_input *cand, int a
     r->opts = *o;
     r->opts.ref_is_depth = is_depth_kind(ref->kind);
     r->opts.cand_is_depth = is_depth_kind(cand->kind);
-    char why[1024];
-    if (!rp_compare_same_grid(&ref->ref, &cand->ref, why, sizeof why, r->grid_note,
-                              sizeof r->grid_note)) {
-        if (!align)
-            return rp_fail(err, RP_ERR_INPUT, "the grids of <%s> and <%s> differ: %s; pass "
-                           "--align to resample the candidate onto the reference grid "
-                           "(nearest neighbour)", ref->path, cand->path, why);
-        rp_status st = rp_compare_align(cand, &ref->ref, &r->outside, err);
-        if (st != RP_OK)
-            return st;
-        r->aligned = 1;
-        snprintf(r->grid_note, sizeof r->grid_note, "--align: the candidate was resampled "
-                 "onto the reference grid by nearest neighbour (%s); %zu reference cells lie "
-                 "outside it and are left out", why, r->outside);
-    }
+    rp_status st = onto_reference(ref, cand, align, r, err);
+    if (st != RP_OK)
+        return st;
     const rp_grid *g = &ref->ref.g;
     r->nx = g->nx;
     r->ny = g->ny;
     r->dx_m = g->dx;
     r->dy_m = g->dy;
-    rp_status st = rp_compare_lakes(g, ref->values, cand->values, NULL, &r->opts, &r->lakes, err);
-    if (st != RP_OK)
+    if ((st = rp_compare_lakes(g, ref->values, cand->values, NULL, &r->opts, &r->lakes, err)))
         return st;
+    if (r->lakes.cells_compared == 0) {
+        rp_compare_free(&r->lakes);
+        return rp_fail(err, RP_ERR_INPUT, "no cell holds data in both <%s> and <%s> (each of "
+                       "the %zu cells is nodata in one of them): nothing to compare", ref->path,
+                       cand->path, rp_ncells(g));
+    }
     size_t n = rp_ncells(g);
     if (ref->area && cand->area) {
         r->has_area = 1;

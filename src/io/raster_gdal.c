@@ -476,6 +476,19 @@ static rp_status open_band(const char *name, int band, size_t max_cells, gdal_sc
     return st;
 }
 
+int rp_raster_has_geotransform(const char *name)
+{
+    gdal_scope sc;
+    scope_begin(&sc);
+    GDALDatasetH ds = GDALOpenEx(name, GDAL_OF_RASTER | GDAL_OF_READONLY, NULL, NULL, NULL);
+    double gt[6];
+    int has = ds && GDALGetGeoTransform(ds, gt) == CE_None;
+    if (ds)
+        GDALClose(ds);
+    scope_end();
+    return has;
+}
+
 rp_status rp_raster_probe(const char *name, int band, int *nx, int *ny, rp_error *err)
 {
     gdal_scope sc;
@@ -999,9 +1012,18 @@ int rp_raster_driver_ok(const char *name)
 
 const char *rp_raster_format_ext(const char *name)
 {
+    static char first[32];
     GDALDriverH drv = find_driver(name);
     const char *e = drv ? GDALGetMetadataItem(drv, GDAL_DMD_EXTENSION, NULL) : NULL;
-    return e ? e : "";
+    if (e && e[0])
+        return e;
+    /* COG names only DMD_EXTENSIONS ("tif tiff"): the first of them */
+    const char *list = drv ? GDALGetMetadataItem(drv, GDAL_DMD_EXTENSIONS, NULL) : NULL;
+    if (!list)
+        return "";
+    size_t n = strcspn(list, " ");
+    snprintf(first, sizeof first, "%.*s", (int)(n < sizeof first ? n : sizeof first - 1), list);
+    return first;
 }
 
 /* Read back a trial file: do the first band's values equal `want`? */

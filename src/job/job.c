@@ -280,6 +280,19 @@ static rp_status check_time(const where *w, rp_job *job, rp_error *err)
         return fail_at(w, err, "time.output_every",
                        "time.output_every: %.17g s is longer than time.end (%.17g s)",
                        job->output_every_s, job->end_s);
+    /* The step and snapshot counts, before anything counts them in a long
+     * (a step of 1e-300 s made 2^63 overflow): limits far above any real
+     * run and far below what would never end or fill a disk. */
+    double steps = ceil(job->end_s / job->step_s - 1e-9);
+    if (!(steps <= RP_JOB_MAX_STEPS))
+        return fail_at(w, err, "time.step", "time.step: %.17g s over time.end = %.17g s makes "
+                       "%.3g steps, more than the limit of %.0f (a longer step, or a shorter run)",
+                       job->step_s, job->end_s, steps, (double)RP_JOB_MAX_STEPS);
+    double snaps = floor(job->end_s / job->output_every_s * (1.0 + 1e-12)) + 1.0;
+    if (!(snaps <= RP_JOB_MAX_SNAPSHOTS))
+        return fail_at(w, err, "time.output_every", "time.output_every: %.17g s over time.end = "
+                       "%.17g s makes %.3g snapshots of the series, more than the limit of %.0f",
+                       job->output_every_s, job->end_s, snaps, (double)RP_JOB_MAX_SNAPSHOTS);
     return RP_OK;
 }
 

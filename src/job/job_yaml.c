@@ -20,6 +20,7 @@
 #include "job_yaml_internal.h"
 
 #include <errno.h>
+#include <float.h>
 #include <limits.h>
 #include <math.h>
 #include <stdarg.h>
@@ -53,6 +54,8 @@ typedef struct {
     long visits;           /* nodes visited so far, aliases each time */
     const char *const *sets; /* the overrides applied to doc (job_set.c) */
     size_t n_sets;
+    size_t *str_tags;      /* file positions of scalars tagged !!str explicitly, sorted */
+    size_t n_str_tags;
 } rd_ctx;
 
 /* Called for each key of a mapping that is in its table; path is the
@@ -227,6 +230,23 @@ static rp_status rd_scalar(rd_ctx *r, const yaml_node_t *n, const char *path,
     return RP_OK;
 }
 
+/* A scalar that an explicit tag says is a string (!!str 5): not a number,
+ * however it reads.  libyaml's document gives every untagged scalar the
+ * str tag too, so the explicit ones are found in the event stream
+ * (rd_str_tags) and looked up by their position in the file. */
+static int rd_tagged_string(const rd_ctx *r, const yaml_node_t *n)
+{
+    size_t lo = 0, hi = r->n_str_tags, at = n->start_mark.index;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (r->str_tags[mid] < at)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < r->n_str_tags && r->str_tags[lo] == at;
+}
+
 /* YAML 1.1's spellings of infinity and not-a-number. */
 static int rd_is_nonfinite_word(const char *s)
 {
@@ -287,12 +307,19 @@ static rp_status rd_decimal(rd_ctx *r, const yaml_node_t *node, const char *path
     char *end;
     errno = 0;
     double v = strtod(s, &end);
+    int range = errno == ERANGE;
     /* strtod must stop exactly where the grammar did: anything else means
      * a locale with another decimal point, or a form the grammar refused. */
     if (end != s + n)
         return rd_fail(r, node, path, "expected a number, got <%s>", rd_show(node, shown));
     if (!isfinite(v))
         return rd_fail(r, node, path, "<%s> must be finite", rd_show(node, shown));
+    /* below DBL_MIN a double loses digits, and past its denormals it is 0:
+     * 1e-320 would silently become another number, 1e-400 nothing */
+    if ((v != 0.0 && fabs(v) < DBL_MIN) || (v == 0.0 && range))
+        return rd_fail(r, node, path, "<%s> is too small for a double (below %g, it would "
+                       "lose its digits or become 0): write 0 or a larger number",
+                       rd_show(node, shown), DBL_MIN);
     *out = v;
     return RP_OK;
 }
@@ -309,6 +336,9 @@ static rp_status rd_number(rd_ctx *r, const yaml_node_t *n, const char *path, do
     if (n->data.scalar.style != YAML_PLAIN_SCALAR_STYLE)
         return rd_fail(r, n, path, "expected a number, got the quoted string <%s> "
                        "(write numbers without quotes)", rd_show(n, shown));
+    if (rd_tagged_string(r, n))
+        return rd_fail(r, n, path, "expected a number, got <%s> tagged as a string (!!str); "
+                       "write the number without the tag", rd_show(n, shown));
     if (rd_is_nonfinite_word(s))
         return rd_fail(r, n, path, "<%s> must be finite", rd_show(n, shown));
     size_t k = rd_decimal_prefix(s, len, &octal_like);
@@ -350,6 +380,9 @@ static rp_status rd_duration(rd_ctx *r, const yaml_node_t *n, const char *path, 
     if (st != RP_OK)
         return st;
     int plain = n->data.scalar.style == YAML_PLAIN_SCALAR_STYLE;
+    if (rd_tagged_string(r, n))
+        return rd_fail(r, n, path, "expected a duration, got <%s> tagged as a string (!!str); "
+                       "write it without the tag", rd_show(n, shown));
     if (plain && rd_is_nonfinite_word(s))
         return rd_fail(r, n, path, "<%s> must be finite", rd_show(n, shown));
     size_t k = rd_decimal_prefix(s, len, &octal_like);
@@ -509,6 +542,9 @@ static rp_status rd_map(rd_ctx *r, const yaml_node_t *map, const char *path,
         int k = 0;
         while (k < n_keys && !(strlen(keys[k]) == len && memcmp(keys[k], name, len) == 0))
             k++;
+        if (k == n_keys && len == 2 && !memcmp(name, "<<", 2))
+            return rd_fail(r, kn, path, "the YAML merge key (<<) is not supported: write the "
+                           "keys out (an anchor and alias of a whole value, &a and *a, do work)");
         if (k == n_keys) {
             const char *near = rd_suggest(name, len, keys, n_keys);
             if (near)
@@ -1176,6 +1212,39 @@ rp_status rp_job_yaml_prescan(const char *file, int is_set, const unsigned char 
     return st;
 }
 
+/* The positions of the scalars with an explicit str tag (events come in
+ * file order, so the list is sorted). */
+static rp_status rd_str_tags(rd_ctx *r, const unsigned char *text, size_t n)
+{
+    yaml_parser_t p;
+    size_t cap = 0;
+    if (!yaml_parser_initialize(&p))
+        return rd_oom(r);
+    yaml_parser_set_input_string(&p, text, n);
+    rp_status st = RP_OK;
+    for (int done = 0; !done && st == RP_OK;) {
+        yaml_event_t ev;
+        if (!yaml_parser_parse(&p, &ev))
+            break; /* the prescan has said why */
+        done = ev.type == YAML_STREAM_END_EVENT;
+        if (ev.type == YAML_SCALAR_EVENT && ev.data.scalar.tag && !ev.data.scalar.plain_implicit &&
+            !strcmp((const char *)ev.data.scalar.tag, YAML_STR_TAG)) {
+            if (r->n_str_tags == cap) {
+                size_t *grown = realloc(r->str_tags, (cap = cap ? 2 * cap : 8) * sizeof *grown);
+                if (!grown)
+                    st = rd_oom(r);
+                else
+                    r->str_tags = grown;
+            }
+            if (st == RP_OK)
+                r->str_tags[r->n_str_tags++] = ev.start_mark.index;
+        }
+        yaml_event_delete(&ev);
+    }
+    yaml_parser_delete(&p);
+    return st;
+}
+
 /* job_path as given; job_dir its folder, made absolute so that resolved
  * paths stay right from any working directory (and rp_job_to_yaml's text
  * reads back the same wherever it is saved). */
@@ -1221,7 +1290,7 @@ rp_status rp_job_load_buffer(const char *text, size_t n, const char *path,
     yaml_parser_t parser;
     yaml_document_t doc;
     int parser_live = 0, doc_live = 0;
-    rd_ctx r = {path, &doc, job, err, 0, sets, n_sets};
+    rd_ctx r = {path, &doc, job, err, 0, sets, n_sets, NULL, 0};
     const unsigned char *bytes = (const unsigned char *)text;
     rp_status st;
 
@@ -1232,7 +1301,8 @@ rp_status rp_job_load_buffer(const char *text, size_t n, const char *path,
     }
     if ((st = rd_job_paths(job, path, err)) != RP_OK)
         goto done;
-    if ((st = rp_job_yaml_prescan(path, 0, bytes, n, err)) != RP_OK)
+    if ((st = rp_job_yaml_prescan(path, 0, bytes, n, err)) != RP_OK ||
+        (st = rd_str_tags(&r, bytes, n)) != RP_OK)
         goto done;
     if (!yaml_parser_initialize(&parser)) {
         st = rp_fail(err, RP_ERR_INTERNAL, "cannot start the YAML parser for <%s>", path);
@@ -1251,6 +1321,7 @@ rp_status rp_job_load_buffer(const char *text, size_t n, const char *path,
         goto done;
     st = rp_job_finish_located(job, rd_locate, &r, err);
 done:
+    free(r.str_tags);
     if (doc_live)
         yaml_document_delete(&doc);
     if (parser_live)

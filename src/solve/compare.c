@@ -52,61 +52,46 @@ void rp_compare_free(rp_compare_result *r)
     r->missed_list = r->spurious_list = NULL;
 }
 
-rp_status rp_compare_lakes(const rp_grid *g, const double *ref, const double *cand,
-                           const uint8_t *valid, const rp_compare_opts *o,
-                           rp_compare_result *r, rp_error *err)
+/* Cell counts and depth errors; ma, mb get each side's lake mask.
+ * Returns the number of cells that are lake on both sides. */
+static size_t count_cells(size_t n, double cell, const double *ref, const double *cand,
+                          const uint8_t *valid, const rp_compare_opts *o, uint8_t *ma,
+                          uint8_t *mb, rp_compare_result *r)
 {
-    memset(r, 0, sizeof *r);
-    const size_t n = rp_ncells(g);
-    const double cell = g->dx * g->dy;
-    rp_status st = RP_OK;
-    uint8_t *ma = malloc(n), *mb = malloc(n);
-    int32_t *la = malloc(n * sizeof *la), *lb = malloc(n * sizeof *lb);
-    uint64_t *keys = NULL;
-    size_t *sa = NULL, *sb = NULL, *firsta = NULL, *firstb = NULL;
-    int *matched_a = NULL, *matched_b = NULL, *cnt_a = NULL, *cnt_b = NULL;
-    uint8_t *role_a = NULL, *role_b = NULL;
-    pair *pairs = NULL;
-    if (!ma || !mb || !la || !lb) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory comparing %d x %d grids", g->nx, g->ny);
-        goto done;
-    }
-
-    /* Cell counts and depth errors. */
     r->has_depth = o->ref_is_depth && o->cand_is_depth;
     double sum_e = 0.0, sum_e2 = 0.0, max_e = 0.0;
-    size_t nshared = 0;
     for (size_t k = 0; k < n; k++) {
         int ok = (!valid || valid[k]) && !isnan(ref[k]) && !isnan(cand[k]);
+        ma[k] = mb[k] = 0;
         if (!ok) {
             r->cells_excluded++;
-            ma[k] = mb[k] = 0;
             continue;
         }
         r->cells_compared++;
         ma[k] = (uint8_t)is_lake(ref[k], o->ref_is_depth, o->threshold_m);
         mb[k] = (uint8_t)is_lake(cand[k], o->cand_is_depth, o->threshold_m);
-        if (ma[k] && mb[k]) { r->tp++; nshared++; }
+        if (ma[k] && mb[k]) r->tp++;
         else if (ma[k]) r->fn++;
         else if (mb[k]) r->fp++;
         else r->tn++;
-        if (r->has_depth) {
-            if (ma[k])
-                r->volume_ref_m3 += depth_of(ref[k]) * cell;
-            if (mb[k])
-                r->volume_cand_m3 += depth_of(cand[k]) * cell;
-            if (ma[k] || mb[k]) {
-                double e = depth_of(cand[k]) - depth_of(ref[k]);
-                sum_e += e;
-                sum_e2 += e * e;
-                if (fabs(e) > max_e)
-                    max_e = fabs(e);
-            }
+        if (!r->has_depth)
+            continue;
+        if (ma[k])
+            r->volume_ref_m3 += depth_of(ref[k]) * cell;
+        if (mb[k])
+            r->volume_cand_m3 += depth_of(cand[k]) * cell;
+        if (ma[k] || mb[k]) {
+            double e = depth_of(cand[k]) - depth_of(ref[k]);
+            sum_e += e;
+            sum_e2 += e * e;
+            max_e = fmax(max_e, fabs(e));
         }
     }
     size_t uni = r->tp + r->fp + r->fn;
     r->union_cells = uni;
-    r->iou = uni ? (double)r->tp / (double)uni : 1.0;
+    /* an empty union leaves IoU undefined (NaN), never 1: two maps without
+     * a lake say nothing about how well lakes are found */
+    r->iou = uni ? (double)r->tp / (double)uni : NAN;
     r->precision = (r->tp + r->fp) ? (double)r->tp / (double)(r->tp + r->fp) : NAN;
     r->recall = (r->tp + r->fn) ? (double)r->tp / (double)(r->tp + r->fn) : NAN;
     r->f1 = uni ? 2.0 * (double)r->tp / (double)(2 * r->tp + r->fp + r->fn) : NAN;
@@ -122,77 +107,88 @@ rp_status rp_compare_lakes(const rp_grid *g, const double *ref, const double *ca
         r->depth_mean_error_m = r->depth_rmse_m = r->depth_max_abs_error_m = NAN;
         r->volume_ref_m3 = r->volume_cand_m3 = r->volume_error_m3 = r->volume_rel_error = NAN;
     }
+    return r->tp;
+}
 
-    /* Lakes of each side. */
-    int na = 0, nb = 0;
-    if ((st = rp_label_mask(g, ma, o->connectivity, la, &na, err)) != RP_OK)
-        goto done;
-    if ((st = rp_label_mask(g, mb, o->connectivity, lb, &nb, err)) != RP_OK)
-        goto done;
-    r->lakes_ref = na;
-    r->lakes_cand = nb;
-    sa = calloc((size_t)na + 1, sizeof *sa);
-    sb = calloc((size_t)nb + 1, sizeof *sb);
-    firsta = calloc((size_t)na + 1, sizeof *firsta);
-    firstb = calloc((size_t)nb + 1, sizeof *firstb);
-    keys = malloc((nshared ? nshared : 1) * sizeof *keys);
-    if (!sa || !sb || !firsta || !firstb || !keys) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory matching lakes");
-        goto done;
+/* The labelled lakes of both sides, their sizes and first cells, and the
+ * (reference, candidate) pairs that share cells with their overlaps. */
+typedef struct {
+    int na, nb;
+    int32_t *la, *lb;
+    size_t *sa, *sb, *firsta, *firstb;
+    pair *pairs;
+    size_t np;
+} lake_pairs;
+
+static void lake_pairs_free(lake_pairs *P)
+{
+    void *v[] = {P->la, P->lb, P->sa, P->sb, P->firsta, P->firstb, P->pairs};
+    for (size_t k = 0; k < sizeof v / sizeof *v; k++)
+        free(v[k]);
+}
+
+static rp_status find_pairs(const rp_grid *g, const uint8_t *ma, const uint8_t *mb, int conn,
+                            size_t nshared, lake_pairs *P, rp_error *err)
+{
+    size_t n = rp_ncells(g);
+    memset(P, 0, sizeof *P);
+    P->la = malloc(n * sizeof *P->la);
+    P->lb = malloc(n * sizeof *P->lb);
+    if (!P->la || !P->lb)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory comparing %d x %d grids", g->nx, g->ny);
+    rp_status st;
+    if ((st = rp_label_mask(g, ma, conn, P->la, &P->na, err)) ||
+        (st = rp_label_mask(g, mb, conn, P->lb, &P->nb, err)))
+        return st;
+    P->sa = calloc((size_t)P->na + 1, sizeof *P->sa);
+    P->sb = calloc((size_t)P->nb + 1, sizeof *P->sb);
+    P->firsta = calloc((size_t)P->na + 1, sizeof *P->firsta);
+    P->firstb = calloc((size_t)P->nb + 1, sizeof *P->firstb);
+    uint64_t *keys = malloc((nshared ? nshared : 1) * sizeof *keys);
+    P->pairs = malloc((nshared ? nshared : 1) * sizeof *P->pairs);
+    if (!P->sa || !P->sb || !P->firsta || !P->firstb || !keys || !P->pairs) {
+        free(keys);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory matching lakes");
     }
     size_t nk = 0;
     for (size_t k = 0; k < n; k++) {
-        if (la[k]) {
-            if (sa[la[k]]++ == 0)
-                firsta[la[k]] = k;
-        }
-        if (lb[k]) {
-            if (sb[lb[k]]++ == 0)
-                firstb[lb[k]] = k;
-        }
-        if (la[k] && lb[k])
-            keys[nk++] = ((uint64_t)(uint32_t)la[k] << 32) | (uint32_t)lb[k];
+        int32_t a = P->la[k], b = P->lb[k];
+        if (a && P->sa[a]++ == 0)
+            P->firsta[a] = k;
+        if (b && P->sb[b]++ == 0)
+            P->firstb[b] = k;
+        if (a && b)
+            keys[nk++] = ((uint64_t)(uint32_t)a << 32) | (uint32_t)b;
     }
     qsort(keys, nk, sizeof *keys, cmp_u64);
-    size_t np = 0;
-    pairs = malloc((nk ? nk : 1) * sizeof *pairs);
-    if (!pairs) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory matching lakes");
-        goto done;
-    }
     for (size_t s = 0; s < nk;) {
         size_t e = s;
         while (e < nk && keys[e] == keys[s])
             e++;
-        pairs[np].a = (int32_t)(keys[s] >> 32);
-        pairs[np].b = (int32_t)(keys[s] & 0xffffffffu);
-        pairs[np].overlap = e - s;
-        np++;
+        P->pairs[P->np++] = (pair){(int32_t)(keys[s] >> 32), (int32_t)(keys[s] & 0xffffffffu),
+                                   e - s};
         s = e;
     }
+    free(keys);
+    return RP_OK;
+}
 
-    matched_a = calloc((size_t)na + 1, sizeof *matched_a);
-    matched_b = calloc((size_t)nb + 1, sizeof *matched_b);
-    cnt_a = calloc((size_t)na + 1, sizeof *cnt_a);
-    cnt_b = calloc((size_t)nb + 1, sizeof *cnt_b);
-    /* role: 0 untouched, 1 touched, 2 matched, 3 split/merged (whole),
-     * 4 part of a split or merge */
-    role_a = calloc((size_t)na + 1, 1);
-    role_b = calloc((size_t)nb + 1, 1);
-    if (!matched_a || !matched_b || !cnt_a || !cnt_b || !role_a || !role_b) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory matching lakes");
-        goto done;
-    }
+/* Matched pairs (IoU >= 0.5), then splits and merges among the rest;
+ * role: 0 untouched, 1 touched, 2 matched, 3 split/merged (whole), 4 part
+ * of a split or merge. */
+static void classify(const lake_pairs *P, uint8_t *role_a, uint8_t *role_b, int *matched_a,
+                     int *matched_b, int *cnt_a, int *cnt_b, rp_compare_result *r)
+{
     double iou_sum = 0.0;
-    for (size_t p = 0; p < np; p++) {
-        const pair *P = &pairs[p];
-        role_a[P->a] = role_a[P->a] ? role_a[P->a] : 1;
-        role_b[P->b] = role_b[P->b] ? role_b[P->b] : 1;
-        double iou = (double)P->overlap / (double)(sa[P->a] + sb[P->b] - P->overlap);
+    for (size_t p = 0; p < P->np; p++) {
+        const pair *Q = &P->pairs[p];
+        role_a[Q->a] = role_a[Q->a] ? role_a[Q->a] : 1;
+        role_b[Q->b] = role_b[Q->b] ? role_b[Q->b] : 1;
+        double iou = (double)Q->overlap / (double)(P->sa[Q->a] + P->sb[Q->b] - Q->overlap);
         if (iou >= 0.5) {
-            matched_a[P->a] = P->b;
-            matched_b[P->b] = P->a;
-            role_a[P->a] = role_b[P->b] = 2;
+            matched_a[Q->a] = Q->b;
+            matched_b[Q->b] = Q->a;
+            role_a[Q->a] = role_b[Q->b] = 2;
             r->matched++;
             iou_sum += iou;
         }
@@ -200,86 +196,109 @@ rp_status rp_compare_lakes(const rp_grid *g, const double *ref, const double *ca
     r->matched_iou_mean = r->matched ? iou_sum / r->matched : NAN;
     /* cnt_a[a]: candidate lakes mostly inside a; cnt_b[b]: reference lakes
      * mostly inside b. */
-    for (size_t p = 0; p < np; p++) {
-        const pair *P = &pairs[p];
-        if (!matched_a[P->a] && 2 * P->overlap > sb[P->b])
-            cnt_a[P->a]++;
-        if (!matched_b[P->b] && 2 * P->overlap > sa[P->a])
-            cnt_b[P->b]++;
+    for (size_t p = 0; p < P->np; p++) {
+        const pair *Q = &P->pairs[p];
+        if (!matched_a[Q->a] && 2 * Q->overlap > P->sb[Q->b])
+            cnt_a[Q->a]++;
+        if (!matched_b[Q->b] && 2 * Q->overlap > P->sa[Q->a])
+            cnt_b[Q->b]++;
     }
-    for (int a = 1; a <= na; a++)
+    for (int a = 1; a <= P->na; a++)
         if (cnt_a[a] >= 2) {
             r->split++;
             role_a[a] = 3;
         }
-    for (int b = 1; b <= nb; b++)
+    for (int b = 1; b <= P->nb; b++)
         if (cnt_b[b] >= 2) {
             r->merged++;
             role_b[b] = 3;
         }
-    for (size_t p = 0; p < np; p++) {
-        const pair *P = &pairs[p];
-        if (role_a[P->a] == 3 && 2 * P->overlap > sb[P->b] && role_b[P->b] < 2) {
-            role_b[P->b] = 4;
+    for (size_t p = 0; p < P->np; p++) {
+        const pair *Q = &P->pairs[p];
+        if (role_a[Q->a] == 3 && 2 * Q->overlap > P->sb[Q->b] && role_b[Q->b] < 2) {
+            role_b[Q->b] = 4;
             r->split_parts++;
         }
-        if (role_b[P->b] == 3 && 2 * P->overlap > sa[P->a] && role_a[P->a] < 2) {
-            role_a[P->a] = 4;
+        if (role_b[Q->b] == 3 && 2 * Q->overlap > P->sa[Q->a] && role_a[Q->a] < 2) {
+            role_a[Q->a] = 4;
             r->merged_parts++;
         }
     }
-    for (int a = 1; a <= na; a++) {
-        if (role_a[a] == 0) {
-            r->missed++;
-            r->missed_area_m2 += (double)sa[a] * cell;
-        } else if (role_a[a] == 1) {
-            r->partial_ref++;
-        }
-    }
-    for (int b = 1; b <= nb; b++) {
-        if (role_b[b] == 0) {
-            r->spurious++;
-            r->spurious_area_m2 += (double)sb[b] * cell;
-        } else if (role_b[b] == 1) {
-            r->partial_cand++;
-        }
-    }
-    r->missed_list = malloc((size_t)(r->missed ? r->missed : 1) * sizeof *r->missed_list);
-    r->spurious_list = malloc((size_t)(r->spurious ? r->spurious : 1) * sizeof *r->spurious_list);
-    if (!r->missed_list || !r->spurious_list) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory listing unmatched lakes");
-        goto done;
-    }
-    int m = 0;
-    for (int a = 1; a <= na; a++)
-        if (role_a[a] == 0)
-            r->missed_list[m++] = (rp_compare_lake){a, sa[a], (double)sa[a] * cell, firsta[a]};
-    qsort(r->missed_list, (size_t)m, sizeof *r->missed_list, cmp_lake);
-    m = 0;
-    for (int b = 1; b <= nb; b++)
-        if (role_b[b] == 0)
-            r->spurious_list[m++] = (rp_compare_lake){b, sb[b], (double)sb[b] * cell, firstb[b]};
-    qsort(r->spurious_list, (size_t)m, sizeof *r->spurious_list, cmp_lake);
+}
 
-done:
-    if (st != RP_OK)
-        rp_compare_free(r);
+/* The lakes of one side that no lake of the other touches, largest first. */
+static rp_compare_lake *untouched(int n, const uint8_t *role, const size_t *size,
+                                  const size_t *first, double cell, int *count, double *area)
+{
+    *count = 0;
+    *area = 0.0;
+    for (int a = 1; a <= n; a++)
+        if (role[a] == 0) {
+            (*count)++;
+            *area += (double)size[a] * cell;
+        }
+    rp_compare_lake *list = malloc((size_t)(*count ? *count : 1) * sizeof *list);
+    int m = 0;
+    for (int a = 1; list && a <= n; a++)
+        if (role[a] == 0)
+            list[m++] = (rp_compare_lake){a, size[a], (double)size[a] * cell, first[a]};
+    if (list)
+        qsort(list, (size_t)m, sizeof *list, cmp_lake);
+    return list;
+}
+
+rp_status rp_compare_lakes(const rp_grid *g, const double *ref, const double *cand,
+                           const uint8_t *valid, const rp_compare_opts *o,
+                           rp_compare_result *r, rp_error *err)
+{
+    memset(r, 0, sizeof *r);
+    const size_t n = rp_ncells(g);
+    const double cell = g->dx * g->dy;
+    uint8_t *ma = malloc(n), *mb = malloc(n);
+    lake_pairs P;
+    memset(&P, 0, sizeof P);
+    if (!ma || !mb) {
+        free(ma);
+        free(mb);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory comparing %d x %d grids", g->nx, g->ny);
+    }
+    size_t nshared = count_cells(n, cell, ref, cand, valid, o, ma, mb, r);
+    rp_status st = find_pairs(g, ma, mb, o->connectivity, nshared, &P, err);
     free(ma);
     free(mb);
-    free(la);
-    free(lb);
-    free(keys);
-    free(pairs);
-    free(sa);
-    free(sb);
-    free(firsta);
-    free(firstb);
-    free(matched_a);
-    free(matched_b);
-    free(cnt_a);
-    free(cnt_b);
-    free(role_a);
-    free(role_b);
+    r->lakes_ref = P.na;
+    r->lakes_cand = P.nb;
+    int *ia = NULL, *ib = NULL, *ca = NULL, *cb = NULL;
+    uint8_t *role_a = NULL, *role_b = NULL;
+    if (st == RP_OK) {
+        ia = calloc((size_t)P.na + 1, sizeof *ia);
+        ib = calloc((size_t)P.nb + 1, sizeof *ib);
+        ca = calloc((size_t)P.na + 1, sizeof *ca);
+        cb = calloc((size_t)P.nb + 1, sizeof *cb);
+        role_a = calloc((size_t)P.na + 1, 1);
+        role_b = calloc((size_t)P.nb + 1, 1);
+        if (!ia || !ib || !ca || !cb || !role_a || !role_b)
+            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory matching lakes");
+    }
+    if (st == RP_OK) {
+        classify(&P, role_a, role_b, ia, ib, ca, cb, r);
+        for (int a = 1; a <= P.na; a++)
+            r->partial_ref += role_a[a] == 1;
+        for (int b = 1; b <= P.nb; b++)
+            r->partial_cand += role_b[b] == 1;
+        r->missed_list = untouched(P.na, role_a, P.sa, P.firsta, cell, &r->missed,
+                                   &r->missed_area_m2);
+        r->spurious_list = untouched(P.nb, role_b, P.sb, P.firstb, cell, &r->spurious,
+                                     &r->spurious_area_m2);
+        if (!r->missed_list || !r->spurious_list)
+            st = rp_fail(err, RP_ERR_INTERNAL, "out of memory listing unmatched lakes");
+    }
+    if (st != RP_OK)
+        rp_compare_free(r);
+    void *v[] = {ia, ib, ca, cb, role_a, role_b};
+    for (size_t k = 0; k < sizeof v / sizeof *v; k++)
+        free(v[k]);
+    lake_pairs_free(&P);
     return st;
 }
 

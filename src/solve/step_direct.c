@@ -120,4 +120,7 @@ const rp_step_method rp_step_direct = {
     .describe = direct_describe,
     .report_text = direct_report_text,
     .free = direct_free,
+    /* peak RSS of whole runs: 130-160 bytes a cell on generated 200^2 to 800^2
+     * DEMs, 195 on the 1201^2 SRTM tile N57E011 with its many lakes (issue 13) */
+    .bytes_per_cell = 195.0,
 };

@@ -148,4 +148,7 @@ const rp_step_method rp_step_sand = {
     .describe = sand_describe,
     .report_text = sand_report_text,
     .free = sand_free,
+    /* peak RSS of whole runs, 200^2 against 400^2 generated DEMs (full
+     * formulation; obstacle the same): 706 bytes a cell */
+    .bytes_per_cell = 710.0,
 };

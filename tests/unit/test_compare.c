@@ -166,9 +166,23 @@ static void test_threshold_and_edges(void **state)
     b[0] = NAN;
     assert_int_equal(rp_compare_lakes(&G, a, b, valid, &o, &r, &e), RP_OK);
     assert_int_equal(r.cells_excluded, 2);
-    assert_true(r.iou == 1.0); /* no lake cell left on either side */
+    /* no lake cell left on either side: IoU undefined, never 1 (issue 13) */
+    assert_true(isnan(r.iou) && isnan(r.f1));
     assert_true(isnan(r.precision) && isnan(r.recall));
     assert_int_equal(r.lakes_ref + r.lakes_cand, 0);
+    rp_compare_free(&r);
+    /* A lake cell is deeper than the threshold, not as deep (one rule with
+     * fill): threshold 0 leaves dry cells dry. */
+    double z[N] = {0};
+    z[3] = 0.2;
+    o.threshold_m = 0.0;
+    assert_int_equal(rp_compare_lakes(&G, z, z, NULL, &o, &r, &e), RP_OK);
+    assert_int_equal(r.tp + r.fn, 1);
+    assert_true(r.iou == 1.0);
+    rp_compare_free(&r);
+    o.threshold_m = 0.2; /* depth 0.2 is not deeper than 0.2 */
+    assert_int_equal(rp_compare_lakes(&G, z, z, NULL, &o, &r, &e), RP_OK);
+    assert_int_equal(r.tp + r.fn, 0);
     rp_compare_free(&r);
 }
 

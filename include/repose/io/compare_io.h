@@ -61,7 +61,16 @@ typedef struct {
     double *area;           /* drainage area, m^2, or NULL */
     double *discharge;      /* surface water discharge, m^3/s, or NULL */
     char note[1024];        /* how it was read, for the report */
+    int georeferenced;      /* the file has a geotransform (or landlab node arrays) */
 } rp_compare_input;
+
+/* How the candidate is put on the reference grid (the `align` argument). */
+enum {
+    RP_COMPARE_SAME = 0,    /* the grids must coincide */
+    RP_COMPARE_ALIGN = 1,   /* resample the candidate (nearest neighbour) over the overlap */
+    RP_COMPARE_BY_PIXEL = 2 /* the same shape: pair cells by row and column, whatever the
+                               georeferencing (references without one) */
+};
 
 /* Read path as `kind` (not AUTO).  For a surface, dem (a GDAL name) is
  * read and subtracted; it must be on the input's grid (or, with align,
@@ -102,9 +111,11 @@ typedef struct {
     double dx_m, dy_m;
 } rp_compare_report;
 
-/* Check the grids (or align cand onto ref when align), then measure.
- * A mismatch without align is RP_ERR_INPUT with the difference spelled
- * out.  Free with rp_compare_report_free. */
+/* Check the grids (or put cand onto ref as `align` says, RP_COMPARE_*),
+ * then measure.  A mismatch without align, rasters that do not overlap,
+ * shapes that differ with --by-pixel, and no cell with data in both are
+ * RP_ERR_INPUT with the reason spelled out.  Free with
+ * rp_compare_report_free. */
 rp_status rp_compare_inputs(rp_compare_input *ref, rp_compare_input *cand, int align,
                             const rp_compare_opts *o, rp_compare_report *r, rp_error *err);
 void rp_compare_report_free(rp_compare_report *r);

@@ -87,8 +87,9 @@ rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, cons
 int rp_raster_format_check(const char *name, char *why, size_t n);
 /* rp_raster_format_check(name) == 0. */
 int rp_raster_driver_ok(const char *name);
-/* The driver's file extension (GDAL's DMD_EXTENSION: "tif" for GTiff and
- * COG, "asc" for AAIGrid), "" when it names none. */
+/* The driver's file extension (GDAL's DMD_EXTENSION, or the first of its
+ * DMD_EXTENSIONS: "tif" for GTiff and COG, "asc" for AAIGrid), "" when it
+ * names none.  The text stays valid until the next call. */
 const char *rp_raster_format_ext(const char *name);
 /* Write a 3 x 2 Float32 and an Int32 trial raster with the driver into
  * folder dir (georeferenced like ref), read them back and remove them:
@@ -96,6 +97,9 @@ const char *rp_raster_format_ext(const char *name);
  * read back ...", the write's error). */
 int rp_raster_format_trial(const char *name, const char *dir, const rp_georef *ref, char *why,
                            size_t n);
+
+/* Does dataset `name` carry a geotransform?  0 also when it cannot be opened. */
+int rp_raster_has_geotransform(const char *name);
 
 /* The size of band `band` of `name` without reading it (RP_ERR_INPUT as
  * rp_raster_read_dem says it, for a missing file or band). */

@@ -18,6 +18,13 @@
 #include "repose/solve/fill.h"    /* RP_LAKE_THRESHOLD_DEFAULT_M */
 #include "repose/solve/step.h"    /* RP_FLAT_THRESHOLD_DEFAULT_M */
 
+/* Limits on a run's length (job.c refuses more, RP_ERR_JOB naming the keys
+ * and the counts): time.end / time.step steps, and snapshots of the series
+ * at time.output_every.  A million steps of the smallest DEM take minutes;
+ * 10^5 snapshots of a 1000 x 1000 DEM would be 1.2 TB before compression. */
+#define RP_JOB_MAX_STEPS 10000000L
+#define RP_JOB_MAX_SNAPSHOTS 100000L
+
 typedef enum { RP_MATERIAL_WATER = 0, RP_MATERIAL_SAND = 1 } rp_material;
 typedef enum { RP_BOUNDARY_OPEN = 0, RP_BOUNDARY_CLOSED = 1 } rp_boundary;
 typedef enum { RP_NODATA_OUTLET = 0, RP_NODATA_WALL = 1 } rp_nodata_rule;

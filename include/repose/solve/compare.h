@@ -7,8 +7,9 @@
  * cells valid in both inputs:
  *   IoU = TP / (TP + FP + FN), precision = TP / (TP + FP),
  *   recall = TP / (TP + FN), F1 = 2 TP / (2 TP + FP + FN),
- * with IoU = 1 when neither input has a lake cell (they agree), and
- * precision, recall, F1 NaN when undefined (no lake cell on the side they
+ * with IoU and F1 undefined (NaN) when neither input has a lake cell
+ * (an empty union says nothing about finding lakes: never 1), and
+ * precision, recall NaN when undefined (no lake cell on the side they
  * divide by).
  *
  * Per lake: lakes are the connected components (4 or 8) of lake cells of
