@@ -28,7 +28,8 @@ static const char victim_text[] = "the victim's own bytes\n";
 
 static void path_in(char *buf, size_t n, const char *dir, const char *name)
 {
-    snprintf(buf, n, "%s/%s", dir, name);
+    if (snprintf(buf, n, "%s/%s", dir, name) >= (int)n)
+        fail_msg("path too long: %s/%s", dir, name);
 }
 
 static void write_file(const char *path, const char *text)
