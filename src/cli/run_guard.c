@@ -53,7 +53,7 @@ static double mem_available(void)
 rp_status run_check_memory(run_state *r, rp_error *err)
 {
     int nx = 0, ny = 0;
-    rp_status st = rp_raster_probe(r->dem, r->job->band, &nx, &ny, err);
+    rp_status st = rp_raster_probe(r->dem, r->job->band, r->o->max_cells, &nx, &ny, err);
     if (st != RP_OK)
         return st;
     double cells = (double)nx * (double)ny, per = r->method->bytes_per_cell;

@@ -489,13 +489,14 @@ int rp_raster_has_geotransform(const char *name)
     return has;
 }
 
-rp_status rp_raster_probe(const char *name, int band, int *nx, int *ny, rp_error *err)
+rp_status rp_raster_probe(const char *name, int band, size_t max_cells, int *nx, int *ny,
+                          rp_error *err)
 {
     gdal_scope sc;
     GDALDatasetH ds;
     GDALRasterBandH b;
     scope_begin(&sc);
-    rp_status st = open_band(name, band, SIZE_MAX, &sc, &ds, &b, err);
+    rp_status st = open_band(name, band, max_cells, &sc, &ds, &b, err);
     if (st == RP_OK) {
         *nx = GDALGetRasterXSize(ds);
         *ny = GDALGetRasterYSize(ds);

@@ -155,16 +155,20 @@ EOF
 job huge huge.vrt
 check huge-vrt 5 "--max-cells raises it" "10^6 x 10^6 cells (a VRT pointing at nothing)" "$T/out-huge" \
     "$R" run "$T/huge.yaml"
-grep -q "120.0 TB" "$T/stderr" && grep -q "the limit is" "$T/stderr" || more_fail huge-vrt "message lacks the memory or the limit"
+grep -q "9.0 TB" "$T/stderr" && grep -q "more than the limit of 268435456 cells" "$T/stderr" || more_fail huge-vrt "message lacks the memory or the limit"
 if gdal_create -q -of GTiff -outsize 1000000 1000000 -ot Byte -co SPARSE_OK=YES \
        -co BLOCKYSIZE=1000000 "$T/huge.tif" 2>/dev/null; then
     job hugetif huge.tif
     check huge-tif 5 "--max-cells raises it" "10^6 x 10^6 cells (a sparse GeoTIFF of 252 bytes)" \
         "$T/out-hugetif" "$R" run "$T/hugetif.yaml"
 fi
-check huge-raised 1 "out of memory for DEM" "the same with --max-cells 1e13 (8 TB to allocate)" \
+check huge-raised 5 "more than the" "the same with --max-cells 1e13: refused before allocating, naming what it needs and what is available" \
+    "$T/out-huge" "$R" run "$T/huge.yaml" --max-cells 1e13
+grep -q "needs about 195.0 TB with method direct" "$T/stderr" && grep -q "MemAvailable" "$T/stderr" \
+    || more_fail huge-raised "message lacks the two figures"
+check huge-oom 1 "out of memory for DEM" "the same with --max-cells 1e13 --max-memory 1P (9 TB to allocate)" \
     "$T/out-huge" env ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}allocator_may_return_null=1" \
-    "$R" run "$T/huge.yaml" --max-cells 1e13
+    "$R" run "$T/huge.yaml" --max-cells 1e13 --max-memory 1P
 
 # NaN and Inf heights: a raw float32 grid (little-endian) behind a VRT,
 # 4 x 4 of 5 m with a pit of 1 m, NaN, +Inf and -Inf inside.
@@ -312,6 +316,106 @@ gdal_create -q -of GTiff -outsize 3 3 -bands 1 -ot Float64 -burn 1e-6 -a_ullr 50
 jobsrc rainfar bowl.tif "{shape: raster, path: far.tif}"
 check rain-disjoint 5 "gives no positive rate" "a rain raster that misses the DEM" "$T/out-rainfar" \
     "$R" run "$T/rainfar.yaml"
+
+# ---- issue 13: heights read right, formats, compare, small YAML things ----
+
+# an Int16 DEM with scale 0.1 and offset 1000: rim 1040 m, a 20 m pit
+printf 'ncols 5\nnrows 5\nxllcorner 0\nyllcorner 0\ncellsize 10\n' > "$T/raw.asc"
+for r in 1 2 3 4 5; do
+    case $r in 1|5) echo "400 400 400 400 400" ;; 3) echo "400 300 200 300 400" ;; *) echo "400 300 300 300 400" ;; esac
+done >> "$T/raw.asc"
+gdal_translate -q -ot Int16 -a_scale 0.1 -a_offset 1000 "$T/raw.asc" "$T/scaled.tif"
+if check scale-offset 0 "" \
+       "an Int16 DEM with band scale 0.1 and offset 1000 (fill: the pit is 20 m, not 200)" - \
+       "$R" fill "$T/scaled.tif" "$T/out-fill-scaled"; then
+    d=$(jnum max_depth_m "$T/out-fill-scaled/summary.json")
+    near "$d" 20 1e-9 || more_fail scale-offset "deepest $d m, expected 20"
+    grep -q "scale 0.1 and offset 1000 applied" "$T/stderr" || more_fail scale-offset "no note of the scale"
+fi
+gdal_create -q -of GTiff -outsize 4 4 -bands 1 -ot CFloat32 -burn 1 "$T/complex.tif"
+job complex complex.tif
+check complex-band 5 "holds complex numbers (CFloat32)" "a complex-valued DEM band (CFloat32)" \
+    "$T/out-complex" "$R" run "$T/complex.yaml"
+# a rain raster of Int16 ones with scale = 5 mm/h in m/s: the volume exact
+gdal_create -q -of GTiff -outsize 10 10 -bands 1 -ot Int16 -burn 1 -a_ullr 0 400 400 0 "$T/rain1.tif"
+gdal_translate -q -a_scale 1.3888888888888889e-06 "$T/rain1.tif" "$T/rainscaled.tif"
+jobsrc rainscale bowl.tif "{shape: raster, path: rainscaled.tif}" "boundary: closed"
+if check rain-scale 0 "" "a rain raster of Int16 ones with band scale 1.39e-6 (5 mm/h): volume exact" \
+       "$T/out-rainscale" "$R" run "$T/rainscale.yaml"; then
+    i=$(jnum in_m3 "$T/out-rainscale/summary.json")
+    near "$i" 1600 1e-9 || more_fail rain-scale "in $i m3, expected 1600"
+fi
+printf '<VRTDataset rasterXSize="10" rasterYSize="10">\n  <GeoTransform>0, 40, 0, 400, 0, -40</GeoTransform>\n  <VRTRasterBand dataType="Float32" band="1"><UnitType>mm/h</UnitType>\n    <SimpleSource><SourceFilename>%s</SourceFilename><SourceBand>1</SourceBand></SimpleSource>\n  </VRTRasterBand>\n</VRTDataset>\n' "$T/rain1.tif" > "$T/rainmm.vrt"
+jobsrc rainmm bowl.tif "{shape: raster, path: rainmm.vrt}" "boundary: closed"
+if check rain-unit 0 "" "a rain raster in mm/h (unit type; 1 mm/h converted to m/s)" "$T/out-rainmm" \
+       "$R" run "$T/rainmm.yaml"; then
+    i=$(jnum in_m3 "$T/out-rainmm/summary.json")
+    near "$i" 320 1e-9 || more_fail rain-unit "in $i m3, expected 320"
+fi
+sed 's|<UnitType>mm/h|<UnitType>furlong/fortnight|' "$T/rainmm.vrt" > "$T/rainodd.vrt"
+jobsrc rainodd bowl.tif "{shape: raster, path: rainodd.vrt}"
+check rain-unit-odd 5 "gives its rates in <furlong/fortnight>" "a rain raster in an unknown unit" \
+    "$T/out-rainodd" "$R" run "$T/rainodd.yaml"
+
+# output formats GDAL cannot write as repose needs: refused before the first step
+for f in PNG MEM VRT GPKG; do
+    job "fmt$f" bowl.tif
+    check "format-$f" 3 "output.format: <$f> cannot be used" "output.format: $f (refused before the first step)" \
+        "$T/out-fmt$f" "$R" run "$T/fmt$f.yaml" --set output.format=$f
+    grep -q "step 1/" "$T/stderr" && more_fail "format-$f" "a step ran before the refusal"
+done
+job fmtcog bowl.tif
+if check format-COG 0 "" "output.format: COG (cloud-optimized GeoTIFF, written as .tif)" "$T/out-fmtcog" \
+       "$R" run "$T/fmtcog.yaml" --set output.format=COG; then
+    gdalinfo "$T/out-fmtcog/depth.tif" 2>/dev/null | grep -q "LAYOUT=COG" || more_fail format-COG "depth.tif is not a COG"
+fi
+
+# compare: no overlap, an empty union, --by-pixel
+gdal_create -q -of GTiff -outsize 5 5 -bands 1 -ot Float32 -burn 0.5 -a_ullr 0 50 50 0 "$T/a_depth.tif"
+gdal_create -q -of GTiff -outsize 5 5 -bands 1 -ot Float32 -burn 0.5 -a_ullr 1000 1050 1050 1000 "$T/b_depth.tif"
+check compare-disjoint 5 "the rasters do not overlap" "compare --align of rasters that do not overlap (was IoU 1)" - \
+    "$R" compare "$T/a_depth.tif" "$T/b_depth.tif" --align --fail-below-iou 0.99
+gdal_create -q -of GTiff -outsize 5 5 -bands 1 -ot Float32 -burn 0 -a_ullr 0 50 50 0 "$T/dry_depth.tif"
+check compare-empty 9 "IoU is undefined" "compare of two maps without a lake, --fail-below-iou 0.99" - \
+    "$R" compare "$T/dry_depth.tif" "$T/dry_depth.tif" --fail-below-iou 0.99
+grep -q "^IoU n/a" "$T/stdout" || more_fail compare-empty "the IoU is not reported as undefined"
+gdal_create -q -of GTiff -outsize 5 5 -bands 1 -ot Float32 -burn 0.5 "$T/plain_depth.tif"
+check compare-by-pixel 0 "" "compare --by-pixel of the same shape, one without georeferencing" - \
+    "$R" compare "$T/plain_depth.tif" "$T/a_depth.tif" --by-pixel
+grep -q "^IoU 1.000000" "$T/stdout" && grep -q "cell size (10 x 10 m) are the candidate's" "$T/stdout" \
+    || more_fail compare-by-pixel "$(cat "$T/stdout")"
+check compare-by-pixel-shape 5 "differ in size" "compare --by-pixel of rasters of different shapes" - \
+    "$R" compare "$T/plain_depth.tif" "$B" --by-pixel
+FSM=../shared/data/refs/fsm/SainteHelens-depth.tif
+if [ -f "$FSM" ] && [ -f ../shared/data/dem/SainteHelens.tif ]; then
+    printf 'dem: %s\nsources:\n  - {shape: uniform, rate_mm_per_h: 50}\ntime: {end: 1h}\noutput: {dir: out-sh}\n' \
+        "$(pwd)/../shared/data/dem/SainteHelens.tif" > "$T/sh.yaml"
+    "$R" run "$T/sh.yaml" --quiet 2>/dev/null
+    check compare-fsm 0 "" "compare --by-pixel against Fill-Spill-Merge's depth (no georeferencing)" - \
+        "$R" compare "$FSM" "$T/out-sh" --by-pixel
+fi
+
+# the small YAML things, and step counts
+printf 'dem: bowl.tif\ntime: {end: 1h, step: 1e-300}\n' > "$T/steptiny.yaml"
+check step-tiny 3 "more than the limit of 10000000" "time.step: 1e-300 (overflowed the step count)" - \
+    "$R" validate "$T/steptiny.yaml"
+printf 'dem: bowl.tif\ntime: {end: 2h, step: 1e-9}\n' > "$T/stepmany.yaml"
+check step-many 3 "7.2e+12 steps" "time.step: 1e-9 over 2 h (7.2e12 steps)" - "$R" validate "$T/stepmany.yaml"
+printf 'dem: bowl.tif\ntime: {end: 2h, step: 1h, output_every: 1e-3}\n' > "$T/snaps.yaml"
+check snapshots 3 "snapshots of the series, more than the limit" "time.output_every: 1 ms over 2 h" - \
+    "$R" validate "$T/snaps.yaml"
+job strnum "$B" "solver: {r2: !!str 5}"
+check str-tag 3 "tagged as a string (!!str)" "a number tagged !!str (solver.r2: !!str 5)" - "$R" validate "$T/strnum.yaml"
+jobsrc denorm bowl.tif "{shape: uniform, rate_mm_per_h: 1e-320}"
+check denormal-rate 3 "is too small for a double" "rate_mm_per_h: 1e-320 (a denormal: was silently 0)" - \
+    "$R" validate "$T/denorm.yaml"
+job merge "$B" "solver: {<<: {r2: 5}}"
+check merge-key 3 "the YAML merge key (<<) is not supported" "a YAML merge key (<<:)" - "$R" validate "$T/merge.yaml"
+check jobs-equals 0 "" "--jobs=2 --set=time.step=30min -- JOB (one option parser, -- ends options)" "$T/out-setjob" \
+    "$R" run --jobs=2 --set=time.step=30min -- "$T/setjob.yaml"
+check reference-yaml 0 "" "config/reference.yaml runs, into its own folder" - \
+    "$R" run config/reference.yaml --set output.dir="$T/out-reference"
+[ -f "$T/out-reference/summary.json" ] || more_fail reference-yaml "no summary.json in its folder"
 
 echo "$fails failures"
 [ "$fails" -eq 0 ]

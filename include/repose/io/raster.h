@@ -102,7 +102,9 @@ int rp_raster_format_trial(const char *name, const char *dir, const rp_georef *r
 int rp_raster_has_geotransform(const char *name);
 
 /* The size of band `band` of `name` without reading it (RP_ERR_INPUT as
- * rp_raster_read_dem says it, for a missing file or band). */
-rp_status rp_raster_probe(const char *name, int band, int *nx, int *ny, rp_error *err);
+ * rp_raster_read_dem says it, for a missing file or band, or more than
+ * max_cells cells). */
+rp_status rp_raster_probe(const char *name, int band, size_t max_cells, int *nx, int *ny,
+                          rp_error *err);
 
 #endif
