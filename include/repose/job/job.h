@@ -4,7 +4,8 @@
  * The numerics never see YAML: job_yaml.c turns a file into this struct
  * (with job_set.c applying command-line overrides to the document first),
  * and job_print.c turns it back into YAML text for `repose validate` and
- * the outputs' provenance; these three are the only files of the module
+ * the outputs' provenance; these three and yaml_read.c (the typed reading
+ * job_yaml.c is built from) are the only files of the module
  * that include yaml.h.  job_dem.c expands `dem:` lists and glob patterns.
  * Units are SI and in the names: durations in seconds, rates in m/s.
  */
