@@ -28,11 +28,10 @@
 #include <time.h>
 #include <unistd.h>
 
-#include <json.h>
-
 #include "repose/cli/cmd.h"
 #include "cmd_args.h"
 #include "repose/solve/fill.h"
+#include "repose/io/fill_summary.h"
 #include "repose/io/outdir.h"
 #include "repose/core/grid.h"
 #include "repose/io/raster.h"
@@ -191,151 +190,18 @@ static double now_s(void)
 
 /* ---- summary.json --------------------------------------------------- */
 
-static json_object *jnum(double v)
+/* The algorithm, one line, for summary.json's "method". */
+static void method_text(const fill_opts *o, double gamma, char *buf, size_t size)
 {
-    return isfinite(v) ? json_object_new_double(v) : NULL;
-}
-
-typedef struct {
-    const fill_opts *o;
-    const char *command;
-    const rp_georef *ref;
-    const rp_domain *d;
-    size_t n_nodata;
-    double gamma;
-    const rp_lake *lakes;
-    int n_lakes;
-    double area_m2, volume_m3, max_depth_m;
-    size_t n_undrained;
-    double fill_s, compute_s, wall_s;
-    const char *ext;
-    const char *const *warnings;
-    int n_warnings;
-} fill_report;
-
-static rp_status write_summary(const char *path, const fill_report *R, rp_error *err)
-{
-    const fill_opts *o = R->o;
-    const rp_domain *d = R->d;
-    int water = o->repose_angle_deg == 0.0;
-    json_c_set_serialization_double_format("%.12g", JSON_C_OPTION_GLOBAL);
-    json_object *root = json_object_new_object();
-    json_object_object_add(root, "repose_version", json_object_new_string(REPOSE_VERSION));
-    json_object_object_add(root, "verb", json_object_new_string("fill"));
-    json_object_object_add(root, "command", json_object_new_string(R->command));
-    json_object_object_add(root, "exit_status", json_object_new_int(0));
-
-    json_object *dem = json_object_new_object();
-    json_object_object_add(dem, "path", json_object_new_string(o->dem));
-    json_object_object_add(dem, "band", json_object_new_int(o->band));
-    json_object_object_add(dem, "nodata_cells", json_object_new_int64((int64_t)R->n_nodata));
-    json_object_object_add(dem, "nodata_value",
-                           R->ref->has_nodata ? jnum(R->ref->nodata) : NULL);
-    json_object_object_add(root, "dem", dem);
-
-    json_object *grid = json_object_new_object();
-    json_object_object_add(grid, "nx", json_object_new_int(d->g.nx));
-    json_object_object_add(grid, "ny", json_object_new_int(d->g.ny));
-    json_object_object_add(grid, "dx_m", jnum(d->g.dx));
-    json_object_object_add(grid, "dy_m", jnum(d->g.dy));
-    json_object *gt = json_object_new_array();
-    for (int q = 0; q < 6; q++)
-        json_object_array_add(gt, jnum(R->ref->geotransform[q]));
-    json_object_object_add(grid, "geotransform", gt);
-    json_object_object_add(grid, "crs_wkt", json_object_new_string(R->ref->crs_wkt ? R->ref->crs_wkt : ""));
-    json_object_object_add(grid, "geographic", json_object_new_boolean(R->ref->geographic));
-    json_object_object_add(root, "grid", grid);
-
-    static const char *const vname[] = {"original", "improved", "zhou"};
-    json_object *opt = json_object_new_object();
-    json_object_object_add(opt, "material", json_object_new_string(water ? "water" : "sand"));
-    json_object_object_add(opt, "repose_angle_deg", jnum(o->repose_angle_deg));
-    json_object_object_add(opt, "boundary", json_object_new_string(o->open_edge ? "open" : "closed"));
-    json_object_object_add(opt, "nodata", json_object_new_string(o->nodata_outlet ? "outlet" : "wall"));
-    json_object_object_add(opt, "connectivity", json_object_new_int(o->connectivity));
-    json_object_object_add(opt, "lake_threshold_m", jnum(o->threshold_m));
-    json_object_object_add(opt, "format", json_object_new_string(o->format));
-    json_object_object_add(root, "options", opt);
-    char method[200];
-    if (water)
-        snprintf(method, sizeof method, "Priority-Flood (Barnes et al. 2014%s), %d-connected",
+    if (o->repose_angle_deg == 0.0)
+        snprintf(buf, size, "Priority-Flood (Barnes et al. 2014%s), %d-connected",
                  o->variant == RP_FILL_ZHOU ? "; Zhou et al. 2016 variant"
                  : o->variant == RP_FILL_IMPROVED ? ", improved variant" : ", original",
                  o->connectivity);
     else
-        snprintf(method, sizeof method,
+        snprintf(buf, size,
                  "fast marching with obstacle, gamma = tan(%g deg) = %.6g; Euclidean distance",
-                 o->repose_angle_deg, R->gamma);
-    json_object_object_add(root, "method", json_object_new_string(method));
-    if (water)
-        json_object_object_add(root, "variant", json_object_new_string(vname[o->variant]));
-    else
-        json_object_object_add(root, "gamma", jnum(R->gamma));
-
-    json_object *dom = json_object_new_object();
-    json_object_object_add(dom, "active_cells", json_object_new_int64((int64_t)d->n_active));
-    json_object_object_add(dom, "outlet_cells", json_object_new_int64((int64_t)d->n_outlet));
-    json_object_object_add(dom, "wall_cells", json_object_new_int64((int64_t)d->n_wall));
-    json_object_object_add(dom, "undrained_cells", json_object_new_int64((int64_t)R->n_undrained));
-    json_object_object_add(root, "domain", dom);
-
-    json_object *tot = json_object_new_object();
-    json_object_object_add(tot, "count", json_object_new_int(R->n_lakes));
-    json_object_object_add(tot, "area_m2", jnum(R->area_m2));
-    json_object_object_add(tot, "volume_m3", jnum(R->volume_m3));
-    json_object_object_add(tot, "max_depth_m", jnum(R->max_depth_m));
-    json_object_object_add(root, water ? "lakes" : "deposits", tot);
-
-    json_object *list = json_object_new_array_ext(R->n_lakes);
-    for (int l = 0; l < R->n_lakes; l++) {
-        const rp_lake *L = &R->lakes[l];
-        json_object *x = json_object_new_object();
-        int i = (int)(L->deepest % (size_t)d->g.nx), j = (int)(L->deepest / (size_t)d->g.nx);
-        json_object_object_add(x, "id", json_object_new_int(L->label));
-        json_object_object_add(x, "cells", json_object_new_int64((int64_t)L->cells));
-        json_object_object_add(x, "area_m2", jnum(L->area_m2));
-        json_object_object_add(x, "volume_m3", jnum(L->volume_m3));
-        json_object_object_add(x, "max_depth_m", jnum(L->max_depth_m));
-        if (water) {
-            json_object_object_add(x, "spill_elevation_m", jnum(L->level_max_m));
-        } else {
-            json_object_object_add(x, "surface_min_m", jnum(L->level_min_m));
-            json_object_object_add(x, "surface_max_m", jnum(L->level_max_m));
-        }
-        json_object *deep = json_object_new_object();
-        json_object_object_add(deep, "i", json_object_new_int(i));
-        json_object_object_add(deep, "j", json_object_new_int(j));
-        json_object_object_add(deep, "x", jnum(rp_georef_x(R->ref, i)));
-        json_object_object_add(deep, "y", jnum(rp_georef_y(R->ref, j)));
-        json_object_object_add(x, "deepest", deep);
-        json_object_array_add(list, x);
-    }
-    json_object_object_add(root, water ? "depressions" : "deposit_list", list);
-
-    json_object *files = json_object_new_object();
-    char nm[64];
-    snprintf(nm, sizeof nm, "surface.%s", R->ext);
-    json_object_object_add(files, "surface", json_object_new_string(nm));
-    snprintf(nm, sizeof nm, "depth.%s", R->ext);
-    json_object_object_add(files, "depth", json_object_new_string(nm));
-    snprintf(nm, sizeof nm, "lakes.%s", R->ext);
-    json_object_object_add(files, "lakes", json_object_new_string(nm));
-    json_object_object_add(root, "files", files);
-
-    json_object_object_add(root, "fill_seconds", jnum(R->fill_s));
-    json_object_object_add(root, "compute_seconds", jnum(R->compute_s));
-    json_object_object_add(root, "wall_seconds", jnum(R->wall_s));
-    json_object *w = json_object_new_array();
-    for (int q = 0; q < R->n_warnings; q++)
-        json_object_array_add(w, json_object_new_string(R->warnings[q]));
-    json_object_object_add(root, "warnings", w);
-
-    int rc = json_object_to_file_ext(path, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |
-                                                     JSON_C_TO_STRING_NOSLASHESCAPE);
-    json_object_put(root);
-    if (rc != 0)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, json_util_get_last_err());
-    return RP_OK;
+                 o->repose_angle_deg, gamma);
 }
 
 /* ---- the verb ------------------------------------------------------- */
@@ -489,11 +355,22 @@ int rp_cmd_fill(int argc, char **argv)
     }
     for (int q = 0; q < n_warn; q++)
         warn_p[q] = warn[q];
-    fill_report R = {&o, cmd, &ref, &d, n_nodata, gamma, lakes, n_lakes, area, vol, maxd,
-                     n_und, t1 - t0, t2 - t0, 0.0, ext, warn_p, n_warn};
+    static const char *const vname[] = {"original", "improved", "zhou"};
+    char method[200];
+    method_text(&o, gamma, method, sizeof method);
+    rp_fill_summary R = {.version = REPOSE_VERSION, .command = cmd, .dem = o.dem, .band = o.band,
+                         .ref = &ref, .d = &d, .n_nodata = n_nodata, .water = water,
+                         .repose_angle_deg = o.repose_angle_deg, .gamma = gamma,
+                         .open_edge = o.open_edge, .nodata_outlet = o.nodata_outlet,
+                         .connectivity = o.connectivity, .threshold_m = o.threshold_m,
+                         .format = o.format, .method = method, .variant = vname[o.variant],
+                         .lakes = lakes, .n_lakes = n_lakes, .area_m2 = area, .volume_m3 = vol,
+                         .max_depth_m = maxd, .n_undrained = n_und, .fill_s = t1 - t0,
+                         .compute_s = t2 - t0, .ext = ext, .warnings = warn_p,
+                         .n_warnings = n_warn};
     R.wall_s = now_s() - t_start;
     snprintf(path, sizeof path, "%s/summary.json", od.stage);
-    if ((st = write_summary(path, &R, &err)))
+    if ((st = rp_fill_summary_write(path, &R, &err)))
         goto done;
     if ((st = rp_outdir_commit(&od, &err)))
         goto done;

@@ -15,6 +15,7 @@
  * the grid's corner lies half a cell beyond it).
  */
 #include "repose/io/compare_io.h"
+#include "repose/io/json_out.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -24,7 +25,6 @@
 #include <strings.h>
 #include <sys/stat.h>
 
-#include <json.h>
 
 const char *rp_compare_kind_name(rp_compare_kind k)
 {
@@ -682,123 +682,122 @@ void rp_compare_report_free(rp_compare_report *r)
 
 /* ---- JSON ----------------------------------------------------------- */
 
-static json_object *jnum(double v)
+static void jinput(rp_json_doc *d, rp_json *root, const char *key, const rp_compare_input *in)
 {
-    return isfinite(v) ? json_object_new_double(v) : NULL;
+    rp_json *o = rp_json_object(d, root, key);
+    rp_json_str(d, o, "path", in->path);
+    rp_json_str(d, o, "read_as", in->read_as);
+    rp_json_str(d, o, "kind", rp_compare_kind_name(in->kind));
+    rp_json_str(d, o, "note", in->note);
 }
 
-static json_object *jinput(const rp_compare_input *in)
+static void jfield(rp_json_doc *d, rp_json *root, const char *key, int have,
+                   const rp_field_error *f)
 {
-    json_object *o = json_object_new_object();
-    json_object_object_add(o, "path", json_object_new_string(in->path));
-    json_object_object_add(o, "read_as", json_object_new_string(in->read_as));
-    json_object_object_add(o, "kind", json_object_new_string(rp_compare_kind_name(in->kind)));
-    json_object_object_add(o, "note", json_object_new_string(in->note));
-    return o;
-}
-
-static json_object *jfield(const rp_field_error *f)
-{
-    json_object *o = json_object_new_object();
-    json_object_object_add(o, "cells", json_object_new_int64((int64_t)f->cells));
-    json_object_object_add(o, "mean_error", jnum(f->mean_error));
-    json_object_object_add(o, "rmse", jnum(f->rmse));
-    json_object_object_add(o, "max_abs_error", jnum(f->max_abs_error));
-    json_object_object_add(o, "mean_reference", jnum(f->mean_ref));
-    json_object_object_add(o, "relative_rmse", jnum(f->rel_rmse));
-    return o;
-}
-
-static json_object *jlakes(const rp_compare_lake *l, int n, int max, const rp_georef *g)
-{
-    json_object *a = json_object_new_array();
-    for (int q = 0; q < n && q < max; q++) {
-        json_object *o = json_object_new_object();
-        int i = (int)(l[q].first % (size_t)g->g.nx), j = (int)(l[q].first / (size_t)g->g.nx);
-        json_object_object_add(o, "cells", json_object_new_int64((int64_t)l[q].cells));
-        json_object_object_add(o, "area_m2", jnum(l[q].area_m2));
-        json_object_object_add(o, "i", json_object_new_int(i));
-        json_object_object_add(o, "j", json_object_new_int(j));
-        json_object_object_add(o, "x", jnum(rp_georef_x(g, i)));
-        json_object_object_add(o, "y", jnum(rp_georef_y(g, j)));
-        json_object_array_add(a, o);
+    if (!have) {
+        rp_json_null(d, root, key);
+        return;
     }
-    return a;
+    rp_json *o = rp_json_object(d, root, key);
+    rp_json_int(d, o, "cells", (int64_t)f->cells);
+    rp_json_num(d, o, "mean_error", f->mean_error);
+    rp_json_num(d, o, "rmse", f->rmse);
+    rp_json_num(d, o, "max_abs_error", f->max_abs_error);
+    rp_json_num(d, o, "mean_reference", f->mean_ref);
+    rp_json_num(d, o, "relative_rmse", f->rel_rmse);
+}
+
+static void jlakes(rp_json_doc *d, rp_json *parent, const char *key, const rp_compare_lake *l,
+                   int n, int max, const rp_georef *g)
+{
+    rp_json *a = rp_json_array(d, parent, key);
+    for (int q = 0; q < n && q < max; q++) {
+        rp_json *o = rp_json_object(d, a, NULL);
+        int i = (int)(l[q].first % (size_t)g->g.nx), j = (int)(l[q].first / (size_t)g->g.nx);
+        rp_json_int(d, o, "cells", (int64_t)l[q].cells);
+        rp_json_num(d, o, "area_m2", l[q].area_m2);
+        rp_json_int(d, o, "i", i);
+        rp_json_int(d, o, "j", j);
+        rp_json_num(d, o, "x", rp_georef_x(g, i));
+        rp_json_num(d, o, "y", rp_georef_y(g, j));
+    }
+}
+
+static void jgrid(rp_json_doc *d, rp_json *root, const rp_compare_report *r)
+{
+    const rp_compare_result *L = &r->lakes;
+    rp_json *g = rp_json_object(d, root, "grid");
+    rp_json_int(d, g, "nx", r->nx);
+    rp_json_int(d, g, "ny", r->ny);
+    rp_json_num(d, g, "dx_m", r->dx_m);
+    rp_json_num(d, g, "dy_m", r->dy_m);
+    rp_json_bool(d, g, "aligned", r->aligned);
+    rp_json_str(d, g, "note", r->grid_note);
+    rp_json_int(d, g, "cells_compared", (int64_t)L->cells_compared);
+    rp_json_int(d, g, "cells_excluded", (int64_t)L->cells_excluded);
+    rp_json_num(d, root, "threshold_m", r->opts.threshold_m);
+    rp_json_int(d, root, "connectivity", r->opts.connectivity);
+
+    rp_json *e = rp_json_object(d, root, "extent");
+    rp_json_num(d, e, "iou", L->iou);
+    rp_json_num(d, e, "precision", L->precision);
+    rp_json_num(d, e, "recall", L->recall);
+    rp_json_num(d, e, "f1", L->f1);
+    rp_json_int(d, e, "true_positive_cells", (int64_t)L->tp);
+    rp_json_int(d, e, "false_positive_cells", (int64_t)L->fp);
+    rp_json_int(d, e, "false_negative_cells", (int64_t)L->fn);
+    rp_json_num(d, e, "area_reference_m2", L->area_ref_m2);
+    rp_json_num(d, e, "area_candidate_m2", L->area_cand_m2);
+}
+
+static void jlake_counts(rp_json_doc *d, rp_json *root, const rp_compare_result *L,
+                         int max_list, const rp_georef *g)
+{
+    rp_json *l = rp_json_object(d, root, "lakes");
+    rp_json_int(d, l, "reference", L->lakes_ref);
+    rp_json_int(d, l, "candidate", L->lakes_cand);
+    rp_json_int(d, l, "matched", L->matched);
+    rp_json_num(d, l, "matched_iou_mean", L->matched_iou_mean);
+    rp_json_int(d, l, "split", L->split);
+    rp_json_int(d, l, "split_parts", L->split_parts);
+    rp_json_int(d, l, "merged", L->merged);
+    rp_json_int(d, l, "merged_parts", L->merged_parts);
+    rp_json_int(d, l, "partial_reference", L->partial_ref);
+    rp_json_int(d, l, "partial_candidate", L->partial_cand);
+    rp_json_int(d, l, "missed", L->missed);
+    rp_json_num(d, l, "missed_area_m2", L->missed_area_m2);
+    rp_json_int(d, l, "spurious", L->spurious);
+    rp_json_num(d, l, "spurious_area_m2", L->spurious_area_m2);
+    jlakes(d, l, "largest_missed", L->missed_list, L->missed, max_list, g);
+    jlakes(d, l, "largest_spurious", L->spurious_list, L->spurious, max_list, g);
 }
 
 char *rp_compare_report_json(const rp_compare_report *r, const rp_compare_input *ref,
                              const rp_compare_input *cand, int max_list)
 {
     const rp_compare_result *L = &r->lakes;
-    json_c_set_serialization_double_format("%.12g", JSON_C_OPTION_GLOBAL);
-    json_object *root = json_object_new_object();
-    json_object_object_add(root, "reference", jinput(ref));
-    json_object_object_add(root, "candidate", jinput(cand));
-    json_object *g = json_object_new_object();
-    json_object_object_add(g, "nx", json_object_new_int(r->nx));
-    json_object_object_add(g, "ny", json_object_new_int(r->ny));
-    json_object_object_add(g, "dx_m", jnum(r->dx_m));
-    json_object_object_add(g, "dy_m", jnum(r->dy_m));
-    json_object_object_add(g, "aligned", json_object_new_boolean(r->aligned));
-    json_object_object_add(g, "note", json_object_new_string(r->grid_note));
-    json_object_object_add(g, "cells_compared", json_object_new_int64((int64_t)L->cells_compared));
-    json_object_object_add(g, "cells_excluded", json_object_new_int64((int64_t)L->cells_excluded));
-    json_object_object_add(root, "grid", g);
-    json_object_object_add(root, "threshold_m", jnum(r->opts.threshold_m));
-    json_object_object_add(root, "connectivity", json_object_new_int(r->opts.connectivity));
-
-    json_object *e = json_object_new_object();
-    json_object_object_add(e, "iou", jnum(L->iou));
-    json_object_object_add(e, "precision", jnum(L->precision));
-    json_object_object_add(e, "recall", jnum(L->recall));
-    json_object_object_add(e, "f1", jnum(L->f1));
-    json_object_object_add(e, "true_positive_cells", json_object_new_int64((int64_t)L->tp));
-    json_object_object_add(e, "false_positive_cells", json_object_new_int64((int64_t)L->fp));
-    json_object_object_add(e, "false_negative_cells", json_object_new_int64((int64_t)L->fn));
-    json_object_object_add(e, "area_reference_m2", jnum(L->area_ref_m2));
-    json_object_object_add(e, "area_candidate_m2", jnum(L->area_cand_m2));
-    json_object_object_add(root, "extent", e);
-
-    json_object *l = json_object_new_object();
-    json_object_object_add(l, "reference", json_object_new_int(L->lakes_ref));
-    json_object_object_add(l, "candidate", json_object_new_int(L->lakes_cand));
-    json_object_object_add(l, "matched", json_object_new_int(L->matched));
-    json_object_object_add(l, "matched_iou_mean", jnum(L->matched_iou_mean));
-    json_object_object_add(l, "split", json_object_new_int(L->split));
-    json_object_object_add(l, "split_parts", json_object_new_int(L->split_parts));
-    json_object_object_add(l, "merged", json_object_new_int(L->merged));
-    json_object_object_add(l, "merged_parts", json_object_new_int(L->merged_parts));
-    json_object_object_add(l, "partial_reference", json_object_new_int(L->partial_ref));
-    json_object_object_add(l, "partial_candidate", json_object_new_int(L->partial_cand));
-    json_object_object_add(l, "missed", json_object_new_int(L->missed));
-    json_object_object_add(l, "missed_area_m2", jnum(L->missed_area_m2));
-    json_object_object_add(l, "spurious", json_object_new_int(L->spurious));
-    json_object_object_add(l, "spurious_area_m2", jnum(L->spurious_area_m2));
-    json_object_object_add(l, "largest_missed", jlakes(L->missed_list, L->missed, max_list, &ref->ref));
-    json_object_object_add(l, "largest_spurious",
-                           jlakes(L->spurious_list, L->spurious, max_list, &ref->ref));
-    json_object_object_add(root, "lakes", l);
-
+    rp_json_doc d = {0};
+    rp_json *root = rp_json_root(&d, 0);
+    jinput(&d, root, "reference", ref);
+    jinput(&d, root, "candidate", cand);
+    jgrid(&d, root, r);
+    jlake_counts(&d, root, L, max_list, &ref->ref);
     if (L->has_depth) {
-        json_object *d = json_object_new_object();
-        json_object_object_add(d, "union_cells", json_object_new_int64((int64_t)L->union_cells));
-        json_object_object_add(d, "mean_error_m", jnum(L->depth_mean_error_m));
-        json_object_object_add(d, "rmse_m", jnum(L->depth_rmse_m));
-        json_object_object_add(d, "max_abs_error_m", jnum(L->depth_max_abs_error_m));
-        json_object_object_add(d, "volume_reference_m3", jnum(L->volume_ref_m3));
-        json_object_object_add(d, "volume_candidate_m3", jnum(L->volume_cand_m3));
-        json_object_object_add(d, "volume_error_m3", jnum(L->volume_error_m3));
-        json_object_object_add(d, "volume_relative_error", jnum(L->volume_rel_error));
-        json_object_object_add(root, "depth", d);
+        rp_json *o = rp_json_object(&d, root, "depth");
+        rp_json_int(&d, o, "union_cells", (int64_t)L->union_cells);
+        rp_json_num(&d, o, "mean_error_m", L->depth_mean_error_m);
+        rp_json_num(&d, o, "rmse_m", L->depth_rmse_m);
+        rp_json_num(&d, o, "max_abs_error_m", L->depth_max_abs_error_m);
+        rp_json_num(&d, o, "volume_reference_m3", L->volume_ref_m3);
+        rp_json_num(&d, o, "volume_candidate_m3", L->volume_cand_m3);
+        rp_json_num(&d, o, "volume_error_m3", L->volume_error_m3);
+        rp_json_num(&d, o, "volume_relative_error", L->volume_rel_error);
     } else {
-        json_object_object_add(root, "depth", NULL);
+        rp_json_null(&d, root, "depth");
     }
-    json_object_object_add(root, "drainage_area", r->has_area ? jfield(&r->area) : NULL);
-    json_object_object_add(root, "discharge", r->has_discharge ? jfield(&r->discharge) : NULL);
-
-    const char *s = json_object_to_json_string_ext(
-        root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED | JSON_C_TO_STRING_NOSLASHESCAPE);
-    char *out = s ? strdup(s) : NULL;
-    json_object_put(root);
+    jfield(&d, root, "drainage_area", r->has_area, &r->area);
+    jfield(&d, root, "discharge", r->has_discharge, &r->discharge);
+    char *out = rp_json_text(&d, root);
+    rp_json_free(root);
     return out;
 }

@@ -1,75 +1,24 @@
-/* summary_json.c - summary.json (summary.h): what a run did, in one JSON
- * object that a script can read without parsing logs.
+/* summary_json.c - summary.json and batch.json (summary.h): what a run
+ * did, in one JSON object that a script can read without parsing logs.
  *
- * This is the only file that includes json-c.  The object holds the
- * status, the resolved job under the keys of the job file (durations in
- * seconds and rates in m/s, as resolved, with the unit in the key), the
- * method and why it was chosen, the grid, the volume balance, the lakes,
- * the iteration counts and the warnings.  JSON has no NaN or Infinity, so
- * every non-finite number is written as null (a source's end of "never"
- * is null too).  Numbers are written with the fewest digits that read
- * back to the same double.  The file is written, flushed and fsync'ed
- * before this returns: the command layer renames it into place last, as
- * the mark of a finished run.
+ * Built with the one JSON writer (json_out.h).  The object holds the
+ * status; the provenance (version, the commit it was built from, host,
+ * start and end in UTC); the resolved job under the keys of the job file
+ * (durations in seconds and rates in m/s, as resolved, with the unit in
+ * the key); the method and why it was chosen; the grid with its CRS and
+ * cell counts; the volume balance; the lakes and the largest of them; the
+ * iteration counts; the warnings and every note:/warning: line of the log.
+ * Non-finite numbers are null (a source's end of "never" is null too).
+ * The file is written, flushed and fsync'ed before this returns: the
+ * command layer renames it into place last, as the mark of a finished run.
  */
 #include "repose/io/summary.h"
 
-
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
-#include <json-c/json.h>
-
-/* ---- values --------------------------------------------------------- */
-
-/* A JSON number with the shortest "%.*g" that reads back exactly, or
- * null (json-c writes a NULL member as null) when d is not finite. */
-static json_object *jnum(double d)
-{
-    if (!isfinite(d))
-        return NULL;
-    char buf[40];
-    for (int prec = 15; prec <= 17; prec++) {
-        snprintf(buf, sizeof buf, "%.*g", prec, d);
-        if (strtod(buf, NULL) == d)
-            break;
-    }
-    return json_object_new_double_s(d, buf);
-}
-
-static json_object *jstr(const char *s)
-{
-    return s ? json_object_new_string(s) : NULL;
-}
-
-/* Add member key = v to o.  A NULL v is a JSON null, which is also what
- * a failed allocation would give, so allocation failures are caught by
- * counting: every constructor that should have returned an object and
- * did not sets *oom. */
-static void put(json_object *o, const char *key, json_object *v, int *oom)
-{
-    if (!o || json_object_object_add(o, key, v) != 0) {
-        json_object_put(v);
-        *oom = 1;
-    }
-}
-
-static json_object *need(json_object *v, int *oom)
-{
-    if (!v)
-        *oom = 1;
-    return v;
-}
-
-#define PUT_NUM(o, k, d) put((o), (k), jnum(d), &oom)
-#define PUT_INT(o, k, i) put((o), (k), need(json_object_new_int64((int64_t)(i)), &oom), &oom)
-#define PUT_STR(o, k, s) put((o), (k), (s) ? need(jstr(s), &oom) : NULL, &oom)
-#define PUT_BOOL(o, k, b) put((o), (k), need(json_object_new_boolean(b), &oom), &oom)
+#include "repose/io/json_out.h"
 
 /* ---- the job -------------------------------------------------------- */
 
@@ -88,38 +37,70 @@ static const char *nodata_name(rp_nodata_rule r)
     return r == RP_NODATA_WALL ? "wall" : "outlet";
 }
 
-static json_object *source_json(const rp_source *s, int *poom)
+/* The intensity: a constant under its SI key, or a hyetograph (inline
+ * points in SI, or the CSV file it comes from) with its interpolation. */
+static void intensity_json(rp_json_doc *d, rp_json *o, const rp_source *s)
 {
-    int oom = 0;
-    json_object *o = need(json_object_new_object(), &oom);
-    PUT_STR(o, "shape", rp_shape_name(s->shape));
-    if (s->intensity == RP_INTENSITY_DISCHARGE)
-        PUT_NUM(o, "discharge_m3_per_s", s->discharge_m3_per_s);
-    else
-        PUT_NUM(o, "rate_m_per_s", s->rate_m_per_s);
-    if (s->shape == RP_SHAPE_DISK || s->shape == RP_SHAPE_RING) {
-        json_object *c = need(json_object_new_array(), &oom);
-        if (c && (json_object_array_add(c, jnum(s->center_x)) != 0 ||
-                  json_object_array_add(c, jnum(s->center_y)) != 0))
-            oom = 1;
-        put(o, "center", c, &oom);
+    const char *key = s->intensity == RP_INTENSITY_DISCHARGE ? "discharge_m3_per_s"
+                                                              : "rate_m_per_s";
+    if (s->series_csv) {
+        rp_json *h = rp_json_object(d, o, key);
+        rp_json_str(d, h, "csv", s->series_csv);
+    } else if (s->n_series > 0) {
+        rp_json *pts = rp_json_array(d, o, key);
+        for (size_t k = 0; k < s->n_series; k++) {
+            rp_json *pt = rp_json_array(d, pts, NULL);
+            rp_json_num(d, pt, NULL, s->series_t_s[k]);
+            rp_json_num(d, pt, NULL, s->series_v[k]);
+        }
+    } else {
+        rp_json_num(d, o, key, s->intensity == RP_INTENSITY_DISCHARGE ? s->discharge_m3_per_s
+                                                                     : s->rate_m_per_s);
     }
-    if (s->shape == RP_SHAPE_DISK)
-        PUT_NUM(o, "radius_m", s->radius_m);
-    if (s->shape == RP_SHAPE_RING) {
-        PUT_NUM(o, "inner_m", s->inner_m);
-        PUT_NUM(o, "outer_m", s->outer_m);
-    }
-    if (s->shape == RP_SHAPE_RASTER)
-        PUT_STR(o, "path", s->path);
-    PUT_NUM(o, "start_s", s->start_s);
-    PUT_NUM(o, "end_s", s->end_s); /* INFINITY ("never") -> null */
-    if (oom)
-        *poom = 1;
-    return o;
+    if (s->series_csv || s->n_series > 0)
+        rp_json_str(d, o, "interpolate", rp_interp_name(s->interpolate));
 }
 
-static json_object *job_json(const rp_job *job, int *poom)
+static void source_json(rp_json_doc *d, rp_json *list, const rp_source *s)
+{
+    rp_json *o = rp_json_object(d, list, NULL);
+    rp_json_str(d, o, "shape", rp_shape_name(s->shape));
+    if (s->shape != RP_SHAPE_RASTER || s->intensity == RP_INTENSITY_DISCHARGE)
+        intensity_json(d, o, s);
+    if (s->shape == RP_SHAPE_DISK || s->shape == RP_SHAPE_RING) {
+        rp_json *c = rp_json_array(d, o, "center");
+        rp_json_num(d, c, NULL, s->center_x);
+        rp_json_num(d, c, NULL, s->center_y);
+    }
+    if (s->shape == RP_SHAPE_DISK)
+        rp_json_num(d, o, "radius_m", s->radius_m);
+    if (s->shape == RP_SHAPE_RING) {
+        rp_json_num(d, o, "inner_m", s->inner_m);
+        rp_json_num(d, o, "outer_m", s->outer_m);
+    }
+    if (s->shape == RP_SHAPE_RASTER)
+        rp_json_str(d, o, "path", s->path);
+    rp_json_num(d, o, "start_s", s->start_s);
+    rp_json_num(d, o, "end_s", s->end_s); /* INFINITY ("never") -> null */
+}
+
+static void solver_json(rp_json_doc *d, rp_json *o, const rp_solver_opts *so)
+{
+    rp_json *sv = rp_json_object(d, o, "solver");
+    rp_json_str(d, sv, "method", rp_method_name(so->method));
+    rp_json_str(d, sv, "formulation", rp_formulation_name(so->formulation));
+    rp_json_num(d, sv, "r1", so->r1);
+    rp_json_num(d, sv, "r2", so->r2);
+    rp_json_num(d, sv, "r3", so->r3);
+    rp_json_num(d, sv, "r4", so->r4);
+    rp_json_num(d, sv, "theta", so->theta);
+    rp_json_num(d, sv, "omega", so->omega);
+    rp_json_num(d, sv, "tolerance", so->tolerance);
+    rp_json_int(d, sv, "max_iterations", so->max_iterations);
+    rp_json_str(d, sv, "on_no_convergence", so->fail_on_no_convergence ? "fail" : "warn");
+}
+
+static void output_json(rp_json_doc *d, rp_json *o, const rp_job *job)
 {
     static const struct {
         unsigned bit;
@@ -128,234 +109,210 @@ static json_object *job_json(const rp_job *job, int *poom)
         {RP_RASTER_DEPTH, "depth"}, {RP_RASTER_SURFACE, "surface"},
         {RP_RASTER_FLUX, "flux"},   {RP_RASTER_LAKES, "lakes"},
     };
-    int oom = 0;
-    json_object *o = need(json_object_new_object(), &oom);
-    PUT_STR(o, "dem", job->dem);
-    PUT_INT(o, "band", job->band);
-    PUT_STR(o, "material", material_name(job->material));
+    rp_json *out = rp_json_object(d, o, "output");
+    rp_json_str(d, out, "dir", job->output_dir);
+    rp_json_num(d, out, "lake_threshold_m", job->lake_threshold_m);
+    rp_json *ras = rp_json_array(d, out, "rasters");
+    for (size_t k = 0; k < sizeof rasters / sizeof *rasters; k++)
+        if (job->rasters & rasters[k].bit)
+            rp_json_str(d, ras, NULL, rasters[k].name);
+    rp_json_str(d, out, "format", job->format);
+    rp_json_bool(d, out, "quicklooks", job->quicklooks);
+    rp_json_bool(d, out, "overviews", job->overviews);
+}
+
+static void job_json(rp_json_doc *d, rp_json *root, const rp_job *job)
+{
+    rp_json *o = rp_json_object(d, root, "job");
+    rp_json_str(d, o, "dem", job->dem);
+    rp_json_int(d, o, "band", job->band);
+    rp_json_str(d, o, "material", material_name(job->material));
     if (job->material == RP_MATERIAL_SAND)
-        PUT_NUM(o, "repose_angle_deg", job->repose_angle_deg);
-    PUT_STR(o, "boundary", boundary_name(job->boundary));
-    PUT_STR(o, "nodata", nodata_name(job->nodata));
-
-    json_object *src = need(json_object_new_array(), &oom);
-    for (size_t k = 0; src && k < job->n_sources; k++) {
-        json_object *one = source_json(&job->sources[k], &oom);
-        if (json_object_array_add(src, one) != 0) {
-            json_object_put(one);
-            oom = 1;
-        }
-    }
-    put(o, "sources", src, &oom);
-
-    json_object *t = need(json_object_new_object(), &oom);
-    PUT_NUM(t, "end_s", job->end_s);
-    PUT_NUM(t, "step_s", job->step_s);
-    PUT_NUM(t, "output_every_s", job->output_every_s);
-    put(o, "time", t, &oom);
-
-    const rp_solver_opts *so = &job->solver;
-    json_object *sv = need(json_object_new_object(), &oom);
-    PUT_STR(sv, "method", rp_method_name(so->method));
-    PUT_STR(sv, "formulation", rp_formulation_name(so->formulation));
-    PUT_NUM(sv, "r1", so->r1);
-    PUT_NUM(sv, "r2", so->r2);
-    PUT_NUM(sv, "r3", so->r3);
-    PUT_NUM(sv, "r4", so->r4);
-    PUT_NUM(sv, "theta", so->theta);
-    PUT_NUM(sv, "omega", so->omega);
-    PUT_NUM(sv, "tolerance", so->tolerance);
-    PUT_INT(sv, "max_iterations", so->max_iterations);
-    PUT_STR(sv, "on_no_convergence", so->fail_on_no_convergence ? "fail" : "warn");
-    put(o, "solver", sv, &oom);
-
-    json_object *out = need(json_object_new_object(), &oom);
-    PUT_STR(out, "dir", job->output_dir);
-    PUT_NUM(out, "lake_threshold_m", job->lake_threshold_m);
-    json_object *ras = need(json_object_new_array(), &oom);
-    for (size_t k = 0; ras && k < sizeof rasters / sizeof *rasters; k++)
-        if (job->rasters & rasters[k].bit) {
-            json_object *name = need(json_object_new_string(rasters[k].name), &oom);
-            if (json_object_array_add(ras, name) != 0) {
-                json_object_put(name);
-                oom = 1;
-            }
-        }
-    put(out, "rasters", ras, &oom);
-    PUT_STR(out, "format", job->format);
-    put(o, "output", out, &oom);
-    if (oom)
-        *poom = 1;
-    return o;
+        rp_json_num(d, o, "repose_angle_deg", job->repose_angle_deg);
+    rp_json_str(d, o, "boundary", boundary_name(job->boundary));
+    rp_json_str(d, o, "nodata", nodata_name(job->nodata));
+    rp_json *src = rp_json_array(d, o, "sources");
+    for (size_t k = 0; k < job->n_sources; k++)
+        source_json(d, src, &job->sources[k]);
+    rp_json *loss = rp_json_array(d, o, "losses");
+    for (size_t k = 0; k < job->n_losses; k++)
+        source_json(d, loss, &job->losses[k]);
+    rp_json *t = rp_json_object(d, o, "time");
+    rp_json_str(d, t, "start", job->time_start);
+    rp_json_num(d, t, "end_s", job->end_s);
+    rp_json_num(d, t, "step_s", job->step_s);
+    rp_json_num(d, t, "output_every_s", job->output_every_s);
+    solver_json(d, o, &job->solver);
+    output_json(d, o, job);
 }
 
 /* ---- the summary ---------------------------------------------------- */
 
-static json_object *summary_json(const rp_job *job, const rp_summary *s, int *poom)
+static void method_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
 {
-    int oom = 0;
-    json_object *root = need(json_object_new_object(), &oom);
-    PUT_STR(root, "repose_version", s->version);
-
-    json_object *st = need(json_object_new_object(), &oom);
-    PUT_INT(st, "exit_code", s->exit_status);
-    PUT_STR(st, "name", rp_status_name((rp_status)s->exit_status));
-    PUT_STR(st, "message", s->status_message ? s->status_message : "");
-    put(root, "status", st, &oom);
-
-    if (job) {
-        PUT_STR(root, "job_file", job->job_path);
-        put(root, "job", job_json(job, &oom), &oom);
-    } else {
-        put(root, "job", NULL, &oom); /* the job file did not load */
-    }
-
-    json_object *m = need(json_object_new_object(), &oom);
-    PUT_STR(m, "name", s->method);
-    PUT_STR(m, "reason", s->method_reason);
-    PUT_STR(m, "formulation", s->formulation);
+    rp_json *m = rp_json_object(d, root, "method");
+    rp_json_str(d, m, "name", s->method);
+    rp_json_str(d, m, "reason", s->method_reason);
+    rp_json_str(d, m, "formulation", s->formulation);
     if (s->formulation_name) {
         /* sand: what the model kept, decided from the DEM before the first step */
-        PUT_STR(m, "formulation_name", s->formulation_name);
-        PUT_INT(m, "steep_cells", s->steep_cells);
-        PUT_NUM(m, "max_support_slope", s->max_support_slope);
+        rp_json_str(d, m, "formulation_name", s->formulation_name);
+        rp_json_int(d, m, "steep_cells", s->steep_cells);
+        rp_json_num(d, m, "max_support_slope", s->max_support_slope);
+        rp_json *p = rp_json_object(d, root, "pile");
+        rp_json_num(d, p, "volume_m3", s->pile_volume_m3);
+        rp_json_num(d, p, "height_max_m", s->pile_height_max_m);
     }
-    put(root, "method", m, &oom);
-    if (s->formulation_name) {
-        json_object *p = need(json_object_new_object(), &oom);
-        PUT_NUM(p, "volume_m3", s->pile_volume_m3);
-        PUT_NUM(p, "height_max_m", s->pile_height_max_m);
-        put(root, "pile", p, &oom);
-    }
-
-    json_object *g = need(json_object_new_object(), &oom);
-    PUT_INT(g, "nx", s->nx);
-    PUT_INT(g, "ny", s->ny);
-    PUT_NUM(g, "dx_m", s->dx);
-    PUT_NUM(g, "dy_m", s->dy);
-    put(root, "grid", g, &oom);
-
-    PUT_INT(root, "steps", s->steps);
-    PUT_NUM(root, "t_end_s", s->t_end_s);
-
-    json_object *v = need(json_object_new_object(), &oom);
-    PUT_NUM(v, "in_m3", s->volume_in);
-    PUT_NUM(v, "stored_m3", s->volume_stored);
-    PUT_NUM(v, "out_m3", s->volume_out);
-    PUT_NUM(v, "mass_error_final", s->mass_error_final);
-    PUT_NUM(v, "mass_error_max_abs", s->mass_error_max_abs);
-    put(root, "volumes", v, &oom);
-
-    json_object *l = need(json_object_new_object(), &oom);
-    PUT_INT(l, "count", s->lake_count);
-    PUT_NUM(l, "area_m2", s->lake_area_m2);
-    PUT_NUM(l, "volume_m3", s->lake_volume_m3);
-    put(root, "lakes", l, &oom);
-
-    json_object *it = need(json_object_new_object(), &oom);
-    PUT_INT(it, "total", s->iterations_total);
-    PUT_INT(it, "max_per_step", s->iterations_max);
-    PUT_INT(it, "steps_not_converged", s->steps_not_converged);
-    put(root, "iterations", it, &oom);
-
-    PUT_NUM(root, "wall_seconds", s->wall_seconds);
-
-    json_object *w = need(json_object_new_array(), &oom);
-    for (size_t k = 0; w && k < s->n_warnings; k++) {
-        json_object *one = need(jstr(s->warnings[k] ? s->warnings[k] : ""), &oom);
-        if (json_object_array_add(w, one) != 0) {
-            json_object_put(one);
-            oom = 1;
-        }
-    }
-    put(root, "warnings", w, &oom);
-    if (s->compare_json) {
-        json_object *c = json_tokener_parse(s->compare_json);
-        put(root, "compare", need(c, &oom), &oom);
-    }
-    if (oom)
-        *poom = 1;
-    return root;
 }
 
-/* Write root to path, flushed and fsync'ed; a failed write leaves no file. */
-static rp_status write_json(const char *path, json_object *root, int oom, rp_error *err)
+static void grid_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
 {
-    FILE *f;
-    if (oom || !root)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
-    size_t len = 0;
-    const char *text = json_object_to_json_string_length(
-        root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED | JSON_C_TO_STRING_NOSLASHESCAPE,
-        &len);
-    if (!text)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
-    f = fopen(path, "w");
-    if (!f)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
-    /* fsync fails with EINVAL on files that cannot be synchronised (a
-     * pipe, a terminal); what was written still stands. */
-    int ok = fwrite(text, 1, len, f) == len && fputc('\n', f) != EOF && fflush(f) == 0 &&
-             (fsync(fileno(f)) == 0 || errno == EINVAL);
-    int why = errno;
-    if (fclose(f) != 0 && ok) {
-        ok = 0;
-        why = errno;
+    rp_json *g = rp_json_object(d, root, "grid");
+    rp_json_int(d, g, "nx", s->nx);
+    rp_json_int(d, g, "ny", s->ny);
+    rp_json_num(d, g, "dx_m", s->dx);
+    rp_json_num(d, g, "dy_m", s->dy);
+    rp_json *crs = rp_json_object(d, g, "crs");
+    rp_json_str(d, crs, "wkt", s->crs_wkt ? s->crs_wkt : "");
+    if (s->epsg > 0)
+        rp_json_int(d, crs, "epsg", s->epsg);
+    else
+        rp_json_null(d, crs, "epsg");
+    rp_json *c = rp_json_object(d, g, "cells");
+    rp_json_int(d, c, "active", s->cells_active);
+    rp_json_int(d, c, "outlet", s->cells_outlet);
+    rp_json_int(d, c, "wall", s->cells_wall);
+    rp_json_int(d, c, "nodata", s->cells_nodata);
+}
+
+static void lakes_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
+{
+    rp_json *v = rp_json_object(d, root, "volumes");
+    rp_json_num(d, v, "in_m3", s->volume_in);
+    rp_json_num(d, v, "stored_m3", s->volume_stored);
+    rp_json_num(d, v, "out_m3", s->volume_out);
+    rp_json_num(d, v, "lost_m3", s->volume_lost);
+    rp_json_num(d, v, "mass_error_final", s->mass_error_final);
+    rp_json_num(d, v, "mass_error_max_abs", s->mass_error_max_abs);
+    rp_json_num(d, root, "depth_max_m", s->depth_max_m);
+
+    rp_json *l = rp_json_object(d, root, "lakes");
+    rp_json_int(d, l, "count", s->lake_count);
+    rp_json_num(d, l, "area_m2", s->lake_area_m2);
+    rp_json_num(d, l, "volume_m3", s->lake_volume_m3);
+    rp_json *big = rp_json_array(d, l, "largest");
+    for (size_t k = 0; k < s->n_lakes; k++) {
+        const rp_summary_lake *L = &s->lakes[k];
+        rp_json *x = rp_json_object(d, big, NULL);
+        rp_json_int(d, x, "id", L->id);
+        rp_json_num(d, x, "area_m2", L->area_m2);
+        rp_json_num(d, x, "volume_m3", L->volume_m3);
+        rp_json_num(d, x, "max_depth_m", L->max_depth_m);
+        rp_json *c = rp_json_array(d, x, "centroid");
+        rp_json_num(d, c, NULL, L->centroid_x);
+        rp_json_num(d, c, NULL, L->centroid_y);
     }
-    if (!ok) {
-        /* Never leave half a summary: it would mark the run finished.
-         * Only a regular file is removed (not a device like /dev/full). */
-        struct stat sb;
-        if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-            unlink(path);
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
+}
+
+static void strings_json(rp_json_doc *d, rp_json *o, const char *key, const char *const *v,
+                         size_t n)
+{
+    rp_json *a = rp_json_array(d, o, key);
+    for (size_t k = 0; k < n; k++)
+        rp_json_str(d, a, NULL, v[k] ? v[k] : "");
+}
+
+/* The files written: a place kept for the output folder's list. */
+static void files_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
+{
+    if (!s->files)
+        return;
+    rp_json *a = rp_json_array(d, root, "files");
+    for (size_t k = 0; k < s->n_files; k++) {
+        rp_json *f = rp_json_object(d, a, NULL);
+        rp_json_str(d, f, "name", s->files[k].name);
+        rp_json_int(d, f, "bytes", s->files[k].bytes);
+        rp_json_str(d, f, "sha256", s->files[k].sha256);
     }
-    return RP_OK;
+}
+
+static rp_json *summary_json(rp_json_doc *d, const rp_job *job, const rp_summary *s)
+{
+    rp_json *root = rp_json_root(d, 0);
+    rp_json_str(d, root, "repose_version", s->version);
+    rp_json_str(d, root, "repose_commit", s->commit);
+    rp_json_str(d, root, "host", s->host);
+    rp_json_str(d, root, "started_utc", s->started_utc);
+    rp_json_str(d, root, "finished_utc", s->finished_utc);
+
+    rp_json *st = rp_json_object(d, root, "status");
+    rp_json_int(d, st, "exit_code", s->exit_status);
+    rp_json_str(d, st, "name", rp_status_name((rp_status)s->exit_status));
+    rp_json_str(d, st, "message", s->status_message ? s->status_message : "");
+
+    if (job) {
+        rp_json_str(d, root, "job_file", job->job_path);
+        job_json(d, root, job);
+    } else {
+        rp_json_null(d, root, "job"); /* the job file did not load */
+    }
+    method_json(d, root, s);
+    grid_json(d, root, s);
+    rp_json_int(d, root, "steps", s->steps);
+    rp_json_num(d, root, "t_end_s", s->t_end_s);
+    lakes_json(d, root, s);
+
+    rp_json *it = rp_json_object(d, root, "iterations");
+    rp_json_int(d, it, "total", s->iterations_total);
+    rp_json_int(d, it, "max_per_step", s->iterations_max);
+    rp_json_int(d, it, "steps_not_converged", s->steps_not_converged);
+    rp_json_num(d, root, "wall_seconds", s->wall_seconds);
+    strings_json(d, root, "warnings", s->warnings, s->n_warnings);
+    strings_json(d, root, "log", s->log_lines, s->n_log_lines);
+    files_json(d, root, s);
+    if (s->compare_json)
+        rp_json_text_member(d, root, "compare", s->compare_json);
+    return root;
 }
 
 rp_status rp_summary_write(const char *path, const rp_job *job,
                            const rp_summary *s, rp_error *err)
 {
-    int oom = 0;
-    json_object *root = summary_json(job, s, &oom);
-    rp_status st = write_json(path, root, oom, err);
-    json_object_put(root);
+    rp_json_doc d = {0};
+    rp_json *root = summary_json(&d, job, s);
+    rp_status st = rp_json_write(path, &d, root, err);
+    rp_json_free(root);
     return st;
 }
 
 rp_status rp_batch_write_json(const char *path, const char *job_file, const rp_batch_row *rows,
                               size_t n, rp_error *err)
 {
-    int oom = 0;
-    json_object *root = need(json_object_new_object(), &oom);
-    PUT_STR(root, "job_file", job_file);
-    json_object *arr = need(json_object_new_array(), &oom);
+    rp_json_doc d = {0};
+    rp_json *root = rp_json_root(&d, 0);
+    rp_json_str(&d, root, "job_file", job_file);
+    rp_json *arr = rp_json_array(&d, root, "tiles");
     size_t failed = 0;
     for (size_t k = 0; k < n; k++) {
         const rp_batch_row *r = &rows[k];
-        json_object *o = need(json_object_new_object(), &oom);
-        PUT_STR(o, "tile", r->tile);
-        PUT_STR(o, "dem", r->dem);
-        PUT_STR(o, "output_dir", r->output_dir);
-        PUT_STR(o, "status", r->status);
-        PUT_INT(o, "exit_code", r->exit_code);
-        PUT_STR(o, "message", r->message);
-        PUT_INT(o, "lake_count", r->lake_count);
-        PUT_NUM(o, "lake_area_m2", r->lake_area_m2);
-        PUT_NUM(o, "lake_volume_m3", r->lake_volume_m3);
-        PUT_NUM(o, "mass_error_max_abs", r->mass_error_max_abs);
-        PUT_INT(o, "iterations", r->iterations);
-        PUT_NUM(o, "wall_seconds", r->wall_seconds);
+        rp_json *o = rp_json_object(&d, arr, NULL);
+        rp_json_str(&d, o, "tile", r->tile);
+        rp_json_str(&d, o, "dem", r->dem);
+        rp_json_str(&d, o, "output_dir", r->output_dir);
+        rp_json_str(&d, o, "status", r->status);
+        rp_json_int(&d, o, "exit_code", r->exit_code);
+        rp_json_str(&d, o, "message", r->message);
+        rp_json_int(&d, o, "lake_count", r->lake_count);
+        rp_json_num(&d, o, "lake_area_m2", r->lake_area_m2);
+        rp_json_num(&d, o, "lake_volume_m3", r->lake_volume_m3);
+        rp_json_num(&d, o, "mass_error_max_abs", r->mass_error_max_abs);
+        rp_json_int(&d, o, "iterations", r->iterations);
+        rp_json_num(&d, o, "wall_seconds", r->wall_seconds);
         failed += r->exit_code != 0;
-        if (!o || json_object_array_add(arr, o) != 0) {
-            json_object_put(o);
-            oom = 1;
-        }
     }
-    put(root, "tiles", arr, &oom);
-    PUT_INT(root, "tiles_total", n);
-    PUT_INT(root, "tiles_failed", failed);
-    rp_status st = write_json(path, root, oom, err);
-    json_object_put(root);
+    rp_json_int(&d, root, "tiles_total", (int64_t)n);
+    rp_json_int(&d, root, "tiles_failed", (int64_t)failed);
+    rp_status st = rp_json_write(path, &d, root, err);
+    rp_json_free(root);
     return st;
 }

@@ -81,6 +81,9 @@ void rp_job_defaults(rp_job *job)
     job->solver.fail_on_no_convergence = 0;
     job->lake_threshold_m = RP_LAKE_THRESHOLD_DEFAULT_M;
     job->rasters = RP_RASTER_ALL;
+    job->quicklooks = 1;
+    job->overviews = 1;
+    job->time_start_unix = 0; /* 1970-01-01T00:00:00Z; the text is set by rp_job_finish */
     /* output_dir and format stay NULL until rp_job_finish: the default
      * directory depends on job_dir, and allocating here could fail with no
      * way to say so. */
@@ -100,9 +103,9 @@ void rp_job_free(rp_job *job)
     free(job->dems);
     if (!dem_in_list)
         free(job->dem);
-    for (size_t k = 0; k < job->n_sources; k++)
-        free(job->sources[k].path);
-    free(job->sources);
+    rp_job_free_sources(job->sources, job->n_sources);
+    rp_job_free_sources(job->losses, job->n_losses);
+    free(job->time_start);
     free(job->output_dir);
     free(job->format);
     free(job->compare_with);
@@ -110,6 +113,17 @@ void rp_job_free(rp_job *job)
         free(job->warnings[k]);
     free(job->warnings);
     rp_job_defaults(job);
+}
+
+void rp_job_free_sources(rp_source *s, size_t n)
+{
+    for (size_t k = 0; s && k < n; k++) {
+        free(s[k].path);
+        free(s[k].series_t_s);
+        free(s[k].series_v);
+        free(s[k].series_csv);
+    }
+    free(s);
 }
 
 rp_status rp_job_warn(rp_job *job, rp_error *err, const char *fmt, ...)
@@ -278,37 +292,86 @@ static rp_status check_time(const where *w, rp_job *job, rp_error *err)
     return RP_OK;
 }
 
-/* The rules between the keys of one source, and between a source and the
- * run.  A source that starts after the run ends is allowed (one job file
- * can be run for several lengths) but probably not meant: a warning. */
-static rp_status check_sources(const where *w, rp_job *job, rp_error *err)
+/* A hyetograph's points: times from 0 on, strictly increasing; values
+ * >= 0 (the reader has checked each number). */
+static rp_status check_series(const where *w, const rp_source *s, const char *list, size_t k,
+                              rp_error *err)
 {
-    for (size_t k = 0; k < job->n_sources; k++) {
-        const rp_source *s = &job->sources[k];
-        char path[64], what[256];
+    char path[80];
+    for (size_t p = 0; p < s->n_series; p++) {
+        snprintf(path, sizeof path, "%s[%zu]", list, k);
+        if (s->series_t_s[p] < 0.0 || !(s->series_v[p] >= 0.0))
+            return fail_at(w, err, path, "%s: hyetograph point %zu: the time must be >= 0 and "
+                           "the intensity >= 0 (got %.17g s, %.17g)", path, p, s->series_t_s[p],
+                           s->series_v[p]);
+        if (p > 0 && !(s->series_t_s[p] > s->series_t_s[p - 1]))
+            return fail_at(w, err, path, "%s: hyetograph point %zu: times must increase "
+                           "(%.17g s after %.17g s)", path, p, s->series_t_s[p],
+                           s->series_t_s[p - 1]);
+    }
+    return RP_OK;
+}
+
+/* The rules between the keys of one source (or loss), and between a
+ * source and the run.  A source that starts after the run ends is allowed
+ * (one job file can be run for several lengths) but probably not meant: a
+ * warning. */
+static rp_status check_source_list(const where *w, rp_job *job, rp_source *list, size_t n,
+                                   const char *name, rp_error *err)
+{
+    for (size_t k = 0; k < n; k++) {
+        const rp_source *s = &list[k];
+        char path[80], what[256];
+        rp_status st;
         if (s->shape == RP_SHAPE_RING && !(s->inner_m < s->outer_m)) {
-            snprintf(path, sizeof path, "sources[%zu].inner_m", k);
+            snprintf(path, sizeof path, "%s[%zu].inner_m", name, k);
             return fail_at(w, err, path, "%s: %.17g m must be less than outer_m (%.17g m)",
                            path, s->inner_m, s->outer_m);
         }
         if (s->shape == RP_SHAPE_RASTER && !s->path) {
-            snprintf(path, sizeof path, "sources[%zu]", k);
+            snprintf(path, sizeof path, "%s[%zu]", name, k);
             return fail_at(w, err, path, "%s: missing required key <path>", path);
         }
-        snprintf(path, sizeof path, "sources[%zu].start", k);
+        if ((st = check_series(w, s, name, k, err)) != RP_OK)
+            return st;
+        snprintf(path, sizeof path, "%s[%zu].start", name, k);
         if (!(s->start_s < s->end_s))
-            return fail_at(w, err, path, "%s: %.17g s must be before sources[%zu].end (%.17g s)",
-                           path, s->start_s, k, s->end_s);
+            return fail_at(w, err, path, "%s: %.17g s must be before %s[%zu].end (%.17g s)",
+                           path, s->start_s, name, k, s->end_s);
         if (s->start_s >= job->end_s) {
             snprintf(what, sizeof what,
-                     "%s = %.17g s is not before time.end = %.17g s: the source never pours",
-                     path, s->start_s, job->end_s);
-            rp_status st = warn_at(w, job, err, path, what);
-            if (st != RP_OK)
+                     "%s = %.17g s is not before time.end = %.17g s: the %s never %s",
+                     path, s->start_s, job->end_s, name[0] == 'l' ? "loss" : "source",
+                     name[0] == 'l' ? "acts" : "pours");
+            if ((st = warn_at(w, job, err, path, what)) != RP_OK)
                 return st;
         }
     }
     return RP_OK;
+}
+
+/* Sources, then losses: losses are of water (infiltration, evaporation),
+ * so a sand job cannot have them. */
+static rp_status check_sources(const where *w, rp_job *job, rp_error *err)
+{
+    rp_status st = check_source_list(w, job, job->sources, job->n_sources, "sources", err);
+    if (st != RP_OK)
+        return st;
+    if (job->n_losses && job->material == RP_MATERIAL_SAND)
+        return fail_at(w, err, "losses", "losses: infiltration and evaporation take water; a "
+                       "sand job (material: sand) has none");
+    return check_source_list(w, job, job->losses, job->n_losses, "losses", err);
+}
+
+/* time.start: as given (ISO 8601, checked by the reader), or the epoch. */
+static rp_status default_start(rp_job *job, rp_error *err)
+{
+    if (job->time_start)
+        return RP_OK;
+    char buf[32];
+    rp_job_format_time(job->time_start_unix, buf, sizeof buf);
+    job->time_start = strdup(buf);
+    return job->time_start ? RP_OK : rp_fail(err, RP_ERR_INTERNAL, "out of memory");
 }
 
 /* The list of DEMs: a job built in code may give only dem, which the
@@ -372,6 +435,8 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
         return st;
     if ((st = check_sources(&w, job, err)) != RP_OK)
         return st;
+    if ((st = default_start(job, err)) != RP_OK)
+        return st;
 
     if (!job->output_dir) {
         job->output_dir = rp_job_path_in_dir(job->job_dir, DEFAULT_OUTPUT_DIR);
@@ -402,6 +467,40 @@ static int dup_str(char **dst, const char *src)
     return *dst != NULL;
 }
 
+static int dup_doubles(double **dst, const double *src, size_t n)
+{
+    *dst = NULL;
+    if (!src || n == 0)
+        return 1;
+    *dst = malloc(n * sizeof **dst);
+    if (*dst)
+        memcpy(*dst, src, n * sizeof **dst);
+    return *dst != NULL;
+}
+
+/* A deep copy of n sources (or losses); 0 when out of memory, with what
+ * was copied owned by *dst for rp_job_free. */
+static int copy_sources(rp_source **dst, size_t *n_dst, const rp_source *src, size_t n)
+{
+    if (n == 0)
+        return 1;
+    *dst = calloc(n, sizeof **dst);
+    if (!*dst)
+        return 0;
+    for (size_t s = 0; s < n; s++) {
+        (*dst)[s] = src[s];
+        (*dst)[s].path = (*dst)[s].series_csv = NULL;
+        (*dst)[s].series_t_s = (*dst)[s].series_v = NULL;
+        *n_dst = s + 1;
+        if (!dup_str(&(*dst)[s].path, src[s].path) ||
+            !dup_str(&(*dst)[s].series_csv, src[s].series_csv) ||
+            !dup_doubles(&(*dst)[s].series_t_s, src[s].series_t_s, src[s].n_series) ||
+            !dup_doubles(&(*dst)[s].series_v, src[s].series_v, src[s].n_series))
+            return 0;
+    }
+    return 1;
+}
+
 rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error *err)
 {
     rp_job_defaults(tile);
@@ -413,14 +512,16 @@ rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error 
     tile->compare_with = NULL;
     tile->dems = NULL;
     tile->n_dems = 0;
-    tile->sources = NULL;
-    tile->n_sources = 0;
+    tile->sources = tile->losses = NULL;
+    tile->n_sources = tile->n_losses = 0;
+    tile->time_start = NULL;
     tile->warnings = NULL;
     tile->n_warnings = 0;
     tile->dem_batch = 0;
 
     int ok = dup_str(&tile->job_path, batch->job_path) && dup_str(&tile->job_dir, batch->job_dir)
           && dup_str(&tile->format, batch->format)
+          && dup_str(&tile->time_start, batch->time_start)
           && (!batch->compare_with || dup_str(&tile->compare_with, batch->compare_with));
     if (ok && (tile->dems = malloc(sizeof *tile->dems)) != NULL) {
         ok = dup_str(&tile->dems[0], batch->dems[k]);
@@ -441,15 +542,8 @@ rp_status rp_job_for_tile(const rp_job *batch, size_t k, rp_job *tile, rp_error 
     } else if (ok) {
         ok = dup_str(&tile->output_dir, batch->output_dir);
     }
-    if (ok && batch->n_sources) {
-        tile->sources = calloc(batch->n_sources, sizeof *tile->sources);
-        ok = tile->sources != NULL;
-        for (size_t s = 0; ok && s < batch->n_sources; s++) {
-            tile->sources[s] = batch->sources[s];
-            tile->n_sources = s + 1;
-            ok = dup_str(&tile->sources[s].path, batch->sources[s].path);
-        }
-    }
+    ok = ok && copy_sources(&tile->sources, &tile->n_sources, batch->sources, batch->n_sources)
+            && copy_sources(&tile->losses, &tile->n_losses, batch->losses, batch->n_losses);
     for (size_t m = 0; ok && m < batch->n_warnings; m++)
         ok = rp_job_warn(tile, err, "%s", batch->warnings[m]) == RP_OK;
     if (!ok) {

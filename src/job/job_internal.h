@@ -43,6 +43,10 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
 rp_status rp_job_warn(rp_job *job, rp_error *err, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
+/* Free n sources (or losses) and their strings and hyetographs, then the
+ * array (NULL is harmless). */
+void rp_job_free_sources(rp_source *s, size_t n);
+
 /* name resolved against dir (the job's folder): absolute names are kept,
  * relative ones joined to dir (a leading "./" dropped).  NULL when out of
  * memory; dir may be NULL (name kept). */

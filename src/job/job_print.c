@@ -120,14 +120,36 @@ static int pr_seq_end(yaml_emitter_t *e)
     return yaml_sequence_end_event_initialize(&ev) && yaml_emitter_emit(e, &ev);
 }
 
+/* An intensity under key: the constant, the inline hyetograph as a flow
+ * list of [t, v] (SI), or {csv: FILE} (values in the unit of the key the
+ * file was given under: printed under that key, mm/h or SI). */
+static int pr_intensity(yaml_emitter_t *e, const char *key, const rp_source *s, double constant)
+{
+    if (s->series_csv) {
+        const char *k = s->series_csv_divisor == 1.0 ? key : "rate_mm_per_h";
+        return pr_key(e, k) && pr_map_start(e) && pr_string(e, "csv", s->series_csv) &&
+               pr_map_end(e);
+    }
+    if (s->n_series == 0)
+        return pr_number(e, key, constant);
+    int ok = pr_key(e, key) && pr_seq_start(e, YAML_FLOW_SEQUENCE_STYLE);
+    for (size_t k = 0; ok && k < s->n_series; k++)
+        ok = pr_seq_start(e, YAML_FLOW_SEQUENCE_STYLE) && pr_number_value(e, s->series_t_s[k]) &&
+             pr_number_value(e, s->series_v[k]) && pr_seq_end(e);
+    return ok && pr_seq_end(e);
+}
+
 static int pr_source(yaml_emitter_t *e, const rp_source *s)
 {
     int ok = pr_map_start(e)
         && pr_name(e, "shape", rp_job_shape_names, 4, (int)s->shape);
     if (s->intensity == RP_INTENSITY_DISCHARGE)
-        ok = ok && pr_number(e, "discharge_m3_per_s", s->discharge_m3_per_s);
+        ok = ok && pr_intensity(e, "discharge_m3_per_s", s, s->discharge_m3_per_s);
     else if (s->shape != RP_SHAPE_RASTER) /* a raster's cells hold its rates */
-        ok = ok && pr_number(e, "rate_m_per_s", s->rate_m_per_s);
+        ok = ok && pr_intensity(e, "rate_m_per_s", s, s->rate_m_per_s);
+    if (s->n_series || s->series_csv)
+        ok = ok && pr_key(e, "interpolate") &&
+             pr_scalar(e, rp_interp_name(s->interpolate), YAML_PLAIN_SCALAR_STYLE);
     if (s->shape == RP_SHAPE_DISK || s->shape == RP_SHAPE_RING)
         ok = ok && pr_key(e, "center") && pr_seq_start(e, YAML_FLOW_SEQUENCE_STYLE)
             && pr_number_value(e, s->center_x) && pr_number_value(e, s->center_y)
@@ -157,6 +179,8 @@ static int pr_dems(yaml_emitter_t *e, const rp_job *job)
     return ok && pr_seq_end(e);
 }
 
+static int pr_output(yaml_emitter_t *e, const rp_job *job);
+
 static int pr_job(yaml_emitter_t *e, const rp_job *job)
 {
     const rp_solver_opts *o = &job->solver;
@@ -178,7 +202,13 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
         ok = pr_source(e, &job->sources[k]);
     ok = ok && pr_seq_end(e);
 
+    ok = ok && pr_key(e, "losses") && pr_seq_start(e, YAML_BLOCK_SEQUENCE_STYLE);
+    for (size_t k = 0; ok && k < job->n_losses; k++)
+        ok = pr_source(e, &job->losses[k]);
+    ok = ok && pr_seq_end(e);
+
     ok = ok && pr_key(e, "time") && pr_map_start(e)
+        && pr_string(e, "start", job->time_start)
         && pr_number(e, "end", job->end_s)
         && pr_number(e, "step", job->step_s)
         && pr_number(e, "output_every", job->output_every_s)
@@ -200,7 +230,15 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
                    o->fail_on_no_convergence ? 1 : 0)
         && pr_map_end(e);
 
-    ok = ok && pr_key(e, "output") && pr_map_start(e)
+    return ok && pr_output(e, job) && pr_map_end(e)
+        && yaml_document_end_event_initialize(&ev, 1) && yaml_emitter_emit(e, &ev)
+        && yaml_stream_end_event_initialize(&ev) && yaml_emitter_emit(e, &ev);
+}
+
+static int pr_output(yaml_emitter_t *e, const rp_job *job)
+{
+    static const char *const bools[2] = {"false", "true"};
+    int ok = pr_key(e, "output") && pr_map_start(e)
         && pr_string(e, "dir", job->output_dir)
         && pr_number(e, "lake_threshold_m", job->lake_threshold_m)
         && pr_key(e, "rasters") && pr_seq_start(e, YAML_FLOW_SEQUENCE_STYLE);
@@ -209,12 +247,10 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
             ok = pr_scalar(e, rp_job_raster_names[k], YAML_PLAIN_SCALAR_STYLE);
     ok = ok && pr_seq_end(e)
         && pr_string(e, "format", job->format)
-        && (!job->compare_with || pr_string(e, "compare_with", job->compare_with))
-        && pr_map_end(e);
-
-    return ok && pr_map_end(e)
-        && yaml_document_end_event_initialize(&ev, 1) && yaml_emitter_emit(e, &ev)
-        && yaml_stream_end_event_initialize(&ev) && yaml_emitter_emit(e, &ev);
+        && pr_name(e, "quicklooks", bools, 2, job->quicklooks != 0)
+        && pr_name(e, "overviews", bools, 2, job->overviews != 0)
+        && (!job->compare_with || pr_string(e, "compare_with", job->compare_with));
+    return ok && pr_map_end(e);
 }
 
 char *rp_job_to_yaml(const rp_job *job)

@@ -564,15 +564,16 @@ static rp_status rd_rasters(rd_ctx *r, const yaml_node_t *n, const char *path, u
 
 enum {
     S_SHAPE, S_RATE_MM_PER_H, S_RATE_M_PER_S, S_DISCHARGE, S_CENTER, S_RADIUS,
-    S_INNER, S_OUTER, S_PATH, S_START, S_END, N_SOURCE_KEYS
+    S_INNER, S_OUTER, S_PATH, S_START, S_END, S_INTERPOLATE, N_SOURCE_KEYS
 };
 static const char *const source_keys[N_SOURCE_KEYS] = {
     "shape", "rate_mm_per_h", "rate_m_per_s", "discharge_m3_per_s", "center", "radius_m",
-    "inner_m", "outer_m", "path", "start", "end"
+    "inner_m", "outer_m", "path", "start", "end", "interpolate"
 };
+static const char *const interp_names[2] = {"step", "linear"};
 #define SBIT(k) (1u << (k))
 #define S_INTENSITY (SBIT(S_RATE_MM_PER_H) | SBIT(S_RATE_M_PER_S) | SBIT(S_DISCHARGE))
-#define S_COMMON (SBIT(S_SHAPE) | SBIT(S_START) | SBIT(S_END))
+#define S_COMMON (SBIT(S_SHAPE) | SBIT(S_START) | SBIT(S_END) | SBIT(S_INTERPOLATE))
 /* Which keys each shape takes, and which of them it needs (the intensity
  * is checked apart: one of three keys).  A raster source's cells carry
  * their rate in m/s, so only a discharge may be given with it. */
@@ -592,7 +593,95 @@ static const unsigned shape_needs[4] = {
 typedef struct {
     rp_source *src;
     const yaml_node_t *intensity_key; /* the one given so far, or NULL */
+    int loss;                         /* a losses[] entry: rates only */
 } rd_source_state;
+
+/* One point [t, v] of an inline hyetograph: a duration and a number >= 0
+ * in the key's unit, divided by div to make it SI. */
+static rp_status rd_series_point(rd_ctx *r, const yaml_node_t *n, const char *path,
+                                 double div, double *t, double *v)
+{
+    char kind[RD_SHOW_MAX + 16], child[RD_PATH_MAX + 8];
+    yaml_node_t *item;
+    rp_status st;
+    if (n->type != YAML_SEQUENCE_NODE ||
+        n->data.sequence.items.top - n->data.sequence.items.start != 2)
+        return rd_fail(r, n, path, "expected a point [time, intensity] (e.g. [1h, 20]), got %s",
+                       rd_kind(n, kind));
+    snprintf(child, sizeof child, "%s[0]", path);
+    if ((st = rd_node(r, n->data.sequence.items.start[0], n, child, &item)) != RP_OK ||
+        (st = rd_duration_min(r, item, child, 0, t)) != RP_OK)
+        return st;
+    snprintf(child, sizeof child, "%s[1]", path);
+    if ((st = rd_node(r, n->data.sequence.items.start[1], n, child, &item)) != RP_OK ||
+        (st = rd_number_min(r, item, child, 0.0, 0, v)) != RP_OK)
+        return st;
+    *v /= div;
+    return RP_OK;
+}
+
+static rp_status rd_series_csv(rd_ctx *r, const yaml_node_t *n, const char *path, double div,
+                               rp_source *s)
+{
+    char kind[RD_SHOW_MAX + 16], child[RD_PATH_MAX + 8];
+    const yaml_node_t *kn = NULL, *vn = NULL;
+    rp_status st;
+    const char *name;
+    if (n->data.mapping.pairs.top - n->data.mapping.pairs.start == 1) {
+        yaml_node_t *a, *b;
+        if ((st = rd_node(r, n->data.mapping.pairs.start->key, n, path, &a)) != RP_OK ||
+            (st = rd_node(r, n->data.mapping.pairs.start->value, n, path, &b)) != RP_OK)
+            return st;
+        kn = a;
+        vn = b;
+    }
+    if (!kn || kn->type != YAML_SCALAR_NODE || strcmp((const char *)kn->data.scalar.value, "csv"))
+        return rd_fail(r, n, path, "expected {csv: FILE} (a hyetograph file with columns time, "
+                       "rate), a number or a list of [time, intensity], got %s", rd_kind(n, kind));
+    snprintf(child, sizeof child, "%s.csv", path);
+    if ((st = rd_string(r, vn, child, &name)) != RP_OK)
+        return st;
+    free(s->series_csv);
+    s->series_csv = rp_job_path_in_dir(r->job->job_dir, name);
+    s->series_csv_divisor = div;
+    return s->series_csv ? RP_OK : rd_oom(r);
+}
+
+/* An intensity: a number >= 0, a list of [time, intensity] points, or
+ * {csv: FILE}; the key's unit divided by div is SI; *constant gets a
+ * number's value (SI). */
+static rp_status rd_intensity(rd_ctx *r, const yaml_node_t *v, const char *path, double div,
+                              rp_source *s, double *constant)
+{
+    rp_status st;
+    if (v->type == YAML_MAPPING_NODE)
+        return rd_series_csv(r, v, path, div, s);
+    if (v->type != YAML_SEQUENCE_NODE) {
+        if ((st = rd_number_min(r, v, path, 0.0, 0, constant)) == RP_OK)
+            *constant /= div;
+        return st;
+    }
+    size_t n = (size_t)(v->data.sequence.items.top - v->data.sequence.items.start);
+    if (n == 0)
+        return rd_fail(r, v, path, "a hyetograph needs at least one point [time, intensity]");
+    free(s->series_t_s);
+    free(s->series_v);
+    s->n_series = 0;
+    s->series_t_s = malloc(n * sizeof *s->series_t_s);
+    s->series_v = malloc(n * sizeof *s->series_v);
+    if (!s->series_t_s || !s->series_v)
+        return rd_oom(r);
+    for (size_t k = 0; k < n; k++) {
+        char child[RD_PATH_MAX];
+        yaml_node_t *item;
+        snprintf(child, sizeof child, "%s[%zu]", path, k);
+        if ((st = rd_node(r, v->data.sequence.items.start[k], v, child, &item)) != RP_OK ||
+            (st = rd_series_point(r, item, child, div, &s->series_t_s[k], &s->series_v[k])))
+            return st;
+        s->n_series = k + 1;
+    }
+    return RP_OK;
+}
 
 static rp_status rd_center(rd_ctx *r, const yaml_node_t *n, const char *path, rp_source *s)
 {
@@ -639,6 +728,9 @@ static rp_status rd_source_key(rd_ctx *r, int key, const yaml_node_t *kn,
         return rd_fail(r, kn, path, "does not apply to shape <%s> (its keys: %s)",
                        rp_shape_name(s->shape), rd_list(names, n, list, sizeof list));
     }
+    if (state->loss && key == S_DISCHARGE)
+        return rd_fail(r, kn, path, "a loss takes a rate (rate_mm_per_h or rate_m_per_s) "
+                       "taken from standing water, not a discharge");
     if (SBIT(key) & S_INTENSITY) {
         const yaml_node_t *first = state->intensity_key;
         char where[512];
@@ -656,16 +748,20 @@ static rp_status rd_source_key(rd_ctx *r, int key, const yaml_node_t *kn,
     case S_SHAPE:
         return RP_OK; /* read first, by rd_source */
     case S_RATE_MM_PER_H:
-        st = rd_number_min(r, v, path, 0.0, 0, &s->rate_m_per_s);
-        s->rate_m_per_s /= 3.6e6; /* 1 mm/h = 1e-3 m / 3600 s */
         s->intensity = RP_INTENSITY_RATE;
-        return st;
+        return rd_intensity(r, v, path, 3.6e6, s, &s->rate_m_per_s); /* 1 mm/h = 1e-3 m / 3600 s */
     case S_RATE_M_PER_S:
         s->intensity = RP_INTENSITY_RATE;
-        return rd_number_min(r, v, path, 0.0, 0, &s->rate_m_per_s);
+        return rd_intensity(r, v, path, 1.0, s, &s->rate_m_per_s);
     case S_DISCHARGE:
         s->intensity = RP_INTENSITY_DISCHARGE;
-        return rd_number_min(r, v, path, 0.0, 0, &s->discharge_m3_per_s);
+        return rd_intensity(r, v, path, 1.0, s, &s->discharge_m3_per_s);
+    case S_INTERPOLATE: {
+        int e;
+        if ((st = rd_enum(r, v, path, interp_names, 2, &e)) == RP_OK)
+            s->interpolate = (rp_interp)e;
+        return st;
+    }
     case S_CENTER:
         return rd_center(r, v, path, s);
     case S_RADIUS:
@@ -689,15 +785,16 @@ static rp_status rd_source_key(rd_ctx *r, int key, const yaml_node_t *kn,
     return RP_OK;
 }
 
-static rp_status rd_source(rd_ctx *r, const yaml_node_t *m, size_t index, rp_source *s)
+static rp_status rd_source(rd_ctx *r, const yaml_node_t *m, const char *list_name, size_t index,
+                           rp_source *s)
 {
-    char path[32], kind[RD_SHOW_MAX + 16], list[128]; /* "sources[N]" */
+    char path[48], kind[RD_SHOW_MAX + 16], list[128]; /* "sources[N]" */
     const yaml_node_t *shape_node = NULL;
     unsigned seen;
     rp_status st;
     int shape;
 
-    snprintf(path, sizeof path, "sources[%zu]", index);
+    snprintf(path, sizeof path, "%s[%zu]", list_name, index);
     s->shape = RP_SHAPE_UNIFORM;
     s->intensity = RP_INTENSITY_RATE;
     s->start_s = 0.0;
@@ -730,7 +827,7 @@ static rp_status rd_source(rd_ctx *r, const yaml_node_t *m, size_t index, rp_sou
         return rd_fail(r, m, path, "missing required key <shape> (one of %s)",
                        rd_list(rp_job_shape_names, 4, list, sizeof list));
 
-    rd_source_state state = {s, NULL};
+    rd_source_state state = {s, NULL, list_name[0] == 'l'};
     if ((st = rd_map(r, m, path, source_keys, N_SOURCE_KEYS, rd_source_key, &state, &seen)) != RP_OK)
         return st;
     unsigned missing = shape_needs[s->shape] & ~seen;
@@ -739,34 +836,43 @@ static rp_status rd_source(rd_ctx *r, const yaml_node_t *m, size_t index, rp_sou
             return rd_fail(r, m, path, "missing required key <%s> for shape <%s>",
                            source_keys[k], rp_shape_name(s->shape));
     if (s->shape != RP_SHAPE_RASTER && !(seen & S_INTENSITY))
-        return rd_fail(r, m, path, "missing the intensity: one of <rate_mm_per_h>, "
+        return rd_fail(r, m, path, state.loss ? "missing the intensity: one of <rate_mm_per_h>, "
+                       "<rate_m_per_s>" : "missing the intensity: one of <rate_mm_per_h>, "
                        "<rate_m_per_s>, <discharge_m3_per_s>");
+    if ((seen & SBIT(S_INTERPOLATE)) && !s->n_series && !s->series_csv)
+        return rd_fail(r, m, path, "<interpolate> applies to a hyetograph (an intensity "
+                       "given as a list of [time, intensity] or {csv: FILE}), not a constant");
     return RP_OK;
 }
 
+/* sources: or losses: (path names which), a list of mappings. */
 static rp_status rd_sources(rd_ctx *r, const yaml_node_t *n, const char *path)
 {
     char kind[RD_SHOW_MAX + 16];
     rp_job *job = r->job;
     rp_status st;
+    int loss = path[0] == 'l';
+    rp_source **list = loss ? &job->losses : &job->sources;
+    size_t *n_list = loss ? &job->n_losses : &job->n_sources;
     if (rd_is_null(n))
         return RP_OK;
     if (n->type != YAML_SEQUENCE_NODE)
-        return rd_fail(r, n, path, "expected a list of sources, got %s", rd_kind(n, kind));
+        return rd_fail(r, n, path, "expected a list of %s, got %s", loss ? "losses" : "sources",
+                       rd_kind(n, kind));
     size_t count = (size_t)(n->data.sequence.items.top - n->data.sequence.items.start);
     if (count == 0)
         return RP_OK;
-    job->sources = calloc(count, sizeof *job->sources);
-    if (!job->sources)
+    *list = calloc(count, sizeof **list);
+    if (!*list)
         return rd_oom(r);
-    job->n_sources = count; /* calloc'ed: rp_job_free may free every path */
+    *n_list = count; /* calloc'ed: rp_job_free may free every path */
     for (size_t k = 0; k < count; k++) {
         char child[RD_PATH_MAX];
         yaml_node_t *item;
         snprintf(child, sizeof child, "%s[%zu]", path, k);
         if ((st = rd_node(r, n->data.sequence.items.start[k], n, child, &item)) != RP_OK)
             return st;
-        if ((st = rd_source(r, item, k, &job->sources[k])) != RP_OK)
+        if ((st = rd_source(r, item, path, k, &(*list)[k])) != RP_OK)
             return st;
     }
     return RP_OK;
@@ -774,15 +880,34 @@ static rp_status rd_sources(rd_ctx *r, const yaml_node_t *n, const char *path)
 
 /* ---- sections ---- */
 
-enum { T_END, T_STEP, T_OUTPUT_EVERY, N_TIME_KEYS };
-static const char *const time_keys[N_TIME_KEYS] = {"end", "step", "output_every"};
+enum { T_END, T_STEP, T_OUTPUT_EVERY, T_START, N_TIME_KEYS };
+static const char *const time_keys[N_TIME_KEYS] = {"end", "step", "output_every", "start"};
+
+/* time.start: an ISO 8601 date and time (job_time.c reads it). */
+static rp_status rd_start(rd_ctx *r, const yaml_node_t *v, const char *path, rp_job *job)
+{
+    char shown[RD_SHOW_MAX + 8];
+    const char *s;
+    rp_status st = rd_string(r, v, path, &s);
+    if (st != RP_OK)
+        return st;
+    if (rp_job_parse_time(s, &job->time_start_unix) != 0)
+        return rd_fail(r, v, path, "<%s> is not an ISO 8601 date and time (e.g. "
+                       "2024-06-01T12:00:00Z, 2024-06-01 14:00:00+02:00, 2024-06-01)",
+                       rd_show(v, shown));
+    free(job->time_start);
+    job->time_start = strdup(s);
+    return job->time_start ? RP_OK : rd_oom(r);
+}
 
 static rp_status rd_time_key(rd_ctx *r, int key, const yaml_node_t *kn,
                              const yaml_node_t *v, const char *path, void *obj)
 {
     (void)kn;
     rp_job *job = obj;
-    double *field[N_TIME_KEYS] = {&job->end_s, &job->step_s, &job->output_every_s};
+    if (key == T_START)
+        return rd_start(r, v, path, job);
+    double *field[N_TIME_KEYS - 1] = {&job->end_s, &job->step_s, &job->output_every_s};
     return rd_duration_min(r, v, path, 1, field[key]);
 }
 
@@ -851,10 +976,14 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
     return RP_OK;
 }
 
-enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, N_OUTPUT_KEYS };
-static const char *const output_keys[N_OUTPUT_KEYS] = {
-    "dir", "lake_threshold_m", "rasters", "format", "compare_with"
+enum {
+    O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, O_QUICKLOOKS, O_OVERVIEWS,
+    N_OUTPUT_KEYS
 };
+static const char *const output_keys[N_OUTPUT_KEYS] = {
+    "dir", "lake_threshold_m", "rasters", "format", "compare_with", "quicklooks", "overviews"
+};
+static const char *const bool_names[2] = {"false", "true"};
 
 static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
                                const yaml_node_t *v, const char *path, void *obj)
@@ -878,6 +1007,10 @@ static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
             return st;
         job->format = strdup(s);
         return job->format ? RP_OK : rd_oom(r);
+    case O_QUICKLOOKS:
+        return rd_enum(r, v, path, bool_names, 2, &job->quicklooks);
+    case O_OVERVIEWS:
+        return rd_enum(r, v, path, bool_names, 2, &job->overviews);
     case O_COMPARE_WITH:
         if ((st = rd_string(r, v, path, &s)) != RP_OK)
             return st;
@@ -924,11 +1057,11 @@ static rp_status rd_dems(rd_ctx *r, const yaml_node_t *n, const char *path)
 
 enum {
     K_DEM, K_BAND, K_MATERIAL, K_REPOSE_ANGLE, K_BOUNDARY, K_NODATA, K_SOURCES, K_TIME,
-    K_SOLVER, K_OUTPUT, N_ROOT_KEYS
+    K_SOLVER, K_OUTPUT, K_LOSSES, N_ROOT_KEYS
 };
 static const char *const root_keys[N_ROOT_KEYS] = {
     "dem", "band", "material", "repose_angle_deg", "boundary", "nodata", "sources", "time",
-    "solver", "output"
+    "solver", "output", "losses"
 };
 
 static rp_status rd_root_key(rd_ctx *r, int key, const yaml_node_t *kn,
@@ -960,6 +1093,7 @@ static rp_status rd_root_key(rd_ctx *r, int key, const yaml_node_t *kn,
             job->nodata = (rp_nodata_rule)e;
         return st;
     case K_SOURCES:
+    case K_LOSSES:
         return rd_sources(r, v, path);
     case K_TIME:
         return rd_map(r, v, path, time_keys, N_TIME_KEYS, rd_time_key, job, NULL);

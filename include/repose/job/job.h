@@ -32,9 +32,24 @@ enum { /* bits of rp_job.rasters */
     RP_RASTER_ALL = 15
 };
 
+/* How a hyetograph's points are joined (a source's `interpolate:`). */
+typedef enum { RP_INTERP_STEP = 0, RP_INTERP_LINEAR = 1 } rp_interp;
+
+/* A source (or a loss, rp_job.losses, which takes the same keys but no
+ * discharge).  Its intensity is a constant, or a hyetograph: points
+ * (t_i, v_i) of the intensity in SI units (m/s, or m^3/s for a
+ * discharge), t_i in seconds from the run's start, strictly increasing;
+ * given inline (series_t_s/series_v, n_series > 0) or as a CSV file
+ * (series_csv, read by the run: its values are in the key's unit, and
+ * value / series_csv_divisor is SI: 3.6e6 for mm/h, 1 for SI keys). */
 typedef struct {
     rp_shape shape;
     rp_intensity intensity;
+    double *series_t_s, *series_v; /* inline hyetograph, n_series points */
+    size_t n_series;
+    char *series_csv;           /* {csv: FILE}, resolved against the job's folder */
+    double series_csv_divisor;  /* CSV value / divisor = SI value */
+    rp_interp interpolate;      /* default step */
     double rate_m_per_s;        /* when intensity == RATE */
     double discharge_m3_per_s;  /* when intensity == DISCHARGE */
     double center_x, center_y;  /* disk, ring: DEM map coordinates */
@@ -87,10 +102,16 @@ typedef struct {
 
     rp_source *sources;
     size_t n_sources;
+    rp_source *losses;     /* infiltration, evaporation: taken from standing
+                              water only (never below h0); rates only */
+    size_t n_losses;
 
     double end_s;          /* time.end, required, > 0 */
     double step_s;         /* time.step, default end/10, 0 < step <= end */
     double output_every_s; /* time.output_every, default step */
+    char *time_start;      /* time.start as given, ISO 8601; default
+                              "1970-01-01T00:00:00Z" */
+    long long time_start_unix; /* the same in seconds since 1970-01-01 UTC */
 
     rp_solver_opts solver;
 
@@ -99,6 +120,9 @@ typedef struct {
                                 this; default RP_LAKE_THRESHOLD_DEFAULT_M */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
     char *format;          /* GDAL driver short name, default GTiff */
+    int quicklooks;        /* output.quicklooks: PNG per snapshot, default 1 */
+    int overviews;         /* output.overviews: raster overviews, default 1
+                              (GeoTIFF and COG only; ignored elsewhere) */
     char *compare_with;    /* output.compare_with: a reference lake raster
                               (resolved against job_dir) whose comparison
                               with the final depth goes into summary.json;
@@ -178,9 +202,21 @@ void rp_job_free(rp_job *job);
  * text again gives the same job. */
 char *rp_job_to_yaml(const rp_job *job);
 
+/* ISO 8601 date and time, e.g. "2024-06-01T12:00:00Z", "2024-06-01
+ * 12:00:00+02:00", "2024-06-01" (midnight UTC); no zone means UTC.  0 and
+ * *unix_s (seconds since 1970-01-01T00:00:00Z) when it reads, -1 when not.
+ * Parsed with strptime(3) and timegm(3). */
+int rp_job_parse_time(const char *s, long long *unix_s);
+/* unix_s as "YYYY-MM-DDTHH:MM:SSZ" into buf (at least 21 bytes). */
+void rp_job_format_time(long long unix_s, char *buf, size_t size);
+/* A duration as the job file writes it: "3600", "90s", "10min", "1.5h",
+ * "30 s", "2d".  0 and *out_s when it reads, -1 when not. */
+int rp_job_parse_duration(const char *s, double *out_s);
+
 /* Names used in messages and outputs. */
 const char *rp_method_name(rp_method m);
 const char *rp_shape_name(rp_shape s);
 const char *rp_formulation_name(int formulation); /* solver.formulation */
+const char *rp_interp_name(rp_interp i);          /* "step", "linear" */
 
 #endif
