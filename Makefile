@@ -4,7 +4,7 @@
 # src/cli/main.c is the binary; everything else is librepose.a; tools/ the scene generators.
 
 CC      ?= cc
-PKGS    ?= gdal hdf5 yaml-0.1 json-c
+PKGS    ?= gdal hdf5 yaml-0.1 json-c cairo
 OPT     ?= -O2 -g
 CFLAGS  ?= $(OPT) -std=c11 -Wall -Wextra -Wshadow -Wno-unused-parameter
 CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \
@@ -12,6 +12,13 @@ CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \
 LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lhdf5_hl -lm
 TEST_LDLIBS = $(shell pkg-config --libs cmocka 2>/dev/null)
 BUILD   ?= build
+# The commit the binary says it was built from (repose --version,
+# summary.json, series.h5): git describe in a git checkout, else
+# "unknown"; a packager may set it (make REPOSE_COMMIT=v0.1.0).
+REPOSE_COMMIT ?= $(shell if git -C "$(CURDIR)" rev-parse --show-toplevel 2>/dev/null | grep -qx "$(CURDIR)"; then git -C "$(CURDIR)" describe --always --dirty 2>/dev/null; fi)
+ifeq ($(strip $(REPOSE_COMMIT)),)
+REPOSE_COMMIT := unknown
+endif
 
 LAYERS   := core solve job io cli
 LIB_SRC  := $(filter-out src/cli/main.c,$(foreach l,$(LAYERS),$(wildcard src/$(l)/*.c)))
@@ -49,6 +56,14 @@ $(BUILD)/obj/scenes/%.o: tests/scenes/%.c
 $(BUILD)/tests/scene_%: $(BUILD)/obj/scenes/scene_%.o $(BUILD)/librepose.a
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(TEST_LDLIBS) $(LDLIBS) -o $@
+
+# version.o alone carries the commit, and is rebuilt when it changes.
+$(BUILD)/commit.stamp: FORCE
+	@mkdir -p $(BUILD)
+	@echo '$(REPOSE_COMMIT)' | cmp -s - $@ 2>/dev/null || echo '$(REPOSE_COMMIT)' > $@
+$(BUILD)/obj/cli/version.o: $(BUILD)/commit.stamp
+$(BUILD)/obj/cli/version.o: CPPFLAGS += -DREPOSE_COMMIT='"$(REPOSE_COMMIT)"'
+FORCE:
 
 $(BUILD)/librepose.a: $(LIB_OBJ)
 	@rm -f $@

@@ -9,8 +9,8 @@
 #   cli (4)    the verbs, the run recipe, main
 # A file in src/L/ or include/repose/L/ may include "repose/M/..." only when
 # M is not above L, and a private header "x.h" only from its own folder.
-# Outside libraries stay in their adapter layer: libyaml in job; GDAL, HDF5
-# and json-c in io.  Also: no function in src/ longer than MAX_FUNC lines
+# Outside libraries stay in their adapter layer: libyaml in job; GDAL, HDF5,
+# json-c and cairo in io.  Also: no function in src/ longer than MAX_FUNC lines
 # (a function is a line "{" at column 0 to the next "}" at column 0, the
 # house's brace style).
 # Prints each violation as FILE:LINE: what; exits 1 when there is one.
@@ -54,6 +54,7 @@ for f in $(find src include/repose -name '*.[ch]' | sort); do
                 if (h ~ /^(gdal|cpl_|ogr_|ogr\/)/) lib = "io"
                 else if (h ~ /^(hdf5|H5)/) lib = "io"
                 else if (h ~ /^json-c\// || h == "json.h") lib = "io"
+                else if (h ~ /^cairo/) lib = "io"
                 else if (h == "yaml.h") lib = "job"
                 else if (h == "cmocka.h") lib = "tests"
                 if (lib != "" && lib != layer)

@@ -56,7 +56,7 @@ int main(int argc, char **argv)
         return RP_OK;
     }
     if (!strcmp(v, "--version")) {
-        printf("repose %s\n", REPOSE_VERSION);
+        printf("repose %s (commit %s)\n", REPOSE_VERSION, rp_build_commit());
         return RP_OK;
     }
     if (!strcmp(v, "run"))

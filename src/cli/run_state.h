@@ -30,12 +30,15 @@ typedef struct {
     const rp_job *job;
     const run_opts *o;
     const char *dem;
+    char job_abs[4096];      /* the job file's absolute path (REPOSE_JOB, job_file) */
     double t_start;          /* monotonic seconds when the run began */
+    long long started_unix;  /* wall clock when the run began (UTC seconds) */
     double wall_before;      /* wall seconds of the run before a resume */
     /* inputs */
     rp_georef ref;
     rp_domain dom;
     rp_sources src;
+    rp_sources loss;         /* losses: potential rates, laid like sources */
     double *dem_v;
     uint8_t *valid;
     rp_compare_input cmp_ref; /* output.compare_with */
@@ -60,16 +63,27 @@ typedef struct {
     lake_stats ls;
     int snapshot;            /* the step just done writes a snapshot */
     /* work arrays */
-    double *h, *h_prev, *w, *qx, *qy, *depth;
+    double *h, *h_prev, *w, *e, *qx, *qy, *depth; /* e: potential loss rate */
     float *f1, *f2, *f3;
     int32_t *labels;
     int flux_fresh;          /* qx, qy hold the last step's flux */
+    double ql_top;           /* the quicklooks' colour ramp top so far, m */
+    char **notes;            /* every note: and warning: line of the log */
+    size_t n_notes;
 } run_state;
 
 /* run_outputs.c */
+/* Does series.h5 carry flux_x, flux_y?  (1 until output.flux lands.) */
+int run_series_flux(const run_state *r);
+/* The fill value of series.h5 and the nodata of the float rasters: the
+ * DEM's nodata value when it has one, else NaN (-9999 for formats that
+ * cannot hold NaN, ESRI ASCII). */
+float run_series_fill(const run_state *r);
+float run_raster_nodata(const run_state *r);
 rp_status run_flux(run_state *r, rp_error *err);
 rp_status run_write_rasters(run_state *r, rp_error *err);
 rp_status run_write_quicklook(run_state *r, long index, rp_error *err);
+rp_status run_write_story(run_state *r, rp_error *err);
 void run_cell_flux(const rp_grid *g, const double *qx, const double *qy, float *cx, float *cy,
                    float *mag);
 

@@ -14,45 +14,102 @@
 #include "run_tile.h"
 
 #include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "repose/cli/cmd.h"
+#include "repose/io/crs.h"
+#include "repose/io/hyetograph.h"
 #include "repose/io/raster.h"
 #include "repose/io/summary.h"
 #include "repose/solve/fill.h"
+#include "repose/solve/losses.h"
 #include "repose/solve/sand.h"
 #include "run_state.h"
 
-/* ---- inputs ------------------------------------------------------------ */
+/* ---- the log's notes ------------------------------------------------------ */
 
-static void source_where(const rp_job *job, size_t s, char *buf, size_t len)
+/* A note: or warning: line, to the log and kept for summary.json (a note
+ * that cannot be kept for want of memory is still logged). */
+static void tell(run_state *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void tell(run_state *r, const char *fmt, ...)
 {
-    const rp_source *src = &job->sources[s];
-    const char *file = job->job_path ? job->job_path : "job";
-    if (src->line > 0)
-        snprintf(buf, len, "%s:%d:%d: sources[%zu] (%s)", file, src->line, src->column, s,
-                 rp_shape_name(src->shape));
-    else /* given by a --set override, which has no line */
-        snprintf(buf, len, "%s: sources[%zu] (%s, from --set)", file, s, rp_shape_name(src->shape));
+    char line[4096];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    run_log(r->o, 1, "%s", line);
+    char *copy = strdup(line);
+    char **grown = copy ? realloc(r->notes, (r->n_notes + 1) * sizeof *grown) : NULL;
+    if (!grown) {
+        free(copy);
+        return;
+    }
+    grown[r->n_notes++] = copy;
+    r->notes = grown;
 }
 
-/* The job's sources as the numerics see them; raster sources are read
- * onto the DEM's grid here, so the solve layer never opens a file. */
-static rp_status lay_sources(run_state *r, rp_error *err)
+/* ---- inputs ------------------------------------------------------------ */
+
+static void source_where(const rp_job *job, const rp_source *src, const char *list, size_t s,
+                         char *buf, size_t len)
 {
-    const rp_job *job = r->job;
-    size_t n = job->n_sources;
+    const char *file = job->job_path ? job->job_path : "job";
+    if (src->line > 0)
+        snprintf(buf, len, "%s:%d:%d: %s[%zu] (%s)", file, src->line, src->column, list, s,
+                 rp_shape_name(src->shape));
+    else /* given by a --set override, which has no line */
+        snprintf(buf, len, "%s: %s[%zu] (%s, from --set)", file, list, s,
+                 rp_shape_name(src->shape));
+}
+
+/* What the numerics need of one source that the job does not hold: a
+ * raster source's values on the DEM's grid, a hyetograph's CSV rows. */
+typedef struct {
+    char where[512];
+    double *field, *t, *v;
+} laid_input;
+
+static rp_status read_source_inputs(run_state *r, const rp_source *src, laid_input *in,
+                                    rp_source_spec *spec, rp_error *err)
+{
+    rp_status st = RP_OK;
+    if (src->shape == RP_SHAPE_RASTER) {
+        if ((st = rp_raster_read_onto(src->path, &r->ref, &in->field, err)))
+            rp_error_prefix(err, "%s", in->where);
+        spec->field = in->field;
+    }
+    if (st == RP_OK && src->series_csv) {
+        size_t n = 0;
+        if ((st = rp_hyetograph_read_csv(src->series_csv, src->series_csv_divisor, &in->t, &in->v,
+                                         &n, err)))
+            rp_error_prefix(err, "%s", in->where);
+        spec->series_t_s = in->t;
+        spec->series_v = in->v;
+        spec->n_series = n;
+    }
+    return st;
+}
+
+/* The job's sources (or losses) as the numerics see them, laid into out;
+ * raster sources and hyetograph files are read here, so the solve layer
+ * never opens a file. */
+static rp_status lay_list(run_state *r, const rp_source *list, size_t n, const char *name,
+                          rp_sources *out, rp_error *err)
+{
     rp_source_spec *spec = calloc(n ? n : 1, sizeof *spec);
-    char (*where)[512] = calloc(n ? n : 1, sizeof *where);
-    double **field = calloc(n ? n : 1, sizeof *field);
-    rp_status st = spec && where && field ? RP_OK
-                                          : rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
+    laid_input *in = calloc(n ? n : 1, sizeof *in);
+    rp_status st = spec && in ? RP_OK
+                              : rp_fail(err, RP_ERR_INTERNAL, "out of memory for the %s", name);
     for (size_t s = 0; s < n && st == RP_OK; s++) {
-        const rp_source *src = &job->sources[s];
-        source_where(job, s, where[s], sizeof where[s]);
+        const rp_source *src = &list[s];
+        source_where(r->job, src, name, s, in[s].where, sizeof in[s].where);
         spec[s] = (rp_source_spec){.shape = src->shape,
                                    .is_discharge = src->intensity == RP_INTENSITY_DISCHARGE,
                                    .rate_m_per_s = src->rate_m_per_s,
@@ -61,20 +118,30 @@ static rp_status lay_sources(run_state *r, rp_error *err)
                                    .radius_m = src->radius_m, .inner_m = src->inner_m,
                                    .outer_m = src->outer_m, .field_name = src->path,
                                    .start_s = src->start_s, .end_s = src->end_s,
-                                   .where = where[s]};
-        if (src->shape == RP_SHAPE_RASTER) {
-            if ((st = rp_raster_read_onto(src->path, &r->ref, &field[s], err)))
-                rp_error_prefix(err, "%s", where[s]);
-            spec[s].field = field[s];
-        }
+                                   .series_t_s = src->series_t_s, .series_v = src->series_v,
+                                   .n_series = src->n_series,
+                                   .linear = src->interpolate == RP_INTERP_LINEAR,
+                                   .where = in[s].where};
+        st = read_source_inputs(r, src, &in[s], &spec[s], err);
     }
     if (st == RP_OK)
-        st = rp_sources_init(&r->src, spec, n, &r->dom, &r->ref, err);
-    for (size_t s = 0; field && s < n; s++)
-        free(field[s]);
-    free(field);
-    free(where);
+        st = rp_sources_init(out, spec, n, &r->dom, &r->ref, err);
+    for (size_t s = 0; in && s < n; s++) {
+        free(in[s].field);
+        free(in[s].t);
+        free(in[s].v);
+    }
+    free(in);
     free(spec);
+    return st;
+}
+
+static rp_status lay_sources(run_state *r, rp_error *err)
+{
+    const rp_job *job = r->job;
+    rp_status st = lay_list(r, job->sources, job->n_sources, "sources", &r->src, err);
+    if (st == RP_OK)
+        st = lay_list(r, job->losses, job->n_losses, "losses", &r->loss, err);
     return st;
 }
 
@@ -113,7 +180,7 @@ static rp_status open_inputs(run_state *r, rp_error *err)
                                  &r->ref, err)))
         return st;
     if (r->ref.note[0])
-        run_log(r->o, 1, "note: %s", r->ref.note);
+        tell(r, "note: %s", r->ref.note);
     if ((st = rp_domain_init(&r->dom, &r->ref.g, r->dem_v, r->valid,
                              job->boundary == RP_BOUNDARY_OPEN, job->nodata == RP_NODATA_OUTLET,
                              err))) {
@@ -162,6 +229,7 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     r->h = malloc(n * sizeof *r->h);
     r->h_prev = malloc(n * sizeof *r->h_prev);
     r->w = malloc(n * sizeof *r->w);
+    r->e = malloc(n * sizeof *r->e);
     r->depth = malloc(n * sizeof *r->depth);
     r->qx = calloc(rp_nfx(g), sizeof *r->qx);
     r->qy = calloc(rp_nfy(g), sizeof *r->qy);
@@ -169,7 +237,7 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     r->f2 = malloc(n * sizeof *r->f2);
     r->f3 = malloc(n * sizeof *r->f3);
     r->labels = calloc(n, sizeof *r->labels);
-    if (!r->h || !r->h_prev || !r->w || !r->depth || !r->qx || !r->qy || !r->f1 || !r->f2 ||
+    if (!r->h || !r->h_prev || !r->w || !r->e || !r->depth || !r->qx || !r->qy || !r->f1 || !r->f2 ||
         !r->f3 || !r->labels)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d grid", g->nx, g->ny);
     memcpy(r->h, r->dom.h0, n * sizeof *r->h);
@@ -196,7 +264,7 @@ static rp_status make_stepper(run_state *r, rp_error *err)
     }
     r->method->describe(r->self, &r->desc);
     if (r->desc.note[0])
-        run_log(r->o, 1, "note: %s", r->desc.note);
+        tell(r, "note: %s", r->desc.note);
     r->n_state = r->method->state_size(r->self);
     if (r->n_state && !(r->state = malloc(r->n_state * sizeof *r->state)))
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the solver state");
@@ -220,19 +288,23 @@ static rp_status start_or_resume(run_state *r, rp_error *err)
     r->cm.next_out_s = job->output_every_s;
     r->nsteps = (long)ceil(job->end_s / job->step_s - 1e-9);
     if (!r->o->resume) {
-        if ((st = rp_series_create(&r->series, r->series_path, &r->ref, r->yaml, r->desc.method,
-                                   REPOSE_VERSION, err)))
+        char start[32];
+        rp_job_format_time(job->time_start_unix, start, sizeof start);
+        rp_series_opts so = {.ref = &r->ref, .job_yaml = r->yaml, .method = r->desc.method,
+                             .version = REPOSE_VERSION, .commit = rp_build_commit(),
+                             .start_utc = start, .with_flux = run_series_flux(r),
+                             .water = job->material == RP_MATERIAL_WATER,
+                             .fill = run_series_fill(r)};
+        if ((st = rp_series_create(&r->series, r->series_path, &so, err)))
             return st;
-        /* sand: the bare support is snapshot 0 */
-        if (job->material == RP_MATERIAL_SAND && (st = run_write_quicklook(r, 0, err)))
-            return st;
-        return RP_OK;
+        /* the start (the dry DEM, the bare support) is snapshot 0 */
+        return run_write_quicklook(r, 0, err);
     }
     if ((st = rp_checkpoint_read(r->ckpt_path, r->yaml, r->desc.method, &r->cm, r->h, n,
                                  r->state, r->n_state, err)) ||
         (r->n_state && (st = r->method->state_set(r->self, r->state, err))) ||
-        (st = rp_series_reopen(&r->series, r->series_path, &r->ref, r->cm.step,
-                               r->cm.snapshots, err)))
+        (st = rp_series_reopen(&r->series, r->series_path, &r->ref, run_series_flux(r),
+                               r->cm.step, r->cm.snapshots, err)))
         return st;
     r->wall_before = r->cm.wall_seconds;
     r->t = r->cm.t_s;
@@ -277,21 +349,22 @@ static int first_nonfinite(const double *v, size_t n, size_t *where)
 }
 
 /* The volumes after a step: stored on ACTIVE cells, and the run's mass
- * balance error (in - stored - out) / in. */
-static void account(run_state *r, double vin_step, const rp_step_report *rep)
+ * balance error (in - stored - out - lost) / in. */
+static void account(run_state *r, double vin_step, double lost_step, const rp_step_report *rep)
 {
     const rp_domain *d = &r->dom;
     size_t n = rp_ncells(&d->g);
     double area = d->g.dx * d->g.dy;
     r->cm.volume_in += vin_step;
     r->cm.volume_out += rep->volume_out_m3;
+    r->cm.volume_lost += lost_step;
     r->stored = 0.0;
     for (size_t c = 0; c < n; c++)
         if (d->type[c] == RP_CELL_ACTIVE)
             r->stored += (r->h[c] - d->h0[c]) * area;
-    r->mass_err = r->cm.volume_in > 0.0
-                      ? (r->cm.volume_in - r->stored - r->cm.volume_out) / r->cm.volume_in
-                      : 0.0;
+    r->mass_err = r->cm.volume_in > 0.0 ? (r->cm.volume_in - r->stored - r->cm.volume_out -
+                                           r->cm.volume_lost) / r->cm.volume_in
+                                        : 0.0;
     if (fabs(r->mass_err) > r->cm.mass_error_max_abs)
         r->cm.mass_error_max_abs = fabs(r->mass_err);
     r->cm.iterations_total += rep->iterations;
@@ -313,7 +386,7 @@ static rp_status not_converged(run_state *r, long k, double t1, const rp_step_re
         return rp_fail(err, RP_ERR_NOCONV, "step %ld (t = %g s) did not converge in %d iterations "
                        "(failed: %s; %s); on_no_convergence: fail", k, t1, rep->iterations, failed,
                        figures);
-    run_log(r->o, 1, "warning: step %ld (t = %g s) did not converge in %d iterations (failed: %s; "
+    tell(r, "warning: step %ld (t = %g s) did not converge in %d iterations (failed: %s; "
             "%s)", k, t1, rep->iterations, failed, figures);
     return RP_OK;
 }
@@ -351,7 +424,12 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                        "step %ld (t = %g s): NaN or Inf in h at cell (column %zu, row %zu from the "
                        "south); no output written",
                        k, t1, bad % (size_t)d->g.nx, bad / (size_t)d->g.nx);
-    account(r, vin, &rep);
+    double lost = 0.0; /* losses act on the water the step left standing (losses.h) */
+    if (r->loss.n) {
+        rp_sources_rate(&r->loss, r->t, t1, r->e);
+        lost = rp_losses_apply(d, r->e, dt, r->h);
+    }
+    account(r, vin, lost, &rep);
     if ((st = lakes_of(r, err)))
         return st;
     double wall = run_now_s() - t0s;
@@ -365,8 +443,11 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
             r->cm.volume_out, r->mass_err, lakes, wall);
     if (!rep.converged && (st = not_converged(r, k, t1, &rep, err)))
         return st;
-    rp_step_record rec = {t1, r->cm.volume_in, r->stored, r->cm.volume_out, r->mass_err,
-                          r->ls.area, r->ls.count, rep.iterations, rep.criterion, wall};
+    rp_step_record rec = {.t_s = t1, .volume_in = r->cm.volume_in, .volume_stored = r->stored,
+                          .volume_out = r->cm.volume_out, .volume_lost = r->cm.volume_lost,
+                          .mass_error = r->mass_err, .lake_area = r->ls.area,
+                          .lake_count = r->ls.count, .iterations = rep.iterations,
+                          .residual = rep.criterion, .wall_seconds = wall};
     if ((st = rp_series_append_step(r->series, &rec, err)))
         return st;
     r->snapshot = t1 >= r->cm.next_out_s * (1.0 - 1e-12) || k == r->nsteps;
@@ -380,16 +461,23 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
 {
     const rp_grid *g = &r->dom.g;
     size_t n = rp_ncells(g);
-    rp_status st = run_flux(r, err);
+    const int flux = run_series_flux(r);
+    const float fill = run_series_fill(r);
+    rp_status st = flux ? run_flux(r, err) : RP_OK;
     if (st != RP_OK)
         return st;
     for (size_t c = 0; c < n; c++)
-        r->f1[c] = (float)r->depth[c];
-    run_cell_flux(g, r->qx, r->qy, r->f2, r->f3, NULL);
+        r->f1[c] = r->valid[c] ? (float)r->depth[c] : fill;
+    if (flux) {
+        run_cell_flux(g, r->qx, r->qy, r->f2, r->f3, NULL);
+        for (size_t c = 0; c < n; c++)
+            if (!r->valid[c])
+                r->f2[c] = r->f3[c] = fill;
+    }
     if ((st = rp_series_append_fields(r->series, r->t, r->f1, r->f2, r->f3, err)))
         return st;
     r->cm.snapshots++;
-    if (r->job->material == RP_MATERIAL_SAND && (st = run_write_quicklook(r, r->cm.snapshots, err)))
+    if ((st = run_write_quicklook(r, r->cm.snapshots, err)))
         return st;
     while (r->cm.next_out_s <= r->t * (1.0 + 1e-12))
         r->cm.next_out_s += r->job->output_every_s;
@@ -470,6 +558,8 @@ static rp_status finish(run_state *r, char **cmp_json, rp_error *err)
     if (st == RP_OK)
         st = run_write_rasters(r, err);
     if (st == RP_OK)
+        st = run_write_story(r, err);
+    if (st == RP_OK)
         st = compare_final(r, cmp_json, err);
     return st;
 }
@@ -479,6 +569,8 @@ static void fill_summary(const run_state *r, rp_summary *sm)
     const rp_grid *g = &r->dom.g;
     memset(sm, 0, sizeof *sm);
     sm->version = REPOSE_VERSION;
+    sm->commit = rp_build_commit();
+    sm->job_file = r->job_abs;
     sm->method = r->desc.method;
     sm->method_reason = r->reason;
     sm->formulation = r->desc.formulation;
@@ -502,6 +594,7 @@ static void fill_summary(const run_state *r, rp_summary *sm)
     sm->volume_in = r->cm.volume_in;
     sm->volume_stored = r->stored;
     sm->volume_out = r->cm.volume_out;
+    sm->volume_lost = r->cm.volume_lost;
     sm->mass_error_final = r->mass_err;
     sm->mass_error_max_abs = r->cm.mass_error_max_abs;
     sm->lake_count = r->ls.count;
@@ -515,14 +608,112 @@ static void fill_summary(const run_state *r, rp_summary *sm)
     sm->n_warnings = r->job->n_warnings;
 }
 
+/* What summary.json needs beyond the totals, with its storage. */
+typedef struct {
+    char started[32], finished[32], host[256];
+    rp_crs_info crs;
+    rp_summary_lake *lakes;
+} summary_audit;
+
+static int lake_larger(const void *a, const void *b)
+{
+    const rp_summary_lake *x = a, *y = b;
+    if (x->area_m2 != y->area_m2)
+        return x->area_m2 > y->area_m2 ? -1 : 1;
+    return x->id - y->id; /* ties: the lower label first */
+}
+
+/* The largest lakes by area (at most RP_SUMMARY_MAX_LAKES), each with its
+ * volume, deepest point and centroid (the mean of its cell centres in map
+ * coordinates), from the final labels. */
+static rp_status largest_lakes(const run_state *r, summary_audit *a, size_t *n_out, rp_error *err)
+{
+    const rp_grid *g = &r->dom.g;
+    int nl = r->ls.count;
+    *n_out = 0;
+    if (nl <= 0)
+        return RP_OK;
+    rp_summary_lake *all = calloc((size_t)nl, sizeof *all);
+    double *cells = calloc((size_t)nl, sizeof *cells);
+    if (!all || !cells) {
+        free(all);
+        free(cells);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for %d lakes", nl);
+    }
+    double area = g->dx * g->dy;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            int l = r->labels[k];
+            if (l <= 0 || l > nl)
+                continue;
+            rp_summary_lake *L = &all[l - 1];
+            double dep = r->h[k] - r->dom.h0[k];
+            L->id = l;
+            L->area_m2 += area;
+            L->volume_m3 += dep * area;
+            L->max_depth_m = fmax(L->max_depth_m, dep);
+            L->centroid_x += rp_georef_x(&r->ref, i);
+            L->centroid_y += rp_georef_y(&r->ref, j);
+            cells[l - 1] += 1.0;
+        }
+    for (int l = 0; l < nl; l++)
+        if (cells[l] > 0) {
+            all[l].centroid_x /= cells[l];
+            all[l].centroid_y /= cells[l];
+        }
+    free(cells);
+    qsort(all, (size_t)nl, sizeof *all, lake_larger);
+    *n_out = (size_t)nl < RP_SUMMARY_MAX_LAKES ? (size_t)nl : RP_SUMMARY_MAX_LAKES;
+    a->lakes = all;
+    return RP_OK;
+}
+
+static rp_status fill_audit(const run_state *r, rp_summary *sm, summary_audit *a, rp_error *err)
+{
+    const rp_domain *d = &r->dom;
+    size_t n = rp_ncells(&d->g);
+    memset(a, 0, sizeof *a);
+    rp_job_format_time(r->started_unix, a->started, sizeof a->started);
+    rp_job_format_time((long long)time(NULL), a->finished, sizeof a->finished);
+    if (gethostname(a->host, sizeof a->host - 1) != 0)
+        snprintf(a->host, sizeof a->host, "unknown");
+    rp_crs_describe(r->ref.crs_wkt, &a->crs);
+    sm->started_utc = a->started;
+    sm->finished_utc = a->finished;
+    sm->host = a->host;
+    sm->crs_wkt = r->ref.crs_wkt;
+    sm->epsg = a->crs.epsg;
+    sm->cells_active = (long)d->n_active;
+    sm->cells_outlet = (long)d->n_outlet;
+    sm->cells_wall = (long)d->n_wall;
+    for (size_t k = 0; k < n; k++) {
+        sm->cells_nodata += !r->valid[k];
+        if (d->type[k] == RP_CELL_ACTIVE)
+            sm->depth_max_m = fmax(sm->depth_max_m, r->h[k] - d->h0[k]);
+    }
+    sm->log_lines = (const char *const *)r->notes;
+    sm->n_log_lines = r->n_notes;
+    if (r->job->material == RP_MATERIAL_SAND)
+        return RP_OK;
+    rp_status st = largest_lakes(r, a, &sm->n_lakes, err);
+    sm->lakes = a->lakes;
+    return st;
+}
+
 static rp_status summarize(run_state *r, char *cmp_json, rp_error *err)
 {
     rp_summary sm;
+    summary_audit audit;
     fill_summary(r, &sm);
+    rp_status st = fill_audit(r, &sm, &audit, err);
+    if (st != RP_OK)
+        return st;
     sm.compare_json = cmp_json;
     char path[4400];
     rp_outdir_path(&r->out, "summary.json", path, sizeof path);
-    rp_status st = rp_summary_write(path, r->job, &sm, err);
+    st = rp_summary_write(path, r->job, &sm, err);
+    free(audit.lakes);
     if (st != RP_OK)
         return st;
     if (r->o->resume)
@@ -557,9 +748,13 @@ static void run_state_free(run_state *r, int keep_stage)
     if (r->method)
         r->method->free(r->self);
     rp_sources_free(&r->src);
+    rp_sources_free(&r->loss);
     rp_domain_free(&r->dom);
     rp_georef_free(&r->ref);
-    void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->qx, r->qy, r->depth,
+    for (size_t k = 0; k < r->n_notes; k++)
+        free(r->notes[k]);
+    free(r->notes);
+    void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy, r->depth,
                       r->state, r->f1, r->f2, r->f3, r->labels, r->yaml};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);
@@ -600,6 +795,17 @@ static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_r
     return st;
 }
 
+/* path made absolute against the working folder (the file itself need
+ * not resolve: a relative name is only joined, never followed). */
+static void absolute_path(const char *path, char *buf, size_t size)
+{
+    char cwd[2048]; /* job_abs holds 4096: room for the name after it */
+    if (!path || path[0] == '/' || !getcwd(cwd, sizeof cwd))
+        snprintf(buf, size, "%s", path ? path : "");
+    else
+        snprintf(buf, size, "%s/%s", cwd, path[0] == '.' && path[1] == '/' ? path + 2 : path);
+}
+
 rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
 {
     run_state r;
@@ -610,6 +816,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     r.o = o;
     r.dem = job->dem;
     r.t_start = run_now_s();
+    r.started_unix = (long long)time(NULL);
+    absolute_path(job->job_path, r.job_abs, sizeof r.job_abs);
     rp_error err = {RP_OK, ""};
     char *cmp_json = NULL;
     rp_status st;

@@ -11,10 +11,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define N_META 11
+#define N_META 12
 static const char *meta_names[N_META] = {
     "step", "t_s", "next_out_s", "volume_in", "volume_out", "mass_error_max_abs",
     "iterations_total", "steps_not_converged", "iterations_max", "wall_seconds", "snapshots",
+    "volume_lost",
 };
 
 static void pack(const rp_checkpoint_meta *m, double v[N_META])
@@ -22,7 +23,7 @@ static void pack(const rp_checkpoint_meta *m, double v[N_META])
     v[0] = (double)m->step; v[1] = m->t_s; v[2] = m->next_out_s; v[3] = m->volume_in;
     v[4] = m->volume_out; v[5] = m->mass_error_max_abs; v[6] = (double)m->iterations_total;
     v[7] = (double)m->steps_not_converged; v[8] = m->iterations_max; v[9] = m->wall_seconds;
-    v[10] = (double)m->snapshots;
+    v[10] = (double)m->snapshots; v[11] = m->volume_lost;
 }
 
 static void unpack(const double v[N_META], rp_checkpoint_meta *m)
@@ -30,7 +31,7 @@ static void unpack(const double v[N_META], rp_checkpoint_meta *m)
     m->step = (long)v[0]; m->t_s = v[1]; m->next_out_s = v[2]; m->volume_in = v[3];
     m->volume_out = v[4]; m->mass_error_max_abs = v[5]; m->iterations_total = (long)v[6];
     m->steps_not_converged = (long)v[7]; m->iterations_max = (int)v[8]; m->wall_seconds = v[9];
-    m->snapshots = (long)v[10];
+    m->snapshots = (long)v[10]; m->volume_lost = v[11];
 }
 
 static int put_str(hid_t obj, const char *name, const char *s)

@@ -14,6 +14,7 @@
 #define _LARGEFILE64_SOURCE 1
 
 #include "repose/io/raster.h"
+#include "gdal_scope.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -52,48 +53,11 @@
 #define WGS84_A 6378137.0
 #define WGS84_INV_F 298.257223563
 
-/* ---- GDAL error capture -------------------------------------------- */
+/* ---- GDAL error capture (gdal_scope.h) ------------------------------ */
 
-typedef struct {
-    char msg[1024];  /* last failure (or, if none, last warning) */
-    int failed;      /* a CE_Failure or CE_Fatal was reported */
-} gdal_scope;
-
-static void CPL_STDCALL capture_error(CPLErr cls, CPLErrorNum no, const char *msg)
-{
-    (void)no;
-    gdal_scope *sc = CPLGetErrorHandlerUserData();
-    if (!sc || cls == CE_None || cls == CE_Debug)
-        return;
-    if (cls == CE_Warning && sc->failed)
-        return; /* keep the failure, which explains more */
-    if (cls == CE_Failure || cls == CE_Fatal)
-        sc->failed = 1;
-    snprintf(sc->msg, sizeof sc->msg, "%s", msg ? msg : "");
-}
-
-/* Register the drivers (idempotent) and start capturing GDAL's messages.
- * The handler stack is per thread in GDAL, so scopes on different threads
- * do not see each other. */
-static void scope_begin(gdal_scope *sc)
-{
-    memset(sc, 0, sizeof *sc);
-    if (GDALGetDriverCount() == 0)
-        GDALAllRegister();
-    CPLErrorReset();
-    CPLPushErrorHandlerEx(capture_error, sc);
-    CPLSetCurrentErrorHandlerCatchDebug(FALSE);
-}
-
-static void scope_end(void)
-{
-    CPLPopErrorHandler();
-}
-
-static const char *scope_why(const gdal_scope *sc, const char *fallback)
-{
-    return sc->msg[0] ? sc->msg : fallback;
-}
+#define scope_begin gdal_scope_begin
+#define scope_end gdal_scope_end
+#define scope_why gdal_scope_why
 
 /* ---- row order ------------------------------------------------------ */
 
@@ -728,15 +692,25 @@ static const char *fill_dataset(GDALDatasetH ds, const rp_georef *ref, rp_band_t
             return "getting a band";
         if (band_names && band_names[k])
             GDALSetDescription(b, band_names[k]);
-        /* Int bands (lake labels, 0 = no lake) carry no nodata value:
-         * every cell has a meaning. */
-        if (type == RP_BAND_FLOAT32 && use_float_nodata &&
-            GDALSetRasterNoDataValue(b, float_nodata) != CE_None)
+        /* Int bands (lake labels, 0 = no lake) take an integer nodata
+         * (-1) like float bands take theirs. */
+        if (use_float_nodata && GDALSetRasterNoDataValue(b, float_nodata) != CE_None)
             return "setting the nodata value";
         if (write_band(b, type, bands[k], ref->g.nx, ref->g.ny, north_up(gt)) != CE_None)
             return "writing pixels";
     }
     return NULL;
+}
+
+/* Internal overviews of an open GTiff, as gdaladdo makes them (raster.h). */
+static CPLErr build_overviews(GDALDatasetH ds, int nx, int ny, const char *resampling)
+{
+    int levels[32], n = 0;
+    for (int f = 2; n < 32 && (nx > ny ? nx : ny) / (f / 2) > 256; f *= 2)
+        levels[n++] = f;
+    if (n == 0)
+        return CE_None;
+    return GDALBuildOverviews(ds, resampling, n, levels, 0, NULL, NULL, NULL);
 }
 
 rp_status rp_raster_write(const char *path, const char *driver,
@@ -745,6 +719,17 @@ rp_status rp_raster_write(const char *path, const char *driver,
                           const rp_meta_item *meta, size_t n_meta,
                           double float_nodata, int use_float_nodata,
                           rp_error *err)
+{
+    return rp_raster_write_ov(path, driver, ref, type, nbands, bands, band_names, meta, n_meta,
+                              float_nodata, use_float_nodata, NULL, err);
+}
+
+rp_status rp_raster_write_ov(const char *path, const char *driver,
+                             const rp_georef *ref, rp_band_type type, int nbands,
+                             const void *const *bands, const char *const *band_names,
+                             const rp_meta_item *meta, size_t n_meta,
+                             double float_nodata, int use_float_nodata, const char *overviews,
+                             rp_error *err)
 {
     rp_status st = RP_OK;
     gdal_scope sc;
@@ -782,6 +767,11 @@ rp_status rp_raster_write(const char *path, const char *driver,
         if (nx >= 256 && ny >= 256)
             opts = CSLSetNameValue(opts, "TILED", "YES");
     }
+    if (strcmp(driver, "COG") == 0) {
+        opts = CSLSetNameValue(opts, "OVERVIEWS", overviews ? "AUTO" : "NONE");
+        if (overviews)
+            opts = CSLSetNameValue(opts, "OVERVIEW_RESAMPLING", overviews);
+    }
 
     if (can_create) {
         ds = GDALCreate(drv, path, nx, ny, nbands, gtype, opts);
@@ -793,6 +783,9 @@ rp_status rp_raster_write(const char *path, const char *driver,
         created = 1;
         step = fill_dataset(ds, ref, type, nbands, bands, band_names, meta, n_meta,
                             float_nodata, use_float_nodata);
+        if (!step && overviews && strcmp(driver, "GTiff") == 0 &&
+            build_overviews(ds, nx, ny, overviews) != CE_None)
+            step = "building overviews";
     } else {
         GDALDriverH memdrv = GDALGetDriverByName("MEM");
         mem = memdrv ? GDALCreate(memdrv, "", nx, ny, nbands, gtype, NULL) : NULL;
@@ -854,122 +847,4 @@ int rp_raster_driver_ok(const char *name)
     if (!drv || !driver_has(drv, GDAL_DCAP_RASTER))
         return 0;
     return driver_has(drv, GDAL_DCAP_CREATE) || driver_has(drv, GDAL_DCAP_CREATECOPY);
-}
-
-/* ---- quicklooks ------------------------------------------------------ */
-
-rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, const double *h,
-                                    const double *h0, const uint8_t *valid, double thick_m,
-                                    rp_error *err)
-{
-    rp_status st = RP_OK;
-    gdal_scope sc;
-    int nx = ref->g.nx, ny = ref->g.ny;
-    size_t n = (size_t)nx * (size_t)ny;
-    GDALDatasetH src = NULL, hs = NULL, rgb = NULL, out = NULL;
-    GDALDEMProcessingOptions *o = NULL;
-    float *z = malloc(n * sizeof *z);
-    /* small grids are enlarged (pixel replication) to about 480 pixels */
-    int up = 480 / (nx > ny ? nx : ny);
-    up = up < 1 ? 1 : up > 8 ? 8 : up;
-    int ux = nx * up, uy = ny * up;
-    size_t un = (size_t)ux * (size_t)uy;
-    unsigned char *shade = malloc(n), *band[3] = {malloc(un), malloc(un), malloc(un)};
-    if (!z || !shade || !band[0] || !band[1] || !band[2]) {
-        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for the quicklook <%s>", path);
-        goto early;
-    }
-    scope_begin(&sc);
-    GDALDriverH mem = GDALGetDriverByName("MEM"), png = GDALGetDriverByName("PNG");
-    if (!mem || !png) {
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: GDAL lacks the %s driver", path,
-                     mem ? "PNG" : "MEM");
-        goto done;
-    }
-    /* h in file order (north row first), nodata where the DEM has none */
-    for (int j = 0; j < ny; j++)
-        for (int i = 0; i < nx; i++) {
-            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
-            z[r] = valid[k] ? (float)h[k] : -9999.0f;
-        }
-    src = GDALCreate(mem, "", nx, ny, 1, GDT_Float32, NULL);
-    if (!src)
-        goto gdal_fail;
-    /* a square pixel of the cell size: hillshade's slope is then true */
-    double gt[6] = {0.0, ref->g.dx, 0.0, ny * ref->g.dy, 0.0, -ref->g.dy};
-    GDALSetGeoTransform(src, gt);
-    GDALRasterBandH b = GDALGetRasterBand(src, 1);
-    GDALSetRasterNoDataValue(b, -9999.0);
-    if (GDALRasterIO(b, GF_Write, 0, 0, nx, ny, z, nx, ny, GDT_Float32, 0, 0) != CE_None)
-        goto gdal_fail;
-    char *args[] = {"-of", "MEM", "-compute_edges", "-alt", "50", NULL};
-    o = GDALDEMProcessingOptionsNew(args, NULL);
-    int usage = 0;
-    hs = o ? GDALDEMProcessing("", src, "hillshade", NULL, o, &usage) : NULL;
-    if (!hs)
-        goto gdal_fail;
-    if (GDALRasterIO(GDALGetRasterBand(hs, 1), GF_Read, 0, 0, nx, ny, shade, nx, ny, GDT_Byte, 0,
-                     0) != CE_None)
-        goto gdal_fail;
-    /* grey relief; sand tinted ochre, deeper with its thickness */
-    for (int j = 0; j < ny; j++)
-        for (int i = 0; i < nx; i++) {
-            size_t k = (size_t)j * (size_t)nx + (size_t)i, r = (size_t)(ny - 1 - j) * (size_t)nx + (size_t)i;
-            /* lift the shade so that faces turned away stay readable */
-            double s = 60.0 + 0.75 * (shade[r] ? shade[r] : 128.0);
-            double d = valid[k] ? h[k] - h0[k] : 0.0;
-            double a = thick_m > 0.0 && d > 1e-9 ? 0.35 + 0.65 * fmin(1.0, d / thick_m) : 0.0;
-            const double tint[3] = {1.0, 0.78, 0.35};
-            unsigned char px[3];
-            for (int c = 0; c < 3; c++) {
-                double v = s * (1.0 - a) + s * tint[c] * a * 1.15;
-                px[c] = valid[k] ? (unsigned char)fmin(255.0, fmax(0.0, v)) : 255;
-            }
-            size_t row0 = (size_t)(ny - 1 - j) * (size_t)up, col0 = (size_t)i * (size_t)up;
-            for (int a2 = 0; a2 < up; a2++)
-                for (int b2 = 0; b2 < up; b2++)
-                    for (int c = 0; c < 3; c++)
-                        band[c][(row0 + (size_t)a2) * (size_t)ux + col0 + (size_t)b2] = px[c];
-        }
-    rgb = GDALCreate(mem, "", ux, uy, 3, GDT_Byte, NULL);
-    if (!rgb)
-        goto gdal_fail;
-    for (int c = 0; c < 3; c++)
-        if (GDALRasterIO(GDALGetRasterBand(rgb, c + 1), GF_Write, 0, 0, ux, uy, band[c], ux, uy,
-                         GDT_Byte, 0, 0) != CE_None)
-            goto gdal_fail;
-    out = GDALCreateCopy(png, path, rgb, FALSE, NULL, NULL, NULL);
-    if (!out) {
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
-                     scope_why(&sc, "PNG create failed"));
-        remove_partial(png, path);
-        goto done;
-    }
-    GDALClose(out); /* void in GDAL < 3.8: a failure shows in the scope */
-    out = NULL;
-    if (sc.failed) {
-        st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
-                     scope_why(&sc, "closing failed"));
-        remove_partial(png, path);
-    }
-    goto done;
-gdal_fail:
-    st = rp_fail(err, RP_ERR_OUTPUT, "cannot render the quicklook <%s>: %s", path,
-                 scope_why(&sc, "GDAL failed"));
-done:
-    if (o)
-        GDALDEMProcessingOptionsFree(o);
-    if (hs)
-        GDALClose(hs);
-    if (rgb)
-        GDALClose(rgb);
-    if (src)
-        GDALClose(src);
-    scope_end();
-early:
-    free(z);
-    free(shade);
-    for (int c = 0; c < 3; c++)
-        free(band[c]);
-    return st;
 }

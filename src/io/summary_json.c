@@ -251,7 +251,7 @@ static rp_json *summary_json(rp_json_doc *d, const rp_job *job, const rp_summary
     rp_json_str(d, st, "message", s->status_message ? s->status_message : "");
 
     if (job) {
-        rp_json_str(d, root, "job_file", job->job_path);
+        rp_json_str(d, root, "job_file", s->job_file ? s->job_file : job->job_path);
         job_json(d, root, job);
     } else {
         rp_json_null(d, root, "job"); /* the job file did not load */

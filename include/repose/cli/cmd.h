@@ -11,4 +11,9 @@ int rp_cmd_compare(int argc, char **argv);
 
 #define REPOSE_VERSION "0.1.0"
 
+/* The commit the binary was built from (`git describe --always --dirty`
+ * at build time, the Makefile's REPOSE_COMMIT), or "unknown" when the
+ * source was not a git checkout (version.c). */
+const char *rp_build_commit(void);
+
 #endif

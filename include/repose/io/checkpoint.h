@@ -14,6 +14,7 @@ typedef struct {
     double t_s;              /* time reached */
     double next_out_s;       /* next snapshot time */
     double volume_in, volume_out, mass_error_max_abs;
+    double volume_lost;      /* cumulative losses (losses.h), m^3 */
     long iterations_total, steps_not_converged;
     int iterations_max;
     double wall_seconds;     /* spent so far */

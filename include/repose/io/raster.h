@@ -56,8 +56,8 @@ typedef struct {
  * points to nx*ny float (FLOAT32) or int32_t (INT32) values in grid order;
  * band_names (may be NULL) set each band's description; meta items go in
  * the dataset's default metadata domain.  float_nodata is set as the
- * nodata value of every band when use_float_nodata (float bands only);
- * int bands never get one (lakes.tif: 0 means no lake).
+ * nodata value of every band when use_float_nodata, float and int bands
+ * alike (lakes.tif: -1, as 0 means "no lake"; it may be NaN for floats).
  * The file is fully written and closed before this returns RP_OK; on
  * failure it returns RP_ERR_OUTPUT naming <path>. */
 rp_status rp_raster_write(const char *path, const char *driver,
@@ -67,13 +67,18 @@ rp_status rp_raster_write(const char *path, const char *driver,
                           double float_nodata, int use_float_nodata,
                           rp_error *err);
 
-/* A PNG quicklook of the surface h (grid order): GDAL's multidirectional
- * hillshade of h, sand (h - h0 > 0) tinted by its thickness up to thick_m,
- * white where valid is 0.  RP_ERR_OUTPUT when it cannot be written (a
- * partial file is removed). */
-rp_status rp_raster_write_quicklook(const char *path, const rp_georef *ref, const double *h,
-                                    const double *h0, const uint8_t *valid, double thick_m,
-                                    rp_error *err);
+/* rp_raster_write with overviews, as gdaladdo makes them: for GTiff
+ * internal overviews at 2, 4, 8, ... down to a level whose longer side is
+ * at most 256 pixels (none for a raster that small), resampled with
+ * `overviews` ("AVERAGE" for measured fields, "NEAREST" for labels); for
+ * COG the driver's own (OVERVIEWS=AUTO with that resampling).  Other
+ * drivers, and overviews == NULL, get none. */
+rp_status rp_raster_write_ov(const char *path, const char *driver,
+                             const rp_georef *ref, rp_band_type type, int nbands,
+                             const void *const *bands, const char *const *band_names,
+                             const rp_meta_item *meta, size_t n_meta,
+                             double nodata, int use_nodata, const char *overviews,
+                             rp_error *err);
 
 /* Does GDAL know driver `name`, and can it write? */
 int rp_raster_driver_ok(const char *name);

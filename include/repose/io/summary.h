@@ -30,6 +30,7 @@ typedef struct {
 typedef struct {
     const char *version;
     const char *commit;          /* git describe of the build, or "unknown" */
+    const char *job_file;        /* the job file's absolute path (NULL: job->job_path) */
     const char *host;            /* gethostname(), or NULL */
     const char *started_utc;     /* ISO 8601, "2026-01-02T03:04:05Z" */
     const char *finished_utc;

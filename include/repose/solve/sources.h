@@ -1,10 +1,17 @@
-/* sources.h - where and how fast material arrives: the job's sources laid
- * on the grid once, then the input of any time interval.
+/* sources.h - where and how fast material arrives (or, for losses, may
+ * leave): the job's sources laid on the grid once, then the mean rate of
+ * any time interval.
  *
- * Each source becomes a field of rates (m/s of depth per cell) at full
- * strength; a step [t0, t1] gets each field times the fraction of the
- * interval during which the source is on, so volumes are exact whatever
- * the step.  WALL cells never receive anything. */
+ * Each source becomes a field of rates (m/s of depth per cell) at unit
+ * intensity times its intensity I(t): a constant while the source is on,
+ * or a hyetograph, points (t_i, v_i) joined
+ *   step:    I(t) = v_i on [t_i, t_{i+1}), v_last from the last point on;
+ *   linear:  I(t) = v_i + (v_{i+1} - v_i)(t - t_i)/(t_{i+1} - t_i), v_last
+ *            from the last point on;
+ * and I(t) = 0 before the first point and outside [start_s, end_s).  A
+ * step [t0, t1] gets each field times (1/(t1 - t0)) * integral of I over
+ * the step, integrated exactly piece by piece, so step volumes are exact
+ * whatever the step.  WALL cells never receive anything. */
 #ifndef REPOSE_SOURCES_H
 #define REPOSE_SOURCES_H
 
@@ -32,14 +39,29 @@ typedef struct {
                                    non-finite and negative values count as 0 */
     const char *field_name;     /* raster: its name, for messages */
     double start_s, end_s;      /* on during [start_s, end_s) */
+    const double *series_t_s;   /* a hyetograph of the intensity (rate_m_per_s,
+                                   or discharge_m3_per_s), n_series points,
+                                   times strictly increasing; n_series 0:
+                                   the constant */
+    const double *series_v;
+    size_t n_series;
+    int linear;                 /* 1: linear between points; 0: steps */
     const char *where;          /* names the source in messages
                                    ("job.yaml:9:5: sources[0] (disk)") */
 } rp_source_spec;
 
 typedef struct {
+    double *t_s, *v;   /* owned copies; n == 0: a constant intensity of 1 */
+    size_t n;
+    int linear;
+} rp_series_fn;
+
+typedef struct {
     size_t n;          /* number of sources */
-    double **rate;     /* rate[s][k] in m/s */
+    double **rate;     /* rate[s][k] in m/s at unit intensity (the constant's
+                          value folded in when there is no hyetograph) */
     double *start_s, *end_s;
+    rp_series_fn *series; /* series[s]: the intensity over time */
     size_t n_cells;
 } rp_sources;
 
@@ -51,6 +73,10 @@ rp_status rp_sources_init(rp_sources *s, const rp_source_spec *spec, size_t n,
 
 /* Mean rate over [t0_s, t1_s] (m/s per cell) into w (nx*ny). */
 void rp_sources_rate(const rp_sources *s, double t0_s, double t1_s, double *w);
+
+/* The integral of source a's intensity over [a_s, b_s] (a_s <= b_s),
+ * its on-interval applied: exact for both joins. */
+double rp_sources_integral(const rp_sources *s, size_t a, double a_s, double b_s);
 
 void rp_sources_free(rp_sources *s);
 
