@@ -603,7 +603,7 @@ rp_status rp_series_create(rp_series **out, const char *path, const rp_series_op
         what = write_coords(s, o->ref, &t);
     if (!what)
         what = make_times(s, o->start_utc);
-    if (!what)
+    if (!what && o->ref->crs_wkt && o->ref->crs_wkt[0]) /* no CRS, no grid mapping */
         what = write_crs(s, o->ref, &t);
     if (!what)
         what = make_fields(s, o, &t);

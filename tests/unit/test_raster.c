@@ -481,9 +481,9 @@ static void test_int32_and_metadata(void **state)
         GDALRasterBandH hb = GDALGetRasterBand(ds, k + 1);
         assert_int_equal(GDALGetRasterDataType(hb), GDT_Int32);
         assert_string_equal(GDALGetDescription(hb), names[k]);
-        int has = 1;
-        GDALGetRasterNoDataValue(hb, &has);
-        assert_false(has); /* int bands never get the float nodata */
+        int has = 0;
+        double nd = GDALGetRasterNoDataValue(hb, &has);
+        assert_true(has && nd == -9999.0); /* int bands take the nodata too (lakes: -1) */
         int32_t got[NX * NY];
         assert_int_equal(GDALRasterIO(hb, GF_Read, 0, 0, NX, NY, got, NX, NY, GDT_Int32, 0, 0),
                          CE_None);

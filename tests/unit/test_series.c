@@ -42,6 +42,18 @@ static void make_ref(rp_georef *ref)
     ref->crs_wkt = (char *)crs;
 }
 
+/* rp_series_create with the options of a water run from 2024-06-01T12:00Z,
+ * with flux, fill NaN. */
+static rp_status create_series(rp_series **s, const char *path, const rp_georef *ref,
+                               const char *job, const char *method, const char *version,
+                               rp_error *err)
+{
+    rp_series_opts o = {.ref = ref, .job_yaml = job, .method = method, .version = version,
+                        .commit = "abc1234", .start_utc = "2024-06-01T12:00:00Z",
+                        .with_flux = 1, .water = 1, .fill = NAN};
+    return rp_series_create(s, path, &o, err);
+}
+
 /* Grid-order field value: identifies field f, snapshot t, cell (i, j). */
 static float fval(int f, int t, int i, int j)
 {
@@ -54,7 +66,7 @@ static void write_series(const char *path, const char *job)
     make_ref(&ref);
     rp_series *s = NULL;
     rp_error err = {0};
-    if (rp_series_create(&s, path, &ref, job, "alg", "0.1.0", &err) != RP_OK)
+    if (create_series(&s, path, &ref, job, "alg", "0.1.0", &err) != RP_OK)
         fail_msg("create: %s", err.msg);
     float fields[3][NX * NY];
     int snap = 0;
@@ -350,7 +362,7 @@ static void test_failures(void **state)
     rp_series *s = (rp_series *)1;
     rp_error err = {0};
     const char *bad = "/nonexistent_repose_dir/series.h5";
-    assert_int_equal(rp_series_create(&s, bad, &ref, "", "alg", "0.1.0", &err), RP_ERR_OUTPUT);
+    assert_int_equal(create_series(&s, bad, &ref, "", "alg", "0.1.0", &err), RP_ERR_OUTPUT);
     assert_null(s);
     assert_non_null(strstr(err.msg, "cannot write </nonexistent_repose_dir/series.h5>: "));
 
@@ -362,7 +374,7 @@ static void test_failures(void **state)
         if (stat(not_files[k], &sb) != 0)
             continue;
         mode_t mode = sb.st_mode;
-        assert_int_equal(rp_series_create(&s, not_files[k], &ref, "", "alg", "0.1.0", &err),
+        assert_int_equal(create_series(&s, not_files[k], &ref, "", "alg", "0.1.0", &err),
                          RP_ERR_OUTPUT);
         assert_null(s);
         assert_non_null(strstr(err.msg, not_files[k]));
@@ -402,7 +414,7 @@ static void test_disk_fills_mid_run(void **state)
 
     rp_series *s = NULL;
     rp_error err = {0};
-    rp_status st = rp_series_create(&s, path, &ref, "", "alg", "0.1.0", &err);
+    rp_status st = create_series(&s, path, &ref, "", "alg", "0.1.0", &err);
     assert_int_equal(st, RP_OK);
     int n = 0;
     for (; n < 10 && st == RP_OK; n++)
@@ -432,7 +444,7 @@ static void test_one_cell(void **state)
     snprintf(path, sizeof path, "%s/one.h5", tmpdir);
     rp_series *s = NULL;
     rp_error err = {0};
-    assert_int_equal(rp_series_create(&s, path, &ref, NULL, NULL, NULL, &err), RP_OK);
+    assert_int_equal(create_series(&s, path, &ref, NULL, NULL, NULL, &err), RP_OK);
     float z = 2.5f;
     assert_int_equal(rp_series_append_fields(s, 0.0, &z, &z, &z, &err), RP_OK);
     assert_int_equal(rp_series_close(s, &err), RP_OK);
@@ -453,6 +465,120 @@ static void test_one_cell(void **state)
     }
 }
 
+/* The CF attributes: time coordinates from time.start, bounds, fill
+ * values, grid mapping of a UTM CRS with its projection parameters. */
+static void test_cf_attributes(void **state)
+{
+    (void)state;
+    rp_georef ref;
+    make_ref(&ref);
+    ref.crs_wkt = (char *)"PROJCS[\"WGS 84 / UTM zone 33N\",GEOGCS[\"WGS 84\",DATUM[\"WGS_1984\","
+                          "SPHEROID[\"WGS 84\",6378137,298.257223563]],PRIMEM[\"Greenwich\",0],"
+                          "UNIT[\"degree\",0.0174532925199433]],PROJECTION[\"Transverse_Mercator\"],"
+                          "PARAMETER[\"latitude_of_origin\",0],PARAMETER[\"central_meridian\",15],"
+                          "PARAMETER[\"scale_factor\",0.9996],PARAMETER[\"false_easting\",500000],"
+                          "PARAMETER[\"false_northing\",0],UNIT[\"metre\",1],"
+                          "AUTHORITY[\"EPSG\",\"32633\"]]";
+    char path[512];
+    snprintf(path, sizeof path, "%s/cf.h5", tmpdir);
+    rp_series *s = NULL;
+    rp_error err = {0};
+    rp_series_opts o = {.ref = &ref, .start_utc = "2024-06-01T12:00:00Z", .with_flux = 1,
+                        .water = 1, .fill = -9999.0f};
+    assert_int_equal(rp_series_create(&s, path, &o, &err), RP_OK);
+    float depth[NX * NY] = {0, 1, -9999.0f, 3, 4, 5};
+    rp_step_record r = {.t_s = 60, .volume_in = 2, .volume_stored = 1, .volume_out = 0.5,
+                        .volume_lost = 0.5, .lake_count = 1};
+    assert_int_equal(rp_series_append_step(s, &r, &err), RP_OK);
+    assert_int_equal(rp_series_append_fields(s, 60, depth, depth, depth, &err), RP_OK);
+    assert_int_equal(rp_series_close(s, &err), RP_OK);
+
+    hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(f >= 0);
+    char buf[4096];
+    hid_t d = H5Dopen2(f, "time", H5P_DEFAULT);
+    read_str_attr(d, "units", buf, sizeof buf);
+    assert_string_equal(buf, "seconds since 2024-06-01T12:00:00Z");
+    read_str_attr(d, "calendar", buf, sizeof buf);
+    assert_string_equal(buf, "standard");
+    read_str_attr(d, "standard_name", buf, sizeof buf);
+    assert_string_equal(buf, "time");
+    H5Dclose(d);
+    d = H5Dopen2(f, "x", H5P_DEFAULT);
+    read_str_attr(d, "bounds", buf, sizeof buf);
+    assert_string_equal(buf, "x_bnds");
+    H5Dclose(d);
+    double xb[NX][2];
+    d = H5Dopen2(f, "x_bnds", H5P_DEFAULT);
+    assert_true(H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, xb) >= 0);
+    assert_true(xb[0][0] == 100.0 && xb[0][1] == 110.0 && xb[2][1] == 130.0);
+    H5Dclose(d);
+    d = H5Dopen2(f, "depth", H5P_DEFAULT);
+    float fill = 0;
+    hid_t a = H5Aopen(d, "_FillValue", H5P_DEFAULT);
+    assert_true(H5Aread(a, H5T_NATIVE_FLOAT, &fill) >= 0);
+    assert_true(fill == -9999.0f);
+    H5Aclose(a);
+    read_str_attr(d, "standard_name", buf, sizeof buf);
+    assert_string_equal(buf, "flood_water_thickness");
+    H5Dclose(d);
+    d = H5Dopen2(f, "crs", H5P_DEFAULT);
+    read_str_attr(d, "grid_mapping_name", buf, sizeof buf);
+    assert_string_equal(buf, "transverse_mercator");
+    double v = 0;
+    a = H5Aopen(d, "longitude_of_central_meridian", H5P_DEFAULT);
+    assert_true(H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0 && v == 15.0);
+    H5Aclose(a);
+    a = H5Aopen(d, "scale_factor_at_central_meridian", H5P_DEFAULT);
+    assert_true(H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0 && v == 0.9996);
+    H5Aclose(a);
+    a = H5Aopen(d, "false_easting", H5P_DEFAULT);
+    assert_true(H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0 && v == 500000.0);
+    H5Aclose(a);
+    int epsg = 0;
+    a = H5Aopen(d, "epsg_code", H5P_DEFAULT);
+    assert_true(H5Aread(a, H5T_NATIVE_INT, &epsg) >= 0 && epsg == 32633);
+    H5Aclose(a);
+    H5Dclose(d);
+    H5Fclose(f);
+
+    rp_step_table t;
+    assert_int_equal(rp_series_read_steps(path, &t, &err), RP_OK);
+    assert_int_equal(t.n, 1);
+    assert_true(t.t_s[0] == 60.0 && t.v[3][0] == 0.5);
+    assert_string_equal(rp_series_step_var(3, NULL), "volume_lost");
+    rp_step_table_free(&t);
+}
+
+/* output.flux: false: the series has no flux variables, and the rest is
+ * whole; it reopens (resume) without them. */
+static void test_without_flux(void **state)
+{
+    (void)state;
+    rp_georef ref;
+    make_ref(&ref);
+    char path[512];
+    snprintf(path, sizeof path, "%s/noflux.h5", tmpdir);
+    rp_series *s = NULL;
+    rp_error err = {0};
+    rp_series_opts o = {.ref = &ref, .with_flux = 0, .water = 0, .fill = NAN};
+    assert_int_equal(rp_series_create(&s, path, &o, &err), RP_OK);
+    float z[NX * NY] = {0};
+    assert_int_equal(rp_series_append_fields(s, 1.0, z, NULL, NULL, &err), RP_OK);
+    assert_int_equal(rp_series_close(s, &err), RP_OK);
+    assert_int_equal(rp_series_reopen(&s, path, &ref, 0, 0, 1, &err), RP_OK);
+    assert_int_equal(rp_series_append_fields(s, 2.0, z, NULL, NULL, &err), RP_OK);
+    assert_int_equal(rp_series_close(s, &err), RP_OK);
+    hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(f >= 0);
+    assert_int_equal(H5Lexists(f, "flux_x", H5P_DEFAULT), 0);
+    assert_true(H5Lexists(f, "depth", H5P_DEFAULT) > 0);
+    hid_t d = H5Dopen2(f, "depth", H5P_DEFAULT);
+    assert_int_equal(H5Aexists(d, "standard_name"), 0); /* sand: CF has no name for it */
+    H5Dclose(d);
+    H5Fclose(f);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -462,6 +588,8 @@ int main(void)
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_disk_fills_mid_run),
         cmocka_unit_test(test_one_cell),
+        cmocka_unit_test(test_cf_attributes),
+        cmocka_unit_test(test_without_flux),
     };
     /* No H5close(): the file broken by test_disk_fills_mid_run is left
      * open on purpose, and shutting HDF5 1.10 down over it would crash
