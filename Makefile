@@ -33,7 +33,8 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers
+.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers \
+        install uninstall docs-images
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -146,6 +147,38 @@ fuzz: $(FUZZ_BUILD)/fuzz_job $(FUZZ_BUILD)/fuzz_dem
 	    tests/fuzz/corpus/job
 	$(FUZZ_BUILD)/fuzz_dem -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
 	    -max_len=65536 -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus-dem tests/fuzz/corpus/dem
+
+# make install PREFIX=/usr/local DESTDIR=: the binary, the man page
+# repose(1) (docs/repose.1, written in mdoc), the bash completion and
+# config/reference.yaml under share/repose/.  make uninstall removes
+# exactly these files (and the folders it made, when empty).
+PREFIX  ?= /usr/local
+DESTDIR ?=
+INSTALLED := $(DESTDIR)$(PREFIX)/bin/repose $(DESTDIR)$(PREFIX)/share/man/man1/repose.1 \
+             $(DESTDIR)$(PREFIX)/share/bash-completion/completions/repose \
+             $(DESTDIR)$(PREFIX)/share/repose/reference.yaml
+
+install: $(BUILD)/repose
+	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/man/man1 \
+	    $(DESTDIR)$(PREFIX)/share/bash-completion/completions $(DESTDIR)$(PREFIX)/share/repose
+	install -m 755 $(BUILD)/repose $(DESTDIR)$(PREFIX)/bin/repose
+	install -m 644 docs/repose.1 $(DESTDIR)$(PREFIX)/share/man/man1/repose.1
+	install -m 644 completions/repose.bash $(DESTDIR)$(PREFIX)/share/bash-completion/completions/repose
+	install -m 644 config/reference.yaml $(DESTDIR)$(PREFIX)/share/repose/reference.yaml
+
+uninstall:
+	rm -f $(INSTALLED)
+	-rmdir $(DESTDIR)$(PREFIX)/share/repose 2>/dev/null
+
+# make docs-images: the README's pictures, made from a shipped job
+# (config/demo.yaml), not by hand: one water quicklook and timeseries.png
+# into docs/img/ (committed).
+docs-images: all data
+	@rm -rf $(BUILD)/docs-images
+	$(BUILD)/repose run config/demo.yaml --quiet --set output.dir=$(CURDIR)/$(BUILD)/docs-images
+	@mkdir -p docs/img
+	cp $(BUILD)/docs-images/quicklook_004.png docs/img/demo_quicklook.png
+	cp $(BUILD)/docs-images/timeseries.png docs/img/demo_timeseries.png
 
 clean:
 	rm -rf build build-asan build-fuzz
