@@ -39,8 +39,10 @@ EOF2
 [ -s "$T/out/summary.json" ] || bad "the installed binary wrote no summary.json"
 grep -q "\"repose_commit\": \"${v##*commit }" "$T/out/summary.json" 2>/dev/null ||
     grep -q '"repose_commit": "' "$T/out/summary.json" || bad "summary.json has no commit"
-if command -v man >/dev/null 2>&1; then
-    page=$(MANWIDTH=100 man -l "$P/share/man/man1/repose.1" 2>/dev/null)
+if command -v mandoc >/dev/null 2>&1; then
+    lint=$(mandoc -Tlint -Wwarning "$P/share/man/man1/repose.1" 2>&1 | grep -v 'mandoc.db')
+    [ -z "$lint" ] || bad "mandoc -Tlint: $lint"
+    page=$(mandoc -Tascii "$P/share/man/man1/repose.1" | sed 's/.\x08//g')
     for w in run validate fill compare --resume --shard --connectivity --fail-below-iou \
              time.start losses output.quicklooks output.overviews 12; do
         echo "$page" | grep -q -- "$w" || bad "the man page lacks <$w>"
