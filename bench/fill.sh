@@ -6,10 +6,10 @@
 # 8-connected (richdem's D8 convention) and prints the median of the
 # compute-only time that the verb reports (summary.json "fill_seconds":
 # the Priority-Flood alone, no I/O), and its ratio to the time richdem's
-# Zhou 2016 variant would take at the rate that PEERS.md measured on this
+# Zhou 2016 variant would take at the rate that docs/PEERS.md measured on this
 # kind of machine (fractal 1024^2 0.123 s, 4096^2 2.67 s; nested 1024^2
 # 0.037 s, 4096^2 0.72 s), scaled by cell count.  The target is a ratio
-# below 1.5.  Caveat: the DEMs are ours, not the ones PEERS.md timed, and
+# below 1.5.  Caveat: the DEMs are ours, not the ones docs/PEERS.md timed, and
 # Priority-Flood cost depends on the terrain (how many cells go through
 # the priority queue), so the ratio is indicative; re-measure side by side
 # before quoting it.  Not a test: it only prints.
@@ -27,7 +27,7 @@ mkdir -p "$CACHE"
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 
-# PEERS.md, Zhou 2016 column: seconds at 1024^2 and 4096^2
+# docs/PEERS.md, Zhou 2016 column: seconds at 1024^2 and 4096^2
 peers() {
     case "$1:$2" in
     fractal:1000) echo "0.123 1048576" ;;
@@ -62,4 +62,4 @@ for kind in fractal nested; do
         }'
     done
 done
-echo "repose: median of $RUNS runs of fill_seconds; richdem: PEERS.md's Zhou 2016 rate scaled to the cell count"
+echo "repose: median of $RUNS runs of fill_seconds; richdem: docs/PEERS.md's Zhou 2016 rate scaled to the cell count"

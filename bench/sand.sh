@@ -1,6 +1,6 @@
 #!/bin/sh
 # bench/sand.sh (part of make bench): speed against accuracy for sand.
-# The cone from a point source on a flat closed table (MATH.md 2: one
+# The cone from a point source on a flat closed table (docs/MATH.md 2: one
 # implicit step is exact, so every error is the solver's): for grids of N
 # cells across and each formulation, the median wall time of RUNS runs,
 # the iterations, and the apex height error against H = gamma R,

@@ -65,6 +65,18 @@ nodata: outlet
 #     rate_m_per_s        depth rate in m/s, >= 0
 #     discharge_m3_per_s  total discharge in m^3/s spread over the shape's
 #                         cells, >= 0
+#   An intensity is a number, or a hyetograph, the intensity over time in
+#   the key's unit:
+#     an inline list of [time, intensity] points, times durations from the
+#       run's start, increasing: [[0, 0], [1h, 20], [3h, 5], [6h, 0]]
+#     {csv: FILE}: a CSV file (resolved like dem) whose header names the
+#       columns time and rate (others are ignored), one point a row, times
+#       written as durations (3600, 90s, 1h); read with GDAL's CSV driver.
+#   interpolate: how a hyetograph's points are joined.  step (default):
+#     each value holds until the next point; linear: straight lines between
+#     points.  Before the first point the intensity is 0; from the last
+#     point on, the last value holds (end a storm with a 0).  Each step's
+#     volume is the exact integral of the intensity over the step.
 #   start: when the source starts, a duration >= 0.  Default 0.
 #   end:   when it stops, a duration > start.  Default: never.
 # Keys that do not belong to the shape (radius_m on uniform) are errors.
@@ -83,10 +95,32 @@ sources:
     inner_m: 100
     outer_m: 120
     start: 10min
+  - shape: uniform
+    rate_mm_per_h: [[0, 0], [1h, 20], [3h, 5], [6h, 0]]
+    interpolate: linear
+  # - shape: uniform
+  #   rate_mm_per_h: {csv: storm.csv}
   # - shape: raster
   #   path: rain.tif
 
+# losses: water taken from where it stands (infiltration, evaporation), a
+# list like sources (empty or absent: none), with the same shapes, start,
+# end and hyetographs, but a rate only (rate_mm_per_h or rate_m_per_s; no
+# discharge).  After each step a cell loses min(rate x step, its depth):
+# never more than the water standing there, never below the ground; dry
+# cells lose nothing.  The volume taken is volume_lost in series.h5,
+# steps.csv and summary.json, and the mass balance is
+# in = stored + out + lost.  Water only (a job error for sand).
+losses:
+  - shape: uniform
+    rate_mm_per_h: 1
+
 time:
+  # start: the date and time of t = 0, ISO 8601: 2024-06-01T12:00:00Z,
+  # "2024-06-01 14:00:00+02:00", 2024-06-01 (midnight UTC); no zone means
+  # UTC.  It dates the snapshots (series.h5's time is "seconds since" it,
+  # the quicklooks' time stamps).  Default 1970-01-01T00:00:00Z.
+  start: 1970-01-01T00:00:00Z
   # end: REQUIRED.  Simulated time, a duration > 0.
   end: 6h
   # step: time step, a duration, 0 < step <= end.  Default end / 10.
@@ -95,7 +129,7 @@ time:
   # 0 < output_every <= end.  Default: step.
   output_every: 1h
 
-# solver: the augmented Lagrangian solver (MATH.md).  The ranges in
+# solver: the augmented Lagrangian solver (docs/MATH.md).  The ranges in
 # brackets are those the paper ran with: values outside them are allowed
 # but give a warning; impossible values are errors.
 solver:
@@ -156,7 +190,18 @@ output:
   rasters: [depth, surface, flux, lakes]
   # format: GDAL driver short name of the rasters.  Default GTiff;
   # AAIGrid writes ESRI ASCII that landlab's read_esri_ascii loads.
+  # Every raster declares nodata and holds it on the DEM's nodata cells:
+  # the DEM's nodata value when it has one, else NaN (-9999 in ESRI ASCII);
+  # lakes.tif's nodata is -1 (0 means "no lake").
   format: GTiff
+  # quicklooks: true (default) | false.  true writes quicklook_NNN.png
+  # (000 the start, then one per snapshot) and timeseries.png; false none
+  # (batches of many tiles).  steps.csv is written either way.
+  quicklooks: true
+  # overviews: true (default) | false.  GeoTIFF (and COG) rasters get
+  # overviews at 2, 4, 8, ... down to 256 pixels, averaged for measured
+  # fields (depth, surface, flux), nearest for lakes.tif's labels.
+  overviews: true
   # compare_with: a reference lake raster (a depth raster, a lake mask, a
   # landlab .asc/.nc file: what `repose compare` reads), resolved against
   # this file's folder.  The final depth is compared with it and the

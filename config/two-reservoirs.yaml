@@ -2,7 +2,7 @@
 # above the right (east) one.  DEM: `make data` (tools/mkdem.c): two
 # paraboloids of curvature 0.004 /m, the west one 1 m deeper; the sill
 # runs north-south at x = 300.6 m, lowest on the axis (about 39.5 m).
-# Expected (MATH.md 2): the east reservoir fills alone until
+# Expected (docs/MATH.md 2): the east reservoir fills alone until
 # t1 = V_A(Hs)/Q (about 17 h); then it stays at the sill and a river
 # carries Q into the west one, which fills until t2 = t1 + V_B(Hs)/Q;
 # then one lake.

@@ -7,7 +7,7 @@
  * "fractal" is fractional Brownian motion from value noise: octaves of a
  * bilinearly interpolated lattice of hashed values, each octave of twice
  * the frequency and half the amplitude (spectral slope beta = 2 + 2H with
- * H = 1, like the "fractal" DEMs of PEERS.md), plus a little white noise
+ * H = 1, like the "fractal" DEMs of docs/PEERS.md), plus a little white noise
  * (5 cm) that leaves a pit in most cells' neighbourhoods.  "nested" lays a
  * grid of bowls whose rims rise towards a few larger bowls, the kind of
  * DEM where most cells lie in depressions of known spill level.  Heights in

@@ -2,7 +2,7 @@
  *
  * The DEMs are generated, not stored, so that a test can also make a
  * variant (another size) of the same scene.  Every scene is a formula;
- * its exact answers are in MATH.md section 2 and in the tests.
+ * its exact answers are in docs/MATH.md section 2 and in the tests.
  *
  *   mkdem all DIR                     the shipped scenes into DIR
  *   mkdem NAME OUT.tif [N]            one scene, N cells across (default per scene)

@@ -41,7 +41,7 @@
  * q.grad h <= 0) holds on every face, not only on a cell average where
  * an uphill face could hide behind a downhill one or a checkerboard flux
  * average to zero.  It is what keeps water from running under a sill
- * (MATH.md 3.1).
+ * (docs/MATH.md 3.1).
  * (D13) is the parallelism (6), q.e.grad h = 0 (e12 = -e21 = -1), with q
  * and grad h brought to the cell from its OUTFLOW faces (upwind): the water
  * leaving a cell splits among its downhill faces in proportion to their
@@ -67,7 +67,7 @@
  * The paper's (18) has dt (1/2 + r1)(div q)^2 and 2 r1 h - (1 + 2 r1) f;
  * expanding r1 phi1^2 gives dt (1/2 + r1 dt)(div q)^2 and
  * 2 r1 dt h - (1 + 2 r1 dt) f, so the paper's form is (D18) with its r1
- * standing for our r1 dt (MATH.md 5), and it drops the h-only terms
+ * standing for our r1 dt (docs/MATH.md 5), and it drops the h-only terms
  * r1 (h - f)^2 + lam (h - f) that the h step needs; (D18) keeps them.
  * The outflow faces of (D13) are fixed from h at the start of each
  * sub-step that uses them, so L is a smooth function of (q, h, zeta)
@@ -89,7 +89,7 @@
  *   -dt (1 + 2 r1 dt) G D q + [mu1 + 2 r2 (q Gh + zeta)] G h
  *   + sum_k (mu2_k + 2 r2 phi3_k) a_k + 2 r4 (q - qbar)
  *   - G[(1 + 2 r1 dt) f - 2 r1 dt h - dt lam] = 0,
- * the corrected (A1) of MATH.md 5 (the paper's form is dt = 1, and it
+ * the corrected (A1) of docs/MATH.md 5 (the paper's form is dt = 1, and it
  * writes mu1 + 2 r2 and mu2 + 2 r2 where 2 r2 multiplies the constraint).
  * Closed faces are rows of the identity with q = 0; faces into an outlet
  * carry the bound (D15').
@@ -106,7 +106,7 @@
  * the discrete (A2) (the paper's boundary term is the closed faces here).
  * It is solved as the CONSTRAINED minimization over h >= h0 by projected
  * point SOR (Cryer): max(h~, h0) of the unconstrained solution is not the
- * constrained minimizer, because Ah couples cells (MATH.md 5).  Ah is SPD
+ * constrained minimizer, because Ah couples cells (docs/MATH.md 5).  Ah is SPD
  * (r1 > 0), Aq is SPD (r4 > 0).
  *
  * zeta step (21): each zeta_f enters only mu1 phi2 + r2 phi2^2, so
@@ -132,7 +132,7 @@
  * sum A h^2/(2 dt) up to a constant (h = f - dt Dq), so its curvature is
  * A/dt in a height and about 2 A dt/dx^2 in one face flux (grad-div at
  * the grid scale), and dt/|Omega| in the smoothest flux mode of the
- * domain.  r1 is measured against the first (MATH.md 5: r1 must scale like
+ * domain.  r1 is measured against the first (docs/MATH.md 5: r1 must scale like
  * 1/dt); r2 |Gh|^2 against the second at the typical slope of the support,
  * so that rho2 is the weight of the downhill penalty on a 1 % DEM as on a
  * steep one (with r2 = rho2 dt/(dx dy) the penalty weighed rho2 |Gh|^2 =
@@ -187,9 +187,9 @@
  * paper's left side with the height change in units of w dt; both terms
  * are invariant under the similarity of section 3, so tolerance 1e-3 means
  * the same on a metre DEM.  The exponent is 1/2 (section IV prints a
- * square: a slip, MATH.md 5).
+ * square: a slip, docs/MATH.md 5).
  * That test measures how little the iterates move, not whether the
- * constraints hold (MATH.md 5), so a step also needs
+ * constraints hold (docs/MATH.md 5), so a step also needs
  *   mass residual  max_{Act} |phi1| <= 1e-4 d_c: a volume error below 1e-4
  *     of the step's input even if every cell erred by the maximum (1e-3
  *     let a dry plane pass 1.4e-4 more water than fell; at 1e-5 the bowl
@@ -208,7 +208,7 @@
  * The outer loop stops when C <= tolerance AND the three residuals pass;
  * converged = 1 then, 0 when max_iterations ran out first.
  *
- * 6. What the method does (test_alg.c; MATH.md 5 found the same in 1D)
+ * 6. What the method does (test_alg.c; docs/MATH.md 5 found the same in 1D)
  * ------------------------------------------------------------------------
  * Exact (to 2e-4 m of the direct step) while a lake is more than a few
  * steps' rise below its sill; near the sill and at the spill step it does

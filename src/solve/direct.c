@@ -1,14 +1,14 @@
 /* direct.c - the exact water step (gamma = 0): fill and spill.
  *
  * Why this is the minimizer of (10)-(17) at gamma = 0.  With no friction
- * the functional of one step is, up to a constant (MATH.md section 1),
+ * the functional of one step is, up to a constant (docs/MATH.md section 1),
  *     Phi = (1/(2 dt)) sum_k h_k^2 dx dy,     h = f - dt div q,
  * to be minimized under h >= h0 (16), the downhill constraints
  * q.grad h <= 0 (12 with gamma = 0, zeta >= 0) and q x grad h = 0 (13),
  * and no flux across closed faces (15).  (12)-(13) let material move only
  * down the final surface, along its steepest descent; so a unit of new
  * water can only end in the basin its descent path leads to (it cannot
- * tunnel under a ridge, MATH.md 3.1).  Inside one basin, sum h^2 at fixed
+ * tunnel under a ridge, docs/MATH.md 3.1).  Inside one basin, sum h^2 at fixed
  * volume is least when h is as even as h >= h0 allows: a flat lake at
  * the level H with sum (H - h0)^+ = volume (an obstacle problem whose
  * solution is the flat water table).  A lake whose level reaches its

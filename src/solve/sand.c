@@ -13,7 +13,7 @@
  *   <x, y>_k = sum_s x_s y_s / 2,   |x|_k = sqrt(<x, x>_k),
  * which is the Euclidean length sqrt(qx^2 + qy^2) for a uniform flux:
  * the friction is the Euclidean norm of the whole flux vector at a cell
- * (MATH.md 3.2: charging |q| per face grows diamonds 16% too high).
+ * (docs/MATH.md 3.2: charging |q| per face grows diamonds 16% too high).
  *
  *   (S10) Phi = sum_Act A [dt/2 (Dq)^2 + gamma |p_k|_k] - sum_{Act+Out} A f Dq
  *   (S11) phi1_k = h_k - f_k + dt (Dq)_k
@@ -37,7 +37,7 @@
  * required"): unknowns q and p; h = f - dt Dq (eq. 8) by construction;
  *   L_red = Phi + sum_Act A [<nu, phi4>_k + r3 |phi4|_k^2].
  * It is the dual of the L2 projection of f onto {|grad h| <= gamma}
- * (MATH.md 1), a convex problem, and the iteration below is then ALG2 /
+ * (docs/MATH.md 1), a convex problem, and the iteration below is then ALG2 /
  * ADMM, which converges for any r3 > 0.  On a steeper support it would
  * carve the support (h < h0), so it is refused there.
  * The support test: a cell is steeper than gamma when
@@ -75,7 +75,7 @@
  *   m = max(0, [|P| - gamma (1 + mu1 + 2 r2 c)] / (2 (r3 + r2 gamma^2))),
  * on m = 0, z = max(0, -c - mu1 / (2 r2)); the lower F of the two wins.
  * The paper prints the edge formula with 1 - mu1, a factor 1/2 and
- * (r2 gamma^2 + 2 r3) (MATH.md 5); test_sand.c checks every branch against
+ * (r2 gamma^2 + 2 r3) (docs/MATH.md 5); test_sand.c checks every branch against
  * a brute-force minimization of F.  Reduced: F = (gamma - |P|) m + r3 m^2,
  * m = max(0, (|P| - gamma) / (2 r3)) (shrinkage).
  *
@@ -124,7 +124,7 @@
  * the rate over the last RATE_WINDOW iterations,
  *   R = C rho / (1 - rho),  rho = (C_n / C_{n-W})^(1/W)  (infinite when C grows),
  * to be <= tolerance.  Neither says whether the constraints hold
- * (MATH.md 5), so a step also needs
+ * (docs/MATH.md 5), so a step also needs
  *   split residual  sqrt( sum_Act |q - p|_k^2 / n_Omega ) / q_c <= tolerance;
  *   repose residual max over sand cells (h - h0 > threshold, not next to a
  *     WALL) of (|Gbar h|_k - gamma) / gamma <= REPOSE_TOL, Gbar per axis the

@@ -1,4 +1,4 @@
-/* scene_sand.c - the sand solver against the exact solutions of MATH.md
+/* scene_sand.c - the sand solver against the exact solutions of docs/MATH.md
  * section 2, through the library (sand.h) on grids built here.
  *
  * One implicit step of any dt reproduces the exact growth solutions at
@@ -167,7 +167,7 @@ static cone_result cone(int N, int half)
         }
     c.H = hmax;
     /* R where the flank's fitted line h = a - b r meets the table (the
-     * foot itself is a thin tail of a cell or two: MATH.md 3.7, compare
+     * foot itself is a thin tail of a cell or two: docs/MATH.md 3.7, compare
      * integrated quantities) */
     (void)rmax;
     c.slope = -(np * sxy - sx * sy) / (np * sxx - sx * sx);

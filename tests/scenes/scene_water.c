@@ -1,5 +1,5 @@
 /* scene_water.c - the shipped water scenes, run through build/repose with
- * each method and checked against their exact answers (MATH.md section 2):
+ * each method and checked against their exact answers (docs/MATH.md section 2):
  * the bowl's level against the inverse of the discrete volume, the two
  * reservoirs' spill time and final levels, the plane's flux, flat lakes,
  * mass balance, and a long run ending on the priority-flood surface.
@@ -65,7 +65,7 @@ static int setup(void **state) { (void)state; scene_setup_dir(); return 0; }
 static int teardown(void **state) { (void)state; scene_cleanup_dir(); return 0; }
 
 /* ---- the bowl ---- */
-/* alg runs on coarser grids than direct (it iterates; MATH.md 3.8): the
+/* alg runs on coarser grids than direct (it iterates; docs/MATH.md 3.8): the
  * exact answers are computed from whatever DEM the test made. */
 #define ALG_JOB_EXTRA "solver: {method: alg, max_iterations: 80}\n"
 

@@ -12,7 +12,7 @@
 # cells at the nodata value (its code assumes "a negative number less than
 # any actual data value").  So nodata regions joined to the edge drain like
 # outlets, but an interior nodata hole is a pit that fills, and the cells
-# around it fill with it (PEERS.md: richdem "fills interior nodata holes",
+# around it fill with it (docs/PEERS.md: richdem "fills interior nodata holes",
 # richdem issue 26), while repose's --nodata outlet drains every hole.  To
 # show that this is the whole difference, the test also fills a copy of the
 # DEM whose nodata flag is removed (the nodata value becomes an ordinary,

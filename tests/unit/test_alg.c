@@ -2,7 +2,7 @@
  *
  * White-box checks of the discrete Lagrangian of alg.c (its Euler
  * equations against finite differences, the zeta step against brute
- * force), then the exact solutions of MATH.md section 2: a closed bowl
+ * force), then the exact solutions of docs/MATH.md section 2: a closed bowl
  * fills to the discrete lake level, flat; two basins joined by a sill
  * fill and spill.  The figures (iterations, residuals, errors) are
  * printed, so the log records how the method did, not only that it
@@ -247,7 +247,7 @@ static void test_zeta_update_is_the_constrained_minimizer(void **state)
 
 /* ---- helpers for the scenes ---------------------------------------------- */
 
-/* Level H with sum over ACTIVE cells (H - h0)^+ A = V (MATH.md 2: the
+/* Level H with sum over ACTIVE cells (H - h0)^+ A = V (docs/MATH.md 2: the
  * inverse of the discrete volume), restricted to cells with mask[k]. */
 static double discrete_level(const rp_domain *d, const uint8_t *mask, double V)
 {
@@ -381,7 +381,7 @@ static int basins_setup(void **state)
         memcpy(hp, h, sizeof h);
         if (rp_alg_step(a, 3600.0, hp, w, h, qx, qy, &b->rep[s], &err))
             return -1;
-        /* the exact step from the same h_prev (direct.c, MATH.md 5) */
+        /* the exact step from the same h_prev (direct.c, docs/MATH.md 5) */
         memcpy(hd, hp, sizeof hd);
         for (size_t k = 0; k < 72; k++)
             input[k] = w[k] * 3600.0 * 100.0;

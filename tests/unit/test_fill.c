@@ -476,7 +476,7 @@ static void test_bad_args(void **state)
 
 /* A flat square table of N x N cells with open edges: the perimeter cells
  * are outlets at 0, and the steady pile is gamma * (distance from a cell
- * centre to the nearest perimeter cell centre), the pyramid of MATH.md
+ * centre to the nearest perimeter cell centre), the pyramid of docs/MATH.md
  * section 2 (there the distance runs to the table's edge, half a cell
  * further: within the allowed gamma * dx). */
 static void test_sand_square(void **state)

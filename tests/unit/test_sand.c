@@ -2,7 +2,7 @@
  *
  * White-box checks of the discrete Lagrangian of sand.c (Euler equations
  * against finite differences, the one-point problem (21) against brute
- * force in every branch), then exact solutions of MATH.md section 2 on
+ * force in every branch), then exact solutions of docs/MATH.md section 2 on
  * small grids; the larger scenes (80 cells across, grid convergence,
  * inclines) are in tests/scenes/scene_sand.c.  Figures are printed.
  */

@@ -5,7 +5,7 @@
  * raster adapter (raster_gdal.c) is the one place that turns GDAL's
  * north-up scanlines into this order and back.
  *
- * Staggered (MAC) layout, MATH.md section 4: heights at cell centres,
+ * Staggered (MAC) layout, docs/MATH.md section 4: heights at cell centres,
  * flux components on faces.
  *   qx on the x-faces: face (i, j), 0 <= i <= nx, lies between cells
  *      (i-1, j) and (i, j); index j*(nx+1) + i; positive east.

@@ -1,6 +1,6 @@
 /* direct.h - the exact minimizer of one water step (gamma = 0): new water
  * runs downhill, fills the lakes to flat levels and spills over their sills
- * into the next basin or out of the domain (MATH.md sections 1-2).  Why
+ * into the next basin or out of the domain (docs/MATH.md sections 1-2).  Why
  * this is the minimizer of (10)-(17) at gamma = 0 is argued at the top of
  * direct.c. */
 #ifndef REPOSE_DIRECT_H

@@ -2,7 +2,7 @@
  * DEM for water (Priority-Flood) and the steady pile of sand at the angle
  * of repose (an eikonal obstacle problem), and the lakes they hold.
  *
- * Water (gamma = 0, MATH.md section 2): under rain everywhere and open
+ * Water (gamma = 0, docs/MATH.md section 2): under rain everywhere and open
  * outlets every depression fills to its spill level.  The filled surface
  *     H(k) = min over paths P from k to an OUTLET of max over P of h0,
  * is unique, so every Priority-Flood variant below returns the same
@@ -63,7 +63,7 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
  *             traced through a second FIFO queue; only cells that still
  *             border a lower unvisited cell enter the priority queue.
  * rp_fill_water uses ZHOU, the fastest here on every DEM measured (fractal
- * and nested terrain of bench/fill.sh, and PEERS.md's richdem figures). */
+ * and nested terrain of bench/fill.sh, and docs/PEERS.md's richdem figures). */
 typedef enum {
     RP_FILL_ORIGINAL = 0,
     RP_FILL_IMPROVED = 1,

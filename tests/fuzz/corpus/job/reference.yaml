@@ -95,7 +95,7 @@ time:
   # 0 < output_every <= end.  Default: step.
   output_every: 1h
 
-# solver: the augmented Lagrangian solver (MATH.md).  The ranges in
+# solver: the augmented Lagrangian solver (docs/MATH.md).  The ranges in
 # brackets are those the paper ran with: values outside them are allowed
 # but give a warning; impossible values are errors.
 solver:
