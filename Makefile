@@ -175,7 +175,8 @@ uninstall:
 # into docs/img/ (committed).
 docs-images: all data
 	@rm -rf $(BUILD)/docs-images
-	$(BUILD)/repose run config/demo.yaml --quiet --set output.dir=$(CURDIR)/$(BUILD)/docs-images
+	$(BUILD)/repose run config/demo.yaml --quiet --set output.dir=$(CURDIR)/$(BUILD)/docs-images \
+	    --set time.start=2024-06-01T06:00:00Z
 	@mkdir -p docs/img
 	cp $(BUILD)/docs-images/quicklook_004.png docs/img/demo_quicklook.png
 	cp $(BUILD)/docs-images/timeseries.png docs/img/demo_timeseries.png
