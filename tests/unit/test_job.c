@@ -459,6 +459,107 @@ static void test_sources(void **state)
     rp_job_free(&job);
 }
 
+/* Hyetographs, losses, time.start and the output switches: read, checked,
+ * printed and read back to the same job. */
+static void test_storm_keys(void **state)
+{
+    (void)state;
+    rp_job job;
+    load_ok("dem: d.tif\n"
+            "sources:\n"
+            "  - shape: uniform\n"
+            "    rate_mm_per_h: [[0, 0], [1h, 36], [90min, 7.2]]\n"
+            "    interpolate: linear\n"
+            "  - shape: disk\n"
+            "    center: [1, 2]\n"
+            "    radius_m: 3\n"
+            "    discharge_m3_per_s: {csv: in/flow.csv}\n"
+            "losses:\n"
+            "  - shape: uniform\n"
+            "    rate_mm_per_h: 3.6\n"
+            "time:\n  start: 2024-06-01 14:00:00+02:00\n  end: 2h\n"
+            "output:\n  quicklooks: false\n  overviews: false\n", &job);
+    const rp_source *a = &job.sources[0], *b = &job.sources[1];
+    assert_int_equal(a->n_series, 3);
+    assert_true(a->series_t_s[1] == 3600.0 && a->series_t_s[2] == 5400.0);
+    assert_true(a->series_v[1] == 36 / 3.6e6 && a->series_v[2] == 7.2 / 3.6e6);
+    assert_int_equal(a->interpolate, RP_INTERP_LINEAR);
+    assert_non_null(b->series_csv);
+    assert_has(b->series_csv, "in/flow.csv");
+    assert_true(b->series_csv_divisor == 1.0);
+    assert_int_equal(b->interpolate, RP_INTERP_STEP);
+    assert_int_equal(job.n_losses, 1);
+    assert_true(job.losses[0].rate_m_per_s == 3.6 / 3.6e6);
+    assert_true(job.time_start_unix == 1717243200LL); /* 2024-06-01T12:00:00Z */
+    assert_false(job.quicklooks);
+    assert_false(job.overviews);
+    char *yaml = rp_job_to_yaml(&job);
+    assert_non_null(yaml);
+    rp_job again;
+    rp_error err = {RP_OK, ""};
+    assert_int_equal(rp_job_load_buffer(yaml, strlen(yaml), in_tmp("again.yaml"), NULL, 0,
+                                        &again, &err), RP_OK);
+    assert_int_equal(again.sources[0].n_series, 3);
+    assert_true(again.sources[0].series_v[2] == a->series_v[2]);
+    assert_string_equal(again.sources[1].series_csv, b->series_csv);
+    assert_true(again.time_start_unix == job.time_start_unix);
+    assert_int_equal(again.n_losses, 1);
+    assert_false(again.quicklooks);
+    free(yaml);
+    rp_job_free(&again);
+    rp_job_free(&job);
+
+    load_ok("dem: d.tif\ntime:\n  end: 1h\n", &job);
+    assert_string_equal(job.time_start, "1970-01-01T00:00:00Z");
+    assert_true(job.time_start_unix == 0);
+    assert_true(job.quicklooks && job.overviews);
+    rp_job_free(&job);
+
+    expect_error("dem: d.tif\ntime:\n  end: 1h\n  start: 2024-13-01\n", RP_ERR_JOB,
+                 "job.yaml:4:10: time.start: <2024-13-01> is not an ISO 8601", NULL);
+    expect_error("dem: d.tif\nsources:\n  - shape: uniform\n    rate_mm_per_h: 5\n"
+                 "    interpolate: linear\ntime:\n  end: 1h\n", RP_ERR_JOB,
+                 "<interpolate> applies to a hyetograph", NULL);
+    expect_error("dem: d.tif\nsources:\n  - shape: uniform\n    rate_mm_per_h: [[0, 1], [0, 2]]\n"
+                 "time:\n  end: 1h\n", RP_ERR_JOB, "times must increase", NULL);
+    expect_error("dem: d.tif\nsources:\n  - shape: uniform\n    rate_mm_per_h: {file: x.csv}\n"
+                 "time:\n  end: 1h\n", RP_ERR_JOB, "expected {csv: FILE}", NULL);
+    expect_error("dem: d.tif\nlosses:\n  - shape: uniform\n    discharge_m3_per_s: 1\n"
+                 "time:\n  end: 1h\n", RP_ERR_JOB, "losses[0].discharge_m3_per_s: a loss takes a rate",
+                 NULL);
+    expect_error("dem: d.tif\ntime:\n  end: 1h\noutput:\n  quicklooks: yes\n", RP_ERR_JOB,
+                 "output.quicklooks: must be one of", NULL);
+}
+
+static void test_time_words(void **state)
+{
+    (void)state;
+    long long t = 0;
+    assert_int_equal(rp_job_parse_time("2024-06-01T12:00:00Z", &t), 0);
+    assert_true(t == 1717243200LL);
+    assert_int_equal(rp_job_parse_time("2024-06-01", &t), 0);
+    assert_true(t == 1717200000LL);
+    assert_int_equal(rp_job_parse_time("2024-06-01T12:00:00-03:30", &t), 0);
+    assert_true(t == 1717243200LL + 3 * 3600 + 1800);
+    assert_int_equal(rp_job_parse_time("1969-12-31T23:59:59Z", &t), 0);
+    assert_true(t == -1);
+    assert_int_equal(rp_job_parse_time("2024-02-30", &t), -1);
+    assert_int_equal(rp_job_parse_time("2024-06-01T12:00:00Zjunk", &t), -1);
+    assert_int_equal(rp_job_parse_time("yesterday", &t), -1);
+    char buf[32];
+    rp_job_format_time(1717243200LL, buf, sizeof buf);
+    assert_string_equal(buf, "2024-06-01T12:00:00Z");
+    double d = 0;
+    assert_int_equal(rp_job_parse_duration("1.5h", &d), 0);
+    assert_true(d == 5400.0);
+    assert_int_equal(rp_job_parse_duration(" 30 s ", &d), 0);
+    assert_true(d == 30.0);
+    assert_int_equal(rp_job_parse_duration("90", &d), 0);
+    assert_true(d == 90.0);
+    assert_int_equal(rp_job_parse_duration("2 weeks", &d), -1);
+    assert_int_equal(rp_job_parse_duration("", &d), -1);
+}
+
 static void test_source_errors(void **state)
 {
     (void)state;
@@ -880,7 +981,9 @@ static void test_reference_yaml(void **state)
     if (rp_job_load(path, &job, &err) != RP_OK)
         fail_msg("%s", err.msg);
     assert_int_equal(job.n_warnings, 0);
-    assert_int_equal(job.n_sources, 3);
+    assert_int_equal(job.n_sources, 4); /* the fourth: a linear hyetograph */
+    assert_int_equal(job.sources[3].n_series, 4);
+    assert_int_equal(job.n_losses, 1);
     assert_true(job.end_s == 21600.0 && job.step_s == 600.0 && job.output_every_s == 3600.0);
     assert_true(job.sources[1].discharge_m3_per_s == 0.5);
     assert_has(job.dem, "config/../data/bowl.tif");
@@ -1276,6 +1379,8 @@ int main(void)
         cmocka_unit_test(test_time_cross_checks),
         cmocka_unit_test(test_material),
         cmocka_unit_test(test_sources),
+        cmocka_unit_test(test_storm_keys),
+        cmocka_unit_test(test_time_words),
         cmocka_unit_test(test_source_errors),
         cmocka_unit_test(test_yaml_syntax_error),
         cmocka_unit_test(test_file_errors),

@@ -259,6 +259,78 @@ static void test_fields(void **state)
     json_object_put(o);
 }
 
+/* The audit fields: provenance, CRS, cells, largest lakes, the log's
+ * notes, and the files list written only when given. */
+static void test_audit_fields(void **state)
+{
+    (void)state;
+    rp_job job;
+    rp_source src[2];
+    make_job(&job, src);
+    rp_summary s;
+    make_summary(&s, NULL, 0);
+    s.commit = "v0.1.0-3-gabcdef";
+    s.host = "node7";
+    s.started_utc = "2026-01-02T03:04:05Z";
+    s.finished_utc = "2026-01-02T03:05:00Z";
+    s.job_file = "/abs/jobs/bowl.yaml";
+    s.crs_wkt = "PROJCS[\"x\"]";
+    s.epsg = 32633;
+    s.cells_active = 10;
+    s.cells_outlet = 3;
+    s.cells_wall = 2;
+    s.cells_nodata = 2;
+    s.depth_max_m = 1.25;
+    s.volume_lost = 0.5;
+    rp_summary_lake lakes[2] = {{7, 300.0, 90.0, 1.25, 105.5, 410.0}, {2, 100.0, 5.0, 0.1, 1.0, 2.0}};
+    s.lakes = lakes;
+    s.n_lakes = 2;
+    const char *log[2] = {"note: DEM <a.tif> is in feet", "warning: step 3 did not converge"};
+    s.log_lines = log;
+    s.n_log_lines = 2;
+    char path[512];
+    snprintf(path, sizeof path, "%s/audit.json", tmpdir);
+    rp_error err = {0};
+    assert_int_equal(rp_summary_write(path, &job, &s, &err), RP_OK);
+    json_object *o = json_object_from_file(path);
+    assert_non_null(o);
+    assert_string_equal(str(o, "repose_commit"), "v0.1.0-3-gabcdef");
+    assert_string_equal(str(o, "host"), "node7");
+    assert_string_equal(str(o, "started_utc"), "2026-01-02T03:04:05Z");
+    assert_string_equal(str(o, "finished_utc"), "2026-01-02T03:05:00Z");
+    assert_string_equal(str(o, "job_file"), "/abs/jobs/bowl.yaml");
+    assert_int_equal((int)num(o, "grid.crs.epsg"), 32633);
+    assert_string_equal(str(o, "grid.crs.wkt"), "PROJCS[\"x\"]");
+    assert_int_equal((int)num(o, "grid.cells.outlet"), 3);
+    assert_int_equal((int)num(o, "grid.cells.nodata"), 2);
+    assert_true(num(o, "depth_max_m") == 1.25);
+    assert_true(num(o, "volumes.lost_m3") == 0.5);
+    json_object *big = get(o, "lakes.largest");
+    assert_int_equal(json_object_array_length(big), 2);
+    json_object *l0 = json_object_array_get_idx(big, 0);
+    assert_int_equal((int)num(l0, "id"), 7);
+    assert_true(num(l0, "volume_m3") == 90.0);
+    json_object *c = get(l0, "centroid");
+    assert_true(json_object_get_double(json_object_array_get_idx(c, 0)) == 105.5);
+    json_object *lg = get(o, "log");
+    assert_int_equal(json_object_array_length(lg), 2);
+    assert_string_equal(json_object_get_string(json_object_array_get_idx(lg, 1)), log[1]);
+    assert_false(json_object_object_get_ex(o, "files", NULL)); /* not given: no list */
+    json_object_put(o);
+
+    rp_summary_file files[1] = {{"depth.tif", 1234, "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"}};
+    s.files = files;
+    s.n_files = 1;
+    s.epsg = 0;
+    assert_int_equal(rp_summary_write(path, &job, &s, &err), RP_OK);
+    o = json_object_from_file(path);
+    json_object *f0 = json_object_array_get_idx(get(o, "files"), 0);
+    assert_string_equal(str(f0, "name"), "depth.tif");
+    assert_int_equal((int)num(f0, "bytes"), 1234);
+    assert_true(json_object_is_type(get(o, "grid.crs.epsg"), json_type_null));
+    json_object_put(o);
+}
+
 static void test_no_job_no_warnings(void **state)
 {
     (void)state;
@@ -307,6 +379,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_fields),
+        cmocka_unit_test(test_audit_fields),
         cmocka_unit_test(test_no_job_no_warnings),
         cmocka_unit_test(test_write_failures),
     };
