@@ -34,8 +34,21 @@
 
 /* ---- the log's notes ------------------------------------------------------ */
 
-/* A note: or warning: line, to the log and kept for summary.json (a note
- * that cannot be kept for want of memory is still logged). */
+/* Keep a note: or warning: line for summary.json's log (one that cannot
+ * be kept for want of memory is still in the log itself). */
+static void keep_note(run_state *r, const char *line)
+{
+    char *copy = strdup(line);
+    char **grown = copy ? realloc(r->notes, (r->n_notes + 1) * sizeof *grown) : NULL;
+    if (!grown) {
+        free(copy);
+        return;
+    }
+    grown[r->n_notes++] = copy;
+    r->notes = grown;
+}
+
+/* A note: or warning: line, to the log and kept. */
 static void tell(run_state *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 static void tell(run_state *r, const char *fmt, ...)
 {
@@ -45,14 +58,7 @@ static void tell(run_state *r, const char *fmt, ...)
     vsnprintf(line, sizeof line, fmt, ap);
     va_end(ap);
     run_log(r->o, 1, "%s", line);
-    char *copy = strdup(line);
-    char **grown = copy ? realloc(r->notes, (r->n_notes + 1) * sizeof *grown) : NULL;
-    if (!grown) {
-        free(copy);
-        return;
-    }
-    grown[r->n_notes++] = copy;
-    r->notes = grown;
+    keep_note(r, line);
 }
 
 /* ---- inputs ------------------------------------------------------------ */
@@ -818,6 +824,11 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     r.t_start = run_now_s();
     r.started_unix = (long long)time(NULL);
     absolute_path(job->job_path, r.job_abs, sizeof r.job_abs);
+    for (size_t k = 0; k < job->n_warnings; k++) { /* cmd_run.c logged them */
+        char line[RP_ERROR_MSG_MAX + 16];
+        snprintf(line, sizeof line, "warning: %s", job->warnings[k]);
+        keep_note(&r, line);
+    }
     rp_error err = {RP_OK, ""};
     char *cmp_json = NULL;
     rp_status st;

@@ -213,9 +213,12 @@ EOF
 # a note: line reaches summary.json's log
 gdal_translate -q -a_srs EPSG:4326 -a_ullr 10 45.0008 10.0011 45 "$T/pit.asc" "$T/geo.tif"
 sed 's/pit.tif/geo.tif/; s/dir: out/dir: geo/' "$T/pit.yaml" >"$T/geo.yaml"
-(cd "$T" && "$OLDPWD/$BUILD/repose" run geo.yaml --quiet 2>"$T/geo.err") || bad "geographic run failed"
+(cd "$T" && "$OLDPWD/$BUILD/repose" run geo.yaml --quiet --set solver.r1=20 2>"$T/geo.err") ||
+    bad "geographic run failed"
 grep -q '"note: DEM <.*geo.tif> is in geographic coordinates' "$T/geo/summary.json" ||
     bad "the note: line is not in summary.json's log"
+grep -q '"warning: --set solver.r1=20: solver.r1 = 20 is outside the paper' "$T/geo/summary.json" ||
+    bad "the job's warning: line is not in summary.json's log"
 [ $fail -eq 0 ] && ok "summary.json: UTC times, host, commit, EPSG 32633, cell counts, largest lakes, log notes"
 
 [ $fail -eq 0 ] && echo "test_outputs: all passed"
