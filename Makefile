@@ -128,7 +128,7 @@ FUZZ_SECONDS ?= 60
 FUZZ_CFLAGS  ?= -O1 -g -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined \
                 -fno-sanitize-recover=undefined -DRP_JOB_GLOB_MAX_ENTRIES=5000
 FUZZ_JOB_SRC := $(wildcard src/job/*.c) src/core/status.c
-FUZZ_DEM_SRC := src/io/raster_gdal.c src/core/status.c
+FUZZ_DEM_SRC := src/io/raster_gdal.c src/io/gdal_scope.c src/core/status.c src/core/georef.c
 
 $(FUZZ_BUILD)/fuzz_job: tests/fuzz/fuzz_job.c $(FUZZ_JOB_SRC) $(wildcard src/job/*.h include/repose/*/*.h)
 	@mkdir -p $(dir $@)
