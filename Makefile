@@ -4,7 +4,7 @@
 # src/cli/main.c is the binary; everything else is librepose.a; tools/ the scene generators.
 
 CC      ?= cc
-PKGS    ?= gdal hdf5 yaml-0.1 json-c cairo
+PKGS    ?= gdal hdf5 yaml-0.1 json-c cairo fontconfig
 OPT     ?= -O2 -g
 CFLAGS  ?= $(OPT) -std=c11 -Wall -Wextra -Wshadow -Wno-unused-parameter
 CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \

@@ -54,7 +54,7 @@ for f in $(find src include/repose -name '*.[ch]' | sort); do
                 if (h ~ /^(gdal|cpl_|ogr_|ogr\/)/) lib = "io"
                 else if (h ~ /^(hdf5|H5)/) lib = "io"
                 else if (h ~ /^json-c\// || h == "json.h") lib = "io"
-                else if (h ~ /^cairo/) lib = "io"
+                else if (h ~ /^cairo/ || h ~ /^fontconfig\//) lib = "io"
                 else if (h == "yaml.h") lib = "job"
                 else if (h == "cmocka.h") lib = "tests"
                 if (lib != "" && lib != layer)

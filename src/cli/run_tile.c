@@ -25,6 +25,7 @@
 #include "repose/cli/cmd.h"
 #include "repose/io/crs.h"
 #include "repose/io/hyetograph.h"
+#include "repose/io/quicklook.h"
 #include "repose/io/raster.h"
 #include "repose/io/summary.h"
 #include "repose/solve/fill.h"
@@ -747,6 +748,7 @@ static rp_status summarize(run_state *r, char *cmp_json, rp_error *err)
 
 static void run_state_free(run_state *r, int keep_stage)
 {
+    rp_pictures_release(); /* no picture is being drawn now */
     if (r->series) {
         rp_error e;
         rp_series_close(r->series, &e);

@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include <cairo.h>
+#include <fontconfig/fontconfig.h>
 #include <gdal.h>
 #include <gdal_utils.h>
 
@@ -43,6 +44,14 @@ static const double ramp_sand[5][3] = {
     {1.000, 0.969, 0.737}, {0.996, 0.890, 0.569}, {0.996, 0.769, 0.310},
     {0.851, 0.373, 0.055}, {0.600, 0.204, 0.016}};
 static const double river_rgb[3] = {0.020, 0.300, 0.750};
+
+/* cairo's font caches first (they hold fontconfig patterns), then
+ * fontconfig's own configuration; both come back on the next picture. */
+void rp_pictures_release(void)
+{
+    cairo_debug_reset_static_data();
+    FcFini();
+}
 
 double rp_nice_number(double v, int down)
 {

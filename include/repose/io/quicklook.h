@@ -60,6 +60,11 @@ rp_status rp_timeseries_write(const char *path, const rp_step_table *t, const ch
  * that they read back exactly. */
 rp_status rp_steps_csv_write(const char *path, const rp_step_table *t, rp_error *err);
 
+/* Release the fonts cairo (and fontconfig under it) keep cached between
+ * pictures; call when no picture is being drawn (the end of a run), so
+ * that a leak checker sees none. */
+void rp_pictures_release(void);
+
 /* A number of the form {1, 2, 5} x 10^k at or above v (> 0), for ramp
  * tops and scale bars; below v when down is set. */
 double rp_nice_number(double v, int down);
