@@ -177,8 +177,8 @@ rp_status run_checkpoint(run_state *r, int go_on, rp_error *err)
         st = rp_checkpoint_write(r->ckpt_path, &r->cm, r->yaml, r->desc.method, r->o->command,
                                  r->h, n, r->state, r->n_state, err);
     if (st == RP_OK && go_on)
-        st = rp_series_reopen(&r->series, r->series_path, &r->ref, r->cm.step, r->cm.snapshots,
-                              err);
+        st = rp_series_reopen(&r->series, r->series_path, &r->ref, run_series_flux(r),
+                              r->cm.step, r->cm.snapshots, err);
     r->ckpt_wall = run_now_s();
     return st;
 }

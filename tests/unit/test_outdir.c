@@ -93,14 +93,19 @@ static void stage_summary(rp_outdir *o)
     size_t n;
     rp_error e;
     assert_int_equal(rp_outdir_list(o, NULL, 0, &files, &n, &e), RP_OK);
+    rp_summary_file *list = calloc(n ? n : 1, sizeof *list);
+    assert_non_null(list);
+    for (size_t k = 0; k < n; k++)
+        list[k] = (rp_summary_file){files[k].name, files[k].bytes, files[k].sha256};
     rp_summary s;
     memset(&s, 0, sizeof s);
     s.version = "test";
-    s.files = files;
+    s.files = list;
     s.n_files = n;
     char p[4400];
     assert_int_equal(rp_summary_write(rp_outdir_path(o, "summary.json", p, sizeof p), NULL, &s, &e),
                      RP_OK);
+    free(list);
     free(files);
 }
 
