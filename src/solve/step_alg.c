@@ -114,6 +114,7 @@ const rp_step_method rp_step_alg = {
     .describe = alg_describe,
     .report_text = alg_report_text,
     .free = alg_free,
-    /* peak RSS of whole runs, 200^2 against 400^2 generated DEMs: 658 bytes a cell */
+    /* peak RSS of whole runs, 200^2 against 400^2 generated DEMs
+     * (bench/memory.sh): 658 bytes a cell */
     .bytes_per_cell = 660.0,
 };

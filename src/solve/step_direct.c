@@ -120,7 +120,8 @@ const rp_step_method rp_step_direct = {
     .describe = direct_describe,
     .report_text = direct_report_text,
     .free = direct_free,
-    /* peak RSS of whole runs: 130-160 bytes a cell on generated 200^2 to 800^2
-     * DEMs, 195 on the 1201^2 SRTM tile N57E011 with its many lakes (issue 13) */
+    /* peak RSS of whole runs (bench/memory.sh): 130-160 bytes a cell on
+     * generated 200^2 to 800^2 DEMs; 195 taken, as measured on a 1201^2 SRTM
+     * tile with many lakes, whose lake-flux solves take more */
     .bytes_per_cell = 195.0,
 };

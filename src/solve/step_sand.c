@@ -149,6 +149,6 @@ const rp_step_method rp_step_sand = {
     .report_text = sand_report_text,
     .free = sand_free,
     /* peak RSS of whole runs, 200^2 against 400^2 generated DEMs (full
-     * formulation; obstacle the same): 706 bytes a cell */
+     * formulation; obstacle the same; bench/memory.sh): 706 bytes a cell */
     .bytes_per_cell = 710.0,
 };
