@@ -96,13 +96,13 @@ took=$(elapsed "$t0" "$t1")
 
 # A run cut inside a step resumes to the uninterrupted run's answer: the
 # checkpoint keeps the warm start of before the abandoned step.
-"$BUILD/mkdem" demo "$T/small16.tif" 16 || exit 1 # alg: about 1 s a step
+"$BUILD/mkdem" demo "$T/small16.tif" 16 || exit 1 # alg: 0.3-1 s a step, 16 steps
 cat > "$T/cut.yaml" <<EOF2
 dem: small16.tif
 sources:
   - shape: uniform
     rate_mm_per_h: 30
-time: {end: 4h, step: 1h}
+time: {end: 16h, step: 1h}
 solver: {method: alg, max_iterations: 10}
 output: {dir: cut}
 EOF2

@@ -95,8 +95,10 @@ for f in "$T"/out/*; do
         || fail "summary.json does not list $name with size $size and its SHA-256"
     n=$((n + 1))
 done
-[ $n -eq 5 ] && echo "ok   summary.json lists the $n files with size and SHA-256 (sha256sum agrees)" \
-    || fail "expected 5 files, found $n"
+listed=$(tr -d '\n ' < "$T/out/summary.json" | grep -o '"sha256":"[0-9a-f]\{64\}"' | wc -l)
+[ $n -ge 5 ] && [ "$listed" -eq $n ] \
+    && echo "ok   summary.json lists the $n files of the folder with size and SHA-256 (sha256sum agrees)" \
+    || fail "the folder holds $n files, summary.json lists $listed"
 
 # a rerun in another format removes the earlier rasters it can prove it
 # wrote; a file the user put there, or edited since, stays
