@@ -417,7 +417,7 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             goto fail;
         }
     } else if (!strcmp(method, "direct")) {
-        if ((st = rp_direct_create(&r.direct, &r.dom, &err)))
+        if ((st = rp_direct_create(&r.direct, &r.dom, NULL, &err)))
             goto fail;
     } else {
         rp_alg_params p = {.r1 = job->solver.r1, .r2 = job->solver.r2, .r3 = job->solver.r3,
@@ -490,7 +490,7 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             if ((st = rp_direct_step(r.direct, r.h, r.input, &rep.volume_out_m3, &err)))
                 goto fail;
             rep.converged = 1;
-            if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, &err)))
+            if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, NULL, &err)))
                 goto fail;
         } else {
             st = r.sand ? rp_sand_step(r.sand, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err)

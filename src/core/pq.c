@@ -29,7 +29,7 @@ void rp_pq_clear(rp_pq *q)
     q->counter = 0;
 }
 
-int rp_pq_push(rp_pq *q, double key, size_t cell)
+int rp_pq_push(rp_pq *q, double key, uint32_t cell)
 {
     if (q->n == q->cap) {
         size_t cap = q->cap ? 2 * q->cap : 256;

@@ -75,7 +75,7 @@ static void test_bowl_level_any_dt(void **state)
     size_t n = rp_ncells(&d.g), src = rp_idx(&d.g, 4, 5);
     rp_direct *w;
     rp_error err;
-    assert_int_equal(rp_direct_create(&w, &d, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&w, &d, NULL, &err), RP_OK);
     double *h = malloc(n * sizeof *h), *h1 = malloc(n * sizeof *h1);
     double *in = calloc(n, sizeof *in);
     memcpy(h, d.h0, n * sizeof *h);
@@ -153,7 +153,7 @@ static void test_two_reservoirs_fill_then_spill(void **state)
         }
     rp_direct *w;
     rp_error err;
-    assert_int_equal(rp_direct_create(&w, &d, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&w, &d, NULL, &err), RP_OK);
     double *h = malloc(n * sizeof *h), *in = calloc(n, sizeof *in);
     memcpy(h, d.h0, n * sizeof *h);
     double q = va / 17.3, total = 0.0, out;
@@ -214,7 +214,7 @@ static void test_plane_no_lake_linear_flux(void **state)
     size_t n = rp_ncells(&d.g);
     rp_direct *w;
     rp_error err;
-    assert_int_equal(rp_direct_create(&w, &d, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&w, &d, NULL, &err), RP_OK);
     double *h = malloc(n * sizeof *h), *hp = malloc(n * sizeof *hp), *in = calloc(n, sizeof *in);
     double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
     memcpy(h, d.h0, n * sizeof *h);
@@ -229,7 +229,7 @@ static void test_plane_no_lake_linear_flux(void **state)
     assert_true(fabs(out - vin) <= 1e-12 * vin);
     for (size_t k = 0; k < n; k++)
         assert_true(h[k] == d.h0[k]);
-    assert_int_equal(rp_direct_flux(w, dt, qx, qy, &err), RP_OK);
+    assert_int_equal(rp_direct_flux(w, dt, qx, qy, NULL, &err), RP_OK);
     /* interior row: face (i, j) east flux = w * (distance from the west
      * active edge), the west perimeter column being an outlet */
     int j = ny / 2;
@@ -275,7 +275,7 @@ static void test_flux_closes_mass_balance(void **state)
     size_t n = rp_ncells(&d.g);
     rp_direct *w;
     rp_error err;
-    assert_int_equal(rp_direct_create(&w, &d, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&w, &d, NULL, &err), RP_OK);
     double *h = malloc(n * sizeof *h), *hp = malloc(n * sizeof *hp), *in = calloc(n, sizeof *in);
     double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
     memcpy(h, d.h0, n * sizeof *h);
@@ -286,7 +286,7 @@ static void test_flux_closes_mass_balance(void **state)
         memcpy(hp, h, n * sizeof *h);
         assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
     }
-    assert_int_equal(rp_direct_flux(w, dt, qx, qy, &err), RP_OK);
+    assert_int_equal(rp_direct_flux(w, dt, qx, qy, NULL, &err), RP_OK);
     double worst = 0.0;
     for (int j = 0; j < d.g.ny; j++)
         for (int i = 0; i < d.g.nx; i++) {

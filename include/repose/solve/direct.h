@@ -2,17 +2,60 @@
  * runs downhill, fills the lakes to flat levels and spills over their sills
  * into the next basin or out of the domain (MATH.md sections 1-2).  Why
  * this is the minimizer of (10)-(17) at gamma = 0 is argued at the top of
- * direct.c. */
+ * direct.c.
+ *
+ * Stencils.  connectivity 4 (the paper's five-point stencil): water moves
+ * between face neighbours only.  connectivity 8 (the D8 convention of
+ * richdem, Fill-Spill-Merge, TauDEM): also between corner neighbours,
+ * unless both cells beside the corner are WALL; lakes are then 8-connected
+ * regions.  The flux output stays on the faces of grid.h: a corner
+ * transfer of volume V from (i, j) to (i + di, j + dj) is split onto its
+ * two L-shaped paths through the cells beside the corner, V/2 each (all of
+ * it on one path when the other cell is a WALL), so that dt div q = f - h
+ * still holds cell by cell on the five-point divergence; a leg of such a
+ * path may run uphill into a higher cell beside the corner (and straight
+ * back out of it): "never uphill" holds for the 8-neighbour transfers
+ * themselves.
+ */
 #ifndef REPOSE_DIRECT_H
 #define REPOSE_DIRECT_H
+
+#include <signal.h>
+#include <stddef.h>
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
 
 typedef struct rp_direct rp_direct;
 
-/* Work space for domain d (which must outlive it). */
-rp_status rp_direct_create(rp_direct **w, const rp_domain *d, rp_error *err);
+typedef enum {
+    RP_ROUTE_PROPORTIONAL = 0, /* to every lower neighbour, in proportion to
+                                  slope (drop / centre distance) times face
+                                  width: q = -m grad h face by face */
+    RP_ROUTE_STEEPEST = 1      /* all to the steepest lower neighbour (the
+                                  first in E, W, N, S, NE, NW, SE, SW order
+                                  among equals), as D4/D8 tools route */
+} rp_direct_routing;
+
+typedef struct {
+    int connectivity;              /* 4 (default) or 8 */
+    rp_direct_routing routing;     /* default proportional */
+    int flux;                      /* 1 (default): steps record what they move, for
+                                      rp_direct_flux; 0: they do not (rp_direct_flux
+                                      then fails), saving 24 bytes per cell and time */
+    volatile sig_atomic_t *cancel; /* non-NULL: read in every long loop; non-zero
+                                      stops the step or flux with RP_ERR_INTERRUPTED */
+} rp_direct_opts;
+
+/* 4, proportional, flux on, no cancel flag. */
+void rp_direct_opts_default(rp_direct_opts *o);
+
+/* Work space for domain d (which must outlive it); o NULL = the defaults.
+ * Fails with RP_ERR_INPUT for a grid of 2^32 - 1 cells or more, or an
+ * option out of range.  Sorts the ACTIVE cells by height once (the order
+ * in which every later step routes dry land). */
+rp_status rp_direct_create(rp_direct **w, const rp_domain *d, const rp_direct_opts *o,
+                           rp_error *err);
 void rp_direct_free(rp_direct *w);
 
 /* One step.  h (nx*ny, grid order) is the surface at the start of the
@@ -20,18 +63,45 @@ void rp_direct_free(rp_direct *w);
  * volume landing on cell k during the step (m^3; on OUTLET cells it
  * leaves at once).  *out_m3 gets the volume that left the domain.
  * Invariants on return: h >= h0; h = h0 on OUTLET cells; every lake (a
- * 4-connected region where h > h0) is flat; sum (h - h_start) dx dy =
- * sum input - *out_m3 to round-off. */
+ * connected region, under the stencil, where h > h0) is flat; sum (h -
+ * h_start) dx dy = sum input - *out_m3 to round-off.  RP_ERR_INTERRUPTED
+ * when the cancel flag was set: h is then unspecified (keep a copy). */
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err);
+
+/* How the lake flux of the last rp_direct_flux was solved. */
+typedef struct {
+    size_t regions;        /* flooded regions (one level, connected) of 2 cells or more */
+    size_t cells;          /* their cells */
+    size_t largest;        /* cells of the largest */
+    long iterations;       /* PCG iterations, summed over the regions */
+    int iterations_max;    /* of the hardest region */
+    double residual_max;   /* worst relative residual ||b - L phi|| / ||b|| */
+    size_t regions_short;  /* regions whose solve reached the iteration cap above
+                              RP_DIRECT_FLUX_TOL: their flux still carries the
+                              inflow exactly, but is swirl-free only to
+                              residual_max, not to the tolerance */
+    int complete;          /* regions_short == 0 */
+} rp_direct_flux_report;
+
+/* The lake-flux tolerance: float32's unit round-off 2^-24, below which the
+ * flux outputs (float32) cannot show a difference; and the iteration cap
+ * (about 15 are needed on a 1.4 million cell lake, test_region_mg.c). */
+#define RP_DIRECT_FLUX_TOL 5.9604644775390625e-8
+#define RP_DIRECT_FLUX_MAX_ITERATIONS 200
 
 /* The flux of the last step (m^2/s on faces, grid.h layout), from what
  * the step moved, so that dt div q = f - h cell by cell (mass
  * conservation, eq. 8, with f = h_prev + input/area): on slopes
  * q = -m grad h face by face with m >= 0 accumulated from upstream to
  * downstream (it never runs uphill, eqs. 12-13); over a sill the spilled
- * volume; inside each lake filled in the step the swirl-free flux of least
- * norm that carries its inflow to its rise and its outlet. */
-rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy, rp_error *err);
+ * volume; inside each lake (cells flooded in the step, connected under
+ * the stencil, at one level) the swirl-free flux of least norm that
+ * carries its inflow to its rise and its outlet (region_mg.h), to
+ * RP_DIRECT_FLUX_TOL.  Call it after rp_direct_step, before h changes.
+ * rep (may be NULL) says how the lake solves went; a solve that stopped at
+ * the cap is reported there (rep->complete = 0), with RP_OK. */
+rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
+                         rp_direct_flux_report *rep, rp_error *err);
 
 #endif
