@@ -490,8 +490,19 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             if ((st = rp_direct_step(r.direct, r.h, r.input, &rep.volume_out_m3, &err)))
                 goto fail;
             rep.converged = 1;
-            if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, NULL, &err)))
+            rp_direct_flux_report frep;
+            if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, &frep, &err)))
                 goto fail;
+            if (snapshot)
+                run_log(o, frep.complete ? (o->progress ? -1 : 0) : 1,
+                        "%sstep %ld: lake flux of %zu lakes (%zu cells, largest %zu): %ld PCG "
+                        "iterations (at most %d), worst residual %.2g%s", frep.complete ? "" :
+                        "warning: ", k, frep.regions, frep.cells, frep.largest, frep.iterations,
+                        frep.iterations_max, frep.residual_max, frep.complete ? "" :
+                        "; stopped at the cap: the flux carries the inflow exactly but is not "
+                        "swirl-free to the tolerance");
+            if (snapshot && !frep.complete)
+                cm.steps_not_converged++;
         } else {
             st = r.sand ? rp_sand_step(r.sand, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err)
                         : rp_alg_step(r.alg, dt, r.h_prev, r.w, r.h, r.qx, r.qy, &rep, &err);

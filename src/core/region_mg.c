@@ -22,6 +22,13 @@
  * 93 PCG iterations on a 628,301-cell disk where 1.5 took 27, 1.8 13 and
  * 1.9 10 (to 6e-8; 2.0 is the edge of positive definiteness). */
 #define RMG_ALPHA 1.9
+/* Semi-coarsening (below): the over-correction of a 2 x 1 aggregation.
+ * Not sensitive: 1.0 to 1.9 gave 16 iterations at wx/wy = 3.4. */
+#define RMG_ALPHA_SEMI 1.4
+/* Coarsen along one direction when its mean edge weight is more than
+ * RMG_STRONG times the other's (1.5 and 1.3 took 20 iterations at
+ * wx/wy = 3.4 where 2.0 took 16). */
+#define RMG_STRONG 2.0
 
 
 
@@ -61,6 +68,8 @@ typedef struct {
     double *diag;      /* 1 / (sum of the cell's weights) */
     double *x, *b;
     int32_t *up;       /* the cell's aggregate on the next level */
+    double ax, ay;     /* mean weight of its x-edges and of its y-edges */
+    double alpha;      /* over-correction of the correction from this level */
 } level;
 
 typedef struct {
@@ -73,6 +82,7 @@ typedef struct {
     double wt[8], diag0[256], inv0[256];
     ptrdiff_t off[8];  /* grid offset of direction s */
     int32_t *up0;      /* level 0 cell -> level 1 aggregate */
+    double ax0, ay0;   /* level 0: mean x- and y-edge weights */
     level *lv;         /* lv[0] = level 1 */
     int nlv;
 } mg;
@@ -109,22 +119,23 @@ static inline void coord(const mg *M, int l, size_t a, int *i, int *j)
     }
 }
 
-/* Aggregates of level l (m cells, grid order) into up[]: pairs of rows
- * merged by i >> 1.  Returns the number of aggregates. */
-static size_t aggregate(const mg *M, int l, size_t m, int32_t *up)
+/* Aggregates of level l (m cells, grid order) into up[]: cells that share
+ * (i >> sx, j >> sy), rows merged in pairs when sy = 1.  Returns the
+ * number of aggregates. */
+static size_t aggregate(const mg *M, int l, size_t m, int sx, int sy, int32_t *up)
 {
     size_t a = 0, mc = 0;
     while (a < m) {
         int i, j;
         coord(M, l, a, &i, &j);
-        int J = j >> 1;
+        int J = j >> sy;
         size_t mid = a, end = a;
         while (end < m) {
             int ie, je;
             coord(M, l, end, &ie, &je);
-            if ((je >> 1) != J)
+            if ((je >> sy) != J)
                 break;
-            if (je == 2 * J)
+            if (je == J << sy)
                 mid = end + 1;
             end++;
         }
@@ -135,16 +146,16 @@ static size_t aggregate(const mg *M, int l, size_t m, int32_t *up)
                 coord(M, l, p, &ip, &jj);
             if (q < end)
                 coord(M, l, q, &iq, &jj);
-            int I = p < mid && (q >= end || (ip >> 1) <= (iq >> 1)) ? ip >> 1 : iq >> 1;
+            int I = p < mid && (q >= end || (ip >> sx) <= (iq >> sx)) ? ip >> sx : iq >> sx;
             while (p < mid) {
                 coord(M, l, p, &ip, &jj);
-                if ((ip >> 1) != I)
+                if ((ip >> sx) != I)
                     break;
                 up[p++] = (int32_t)mc;
             }
             while (q < end) {
                 coord(M, l, q, &iq, &jj);
-                if ((iq >> 1) != I)
+                if ((iq >> sx) != I)
                     break;
                 up[q++] = (int32_t)mc;
             }
@@ -177,7 +188,15 @@ static int build_level(mg *M, int l, size_t m)
     int32_t *up = malloc(m * sizeof *up);
     if (!up)
         return -1;
-    size_t mc = aggregate(M, l, m, up);
+    /* Coarsen along the strong direction only when one is more than twice
+     * the other (anisotropic cells, e.g. geographic grids): point
+     * smoothing cannot damp errors smooth along the strong direction, and
+     * 2 x 2 blocks then leave them to the coarse grid unresolved (on a
+     * 628,301-cell disk with wx/wy = 3.4, 25 PCG iterations instead of 10;
+     * with 9, 74). */
+    double ax = l == 0 ? M->ax0 : M->lv[l - 1].ax, ay = l == 0 ? M->ay0 : M->lv[l - 1].ay;
+    int sx = !(ay > RMG_STRONG * ax), sy = !(ax > RMG_STRONG * ay);
+    size_t mc = aggregate(M, l, m, sx, sy, up);
     if (l == 0)
         M->up0 = up;
     else
@@ -200,10 +219,13 @@ static int build_level(mg *M, int l, size_t m)
     for (size_t a = 0; a < m; a++) {
         int i, j;
         coord(M, l, a, &i, &j);
-        C->ci[up[a]] = i >> 1;
-        C->cj[up[a]] = j >> 1;
+        C->ci[up[a]] = i >> sx;
+        C->cj[up[a]] = j >> sy;
     }
+    C->alpha = sx && sy ? RMG_ALPHA : RMG_ALPHA_SEMI;
     int ns = l == 0 ? M->nconn : 8;
+    double sxw = 0.0, syw = 0.0;
+    size_t nxe = 0, nye = 0;
     for (size_t a = 0; a < m; a++) {
         int32_t ca = up[a];
         for (int s = 0; s < ns; s++) {
@@ -218,6 +240,14 @@ static int build_level(mg *M, int l, size_t m)
             C->diag[ca] += w;
         }
     }
+    for (size_t c = 0; c < mc; c++)
+        for (int d = 0; d < 4; d++) /* E, W: x-edges; N, S: y-edges */
+            if (C->nb[c * 8 + (size_t)d] >= 0) {
+                if (d < 2) { sxw += C->w[c * 8 + (size_t)d]; nxe++; }
+                else { syw += C->w[c * 8 + (size_t)d]; nye++; }
+            }
+    C->ax = nxe ? sxw / (double)nxe : 0.0;
+    C->ay = nye ? syw / (double)nye : 0.0;
     /* compact each cell's slots: the first cnt hold its neighbours */
     C->cnt = malloc(mc ? mc : 1);
     if (!C->cnt)
@@ -270,6 +300,8 @@ static int mg_init(mg *M, const rp_rmg_graph *g, const uint32_t *cells, size_t m
                 v |= (uint8_t)(1u << s);
         M->mask[a] = v;
     }
+    M->ax0 = g->wx;
+    M->ay0 = g->wy;
     size_t ml = m;
     for (int l = 0; ml > 1 && l < 40; l++) {
         if (build_level(M, l, ml) != 0)
@@ -348,7 +380,7 @@ static void vcycle(const mg *M, int l, size_t m, const double *rhs, double *x)
     }
     vcycle(M, l + 1, C->m, C->b, C->x);
     for (size_t a = 0; a < m; a++)
-        x[a] += RMG_ALPHA * C->x[up[a]];
+        x[a] += C->alpha * C->x[up[a]];
     if (l == 0)
         for (size_t a = m; a-- > 0;)
             x[a] = (rhs[a] + nsum0(M, a, x)) * M->inv0[M->mask[a]];
