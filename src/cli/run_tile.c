@@ -103,14 +103,14 @@ typedef struct {
     double area, volume;
 } lake_stats;
 
-static rp_status lakes_of(const rp_domain *d, const double *h, double thr, int32_t *labels,
-                          double *depth, lake_stats *ls, rp_error *err)
+static rp_status lakes_of(const rp_domain *d, const double *h, double thr, int conn,
+                          int32_t *labels, double *depth, lake_stats *ls, rp_error *err)
 {
     size_t n = rp_ncells(&d->g);
     for (size_t k = 0; k < n; k++)
         depth[k] = d->type[k] == RP_CELL_ACTIVE ? h[k] - d->h0[k] : 0.0;
     int nl = 0;
-    rp_status st = rp_label_lakes(d, depth, thr, 4, labels, &nl, err);
+    rp_status st = rp_label_lakes(d, depth, thr, conn, labels, &nl, err);
     if (st != RP_OK)
         return st;
     ls->count = nl;
@@ -417,7 +417,9 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             goto fail;
         }
     } else if (!strcmp(method, "direct")) {
-        if ((st = rp_direct_create(&r.direct, &r.dom, NULL, &err)))
+        rp_direct_opts dopt = {job->solver.connectivity, (rp_direct_routing)job->solver.routing,
+                               job->flux, o->stop};
+        if ((st = rp_direct_create(&r.direct, &r.dom, &dopt, &err)))
             goto fail;
     } else {
         rp_alg_params p = {.r1 = job->solver.r1, .r2 = job->solver.r2, .r3 = job->solver.r3,
@@ -461,7 +463,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             goto fail;
         wall_before = cm.wall_seconds;
         run_log(o, 0, "resuming at step %ld (t = %g s) from <%s>", cm.step, cm.t_s, ckpt);
-    } else if ((st = rp_series_create(&r.series, path, &r.ref, yaml, method, REPOSE_VERSION,
+    } else if ((st = rp_series_create_ex(&r.series, path, &r.ref, yaml, method, REPOSE_VERSION,
+                                         job->flux,
                                       &err)))
         goto fail;
 
@@ -487,13 +490,20 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         memset(&rep, 0, sizeof rep);
         int snapshot = t1 >= cm.next_out_s * (1.0 - 1e-12) || k == nsteps;
         if (r.direct) {
-            if ((st = rp_direct_step(r.direct, r.h, r.input, &rep.volume_out_m3, &err)))
+            /* A signal stops the step in progress (the cancel flag): the
+             * run goes back to the last completed step and stops there. */
+            st = rp_direct_step(r.direct, r.h, r.input, &rep.volume_out_m3, &err);
+            rp_direct_flux_report frep = {.complete = 1};
+            if (st == RP_OK && snapshot && job->flux)
+                st = rp_direct_flux(r.direct, dt, r.qx, r.qy, &frep, &err);
+            if (st == RP_ERR_INTERRUPTED) {
+                memcpy(r.h, r.h_prev, n * sizeof *r.h);
+                goto stop_now;
+            }
+            if (st)
                 goto fail;
             rep.converged = 1;
-            rp_direct_flux_report frep;
-            if (snapshot && (st = rp_direct_flux(r.direct, dt, r.qx, r.qy, &frep, &err)))
-                goto fail;
-            if (snapshot)
+            if (snapshot && job->flux)
                 run_log(o, frep.complete ? (o->progress ? -1 : 0) : 1,
                         "%sstep %ld: lake flux of %zu lakes (%zu cells, largest %zu): %ld PCG "
                         "iterations (at most %d), worst residual %.2g%s", frep.complete ? "" :
@@ -535,7 +545,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         if (sand) { /* a pile has no lakes: depth is its thickness */
             for (size_t c = 0; c < n; c++)
                 r.depth[c] = r.dom.type[c] == RP_CELL_ACTIVE ? r.h[c] - r.dom.h0[c] : 0.0;
-        } else if ((st = lakes_of(&r.dom, r.h, job->lake_threshold_m, r.labels, r.depth, &ls,
+        } else if ((st = lakes_of(&r.dom, r.h, job->lake_threshold_m, job->solver.connectivity,
+                                  r.labels, r.depth, &ls,
                                   &err)))
             goto fail;
         cm.iterations_total += rep.iterations;
@@ -588,8 +599,10 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         if (snapshot) {
             for (size_t c = 0; c < n; c++)
                 r.f1[c] = (float)r.depth[c];
-            cell_flux(g, r.qx, r.qy, r.f2, r.f3, NULL);
-            if ((st = rp_series_append_fields(r.series, t1, r.f1, r.f2, r.f3, &err)))
+            if (job->flux)
+                cell_flux(g, r.qx, r.qy, r.f2, r.f3, NULL);
+            if ((st = rp_series_append_fields(r.series, t1, r.f1, job->flux ? r.f2 : NULL,
+                                              job->flux ? r.f3 : NULL, &err)))
                 goto fail;
             cm.snapshots++;
             if (sand && (st = quicklook(&r, cm.snapshots, &err)))
@@ -602,8 +615,10 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         cm.t_s = t1;
         progress(o, k, nsteps, now_s() - t_start);
         if (*o->stop && k < nsteps) {
-            /* Stop here, at the end of a step: the checkpoint holds all a
-             * resumed run needs to continue as if never stopped. */
+        stop_now:
+            /* Stop here, at the end of the last completed step: the
+             * checkpoint holds all a resumed run needs to continue as if
+             * never stopped. */
             cm.wall_seconds = wall_before + now_s() - t_start;
             if (r.alg)
                 rp_alg_state_get(r.alg, r.state);
@@ -620,8 +635,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             keep_stage = 1;
             st = rp_fail(&err, RP_ERR_INTERRUPTED,
                          "stopped by signal %d after step %ld of %ld (t = %g s); checkpoint "
-                         "written; `repose run %s --resume` continues", (int)*o->stop, k, nsteps,
-                         t1, job->job_path);
+                         "written; `repose run %s --resume` continues", (int)*o->stop, cm.step,
+                         nsteps, cm.t_s, job->job_path);
             goto fail;
         }
     }
@@ -636,7 +651,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     if (r.have_cmp) {
         rp_compare_input cand;
         rp_compare_report rep;
-        rp_compare_opts co = {.threshold_m = job->lake_threshold_m, .connectivity = 4};
+        rp_compare_opts co = {.threshold_m = job->lake_threshold_m,
+                              .connectivity = job->solver.connectivity};
         for (size_t c = 0; c < n; c++)
             r.depth[c] = r.valid[c] ? r.h[c] - r.dom.h0[c] : NAN;
         if ((st = rp_compare_input_from_arrays("this run's depth", &r.ref, r.depth, r.valid, &cand,

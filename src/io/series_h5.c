@@ -307,6 +307,13 @@ rp_status rp_series_create(rp_series **out, const char *path, const rp_georef *r
                            const char *job_yaml, const char *method,
                            const char *version, rp_error *err)
 {
+    return rp_series_create_ex(out, path, ref, job_yaml, method, version, 1, err);
+}
+
+rp_status rp_series_create_ex(rp_series **out, const char *path, const rp_georef *ref,
+                              const char *job_yaml, const char *method,
+                              const char *version, int with_flux, rp_error *err)
+{
     rp_status st = RP_OK;
     const char *what = NULL;
     hid_t fcpl = H5I_INVALID_HID, fapl = H5I_INVALID_HID;
@@ -435,7 +442,7 @@ rp_status rp_series_create(rp_series **out, const char *path, const rp_georef *r
     if (rows > (size_t)ny)
         rows = (size_t)ny;
     hsize_t fchunk[3] = {1, (hsize_t)rows, hnx};
-    for (int k = 0; k < F_N; k++) {
+    for (int k = 0; k < (with_flux ? F_N : F_FLUX_X); k++) {
         s->d_field[k] = make_dataset(s->file, field_vars[k].name, H5T_IEEE_F32LE, 3, fdims,
                                      fmax, fchunk, 1);
         CHECK_H5(s->d_field[k], "creating a field");
@@ -532,8 +539,9 @@ rp_status rp_series_reopen(rp_series **out, const char *path, const rp_georef *r
     s->d_time = H5Dopen2(s->file, "time", H5P_DEFAULT);
     s->d_step = H5Dopen2(s->file, "step", H5P_DEFAULT);
     int ok = s->d_time >= 0 && s->d_step >= 0;
-    for (int k = 0; k < F_N; k++)
-        ok = ok && (s->d_field[k] = H5Dopen2(s->file, field_vars[k].name, H5P_DEFAULT)) >= 0;
+    for (int k = 0; k < F_N; k++) /* flux_x and flux_y are absent without the flux */
+        if (k == F_DEPTH || H5Lexists(s->file, field_vars[k].name, H5P_DEFAULT) > 0)
+            ok = ok && (s->d_field[k] = H5Dopen2(s->file, field_vars[k].name, H5P_DEFAULT)) >= 0;
     for (int k = 0; k < SV_N; k++)
         ok = ok && (s->d_sv[k] = H5Dopen2(s->file, step_vars[k].name, H5P_DEFAULT)) >= 0;
     if (!ok) {
@@ -591,6 +599,11 @@ rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: an earlier write failed",
                        s->path);
     for (int k = 0; k < F_N; k++) {
+        if (s->d_field[k] < 0)
+            continue; /* a series without the flux */
+        if (!src[k])
+            return rp_fail(err, RP_ERR_INTERNAL, "<%s>: no %s given", s->path,
+                           field_vars[k].name);
         for (int r = 0; r < s->ny; r++) /* file row r is grid row ny-1-r */
             memcpy(s->slice + (size_t)r * nx, src[k] + (size_t)(s->ny - 1 - r) * nx,
                    nx * sizeof *s->slice);

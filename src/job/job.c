@@ -28,6 +28,8 @@ const char *const rp_job_method_names[3] = {"auto", "direct", "alg"};
 const char *const rp_job_formulation_names[4] = {"auto", "reduced", "full", "obstacle"};
 const char *const rp_job_shape_names[4] = {"uniform", "disk", "ring", "raster"};
 const char *const rp_job_on_no_convergence_names[2] = {"warn", "fail"};
+const char *const rp_job_routing_names[2] = {"proportional", "steepest"}; /* direct.h's order */
+const char *const rp_job_bool_names[2] = {"false", "true"};
 const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
     "depth", "surface", "flux", "lakes"
 };
@@ -78,8 +80,11 @@ void rp_job_defaults(rp_job *job)
     job->solver.tolerance = 1e-3;
     job->solver.max_iterations = DEFAULT_MAX_ITERATIONS;
     job->solver.fail_on_no_convergence = 0;
+    job->solver.connectivity = 4;
+    job->solver.routing = 0;
     job->lake_threshold_m = 1e-3;
     job->rasters = RP_RASTER_ALL;
+    job->flux = 1;
     /* output_dir and format stay NULL until rp_job_finish: the default
      * directory depends on job_dir, and allocating here could fail with no
      * way to say so. */
@@ -233,10 +238,26 @@ static rp_status check_material(const where *w, const rp_job *job, rp_error *err
             return fail_at(w, err, "solver.method",
                            "solver.method: direct is the exact step of water (fill and spill); "
                            "sand has none: use alg or auto");
+        if (job->solver.connectivity != 4)
+            return fail_at(w, err, "solver.connectivity",
+                           "solver.connectivity: %d is for the direct water step; sand runs alg "
+                           "on the 5-point stencil (4)", job->solver.connectivity);
+        if (job->solver.routing != 0)
+            return fail_at(w, err, "solver.routing",
+                           "solver.routing: %s is a routing of the direct water step; sand has "
+                           "none", rp_job_routing_names[job->solver.routing]);
     } else if (a != 0.0) {
         return fail_at(w, err, "repose_angle_deg",
                        "repose_angle_deg: %g is given for material water, which has no "
                        "angle of repose (gamma = 0); remove the key or set material: sand", a);
+    } else if (job->solver.method == RP_METHOD_ALG && job->solver.connectivity != 4) {
+        return fail_at(w, err, "solver.connectivity",
+                       "solver.connectivity: %d is for the direct method; alg solves on the "
+                       "5-point stencil (4)", job->solver.connectivity);
+    } else if (job->solver.method == RP_METHOD_ALG && job->solver.routing != 0) {
+        return fail_at(w, err, "solver.routing",
+                       "solver.routing: %s is a routing of the direct method; alg has none",
+                       rp_job_routing_names[job->solver.routing]);
     } else if (job->solver.formulation != 0) {
         return fail_at(w, err, "solver.formulation",
                        "solver.formulation: %s chooses how sand is modelled; water has its own "
@@ -371,6 +392,14 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
         return st;
     if ((st = check_sources(&w, job, err)) != RP_OK)
         return st;
+    /* output.flux: false skips the flux: a flux raster asked for by name
+     * contradicts it; the default list just loses it. */
+    if (!job->flux && (job->rasters & RP_RASTER_FLUX)) {
+        if (given(&w, "output.rasters"))
+            return fail_at(&w, err, "output.flux", "output.flux: false skips the flux, but "
+                           "output.rasters lists flux: remove one of them");
+        job->rasters &= ~(unsigned)RP_RASTER_FLUX;
+    }
 
     if (!job->output_dir) {
         job->output_dir = rp_job_path_in_dir(job->job_dir, DEFAULT_OUTPUT_DIR);

@@ -197,6 +197,8 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
         && pr_int(e, "max_iterations", o->max_iterations)
         && pr_name(e, "on_no_convergence", rp_job_on_no_convergence_names, 2,
                    o->fail_on_no_convergence ? 1 : 0)
+        && pr_int(e, "connectivity", o->connectivity)
+        && pr_name(e, "routing", rp_job_routing_names, 2, o->routing)
         && pr_map_end(e);
 
     ok = ok && pr_key(e, "output") && pr_map_start(e)
@@ -209,6 +211,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
     ok = ok && pr_seq_end(e)
         && pr_string(e, "format", job->format)
         && (!job->compare_with || pr_string(e, "compare_with", job->compare_with))
+        && pr_name(e, "flux", rp_job_bool_names, 2, job->flux ? 1 : 0)
         && pr_map_end(e);
 
     return ok && pr_map_end(e)

@@ -788,11 +788,11 @@ static rp_status rd_time_key(rd_ctx *r, int key, const yaml_node_t *kn,
 
 enum {
     V_METHOD, V_R1, V_R2, V_R3, V_R4, V_THETA, V_OMEGA, V_TOLERANCE, V_MAX_ITERATIONS,
-    V_ON_NO_CONVERGENCE, V_FORMULATION, N_SOLVER_KEYS
+    V_ON_NO_CONVERGENCE, V_FORMULATION, V_CONNECTIVITY, V_ROUTING, N_SOLVER_KEYS
 };
 static const char *const solver_keys[N_SOLVER_KEYS] = {
     "method", "r1", "r2", "r3", "r4", "theta", "omega", "tolerance", "max_iterations",
-    "on_no_convergence", "formulation"
+    "on_no_convergence", "formulation", "connectivity", "routing"
 };
 
 /* Penalties must be positive, and theta and omega inside (0, 2), where the
@@ -842,13 +842,22 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
         if ((st = rd_enum(r, v, path, rp_job_on_no_convergence_names, 2, &e)) == RP_OK)
             o->fail_on_no_convergence = e;
         return st;
+    case V_CONNECTIVITY:
+        if ((st = rd_int(r, v, path, &o->connectivity)) != RP_OK)
+            return st;
+        return rd_require(r, v, path, o->connectivity == 4 || o->connectivity == 8,
+                          "must be 4 or 8");
+    case V_ROUTING:
+        if ((st = rd_enum(r, v, path, rp_job_routing_names, 2, &e)) == RP_OK)
+            o->routing = e;
+        return st;
     }
     return RP_OK;
 }
 
-enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, N_OUTPUT_KEYS };
+enum { O_DIR, O_LAKE_THRESHOLD, O_RASTERS, O_FORMAT, O_COMPARE_WITH, O_FLUX, N_OUTPUT_KEYS };
 static const char *const output_keys[N_OUTPUT_KEYS] = {
-    "dir", "lake_threshold_m", "rasters", "format", "compare_with"
+    "dir", "lake_threshold_m", "rasters", "format", "compare_with", "flux"
 };
 
 static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
@@ -873,6 +882,8 @@ static rp_status rd_output_key(rd_ctx *r, int key, const yaml_node_t *kn,
             return st;
         job->format = strdup(s);
         return job->format ? RP_OK : rd_oom(r);
+    case O_FLUX:
+        return rd_enum(r, v, path, rp_job_bool_names, 2, &job->flux);
     case O_COMPARE_WITH:
         if ((st = rd_string(r, v, path, &s)) != RP_OK)
             return st;

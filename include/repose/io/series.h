@@ -7,7 +7,8 @@
  *     y, x  cell-centre map coordinates (y north first, as on the map)
  *     step  (unlimited) end time of every step, seconds
  *   depth, flux_x, flux_y   (time, y, x) float32, chunked per time slice,
- *                           deflate-compressed
+ *                           deflate-compressed (no flux_x, flux_y when the
+ *                           run skips the flux, output.flux: false)
  *   volume_in, volume_stored, volume_out, mass_error, lake_area,
  *   lake_count, iterations, residual, wall_seconds   (step)
  *   global attributes: crs_wkt, geotransform, job (the resolved job as
@@ -39,6 +40,11 @@ typedef struct {
 rp_status rp_series_create(rp_series **s, const char *path, const rp_georef *ref,
                            const char *job_yaml, const char *method,
                            const char *version, rp_error *err);
+/* The same; with_flux = 0 makes no flux_x and flux_y (output.flux: false),
+ * and rp_series_append_fields then ignores its flux arrays (may be NULL). */
+rp_status rp_series_create_ex(rp_series **s, const char *path, const rp_georef *ref,
+                              const char *job_yaml, const char *method,
+                              const char *version, int with_flux, rp_error *err);
 rp_status rp_series_append_step(rp_series *s, const rp_step_record *rec, rp_error *err);
 /* One snapshot at time t_s; arrays of nx*ny floats in grid order. */
 rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,

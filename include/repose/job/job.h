@@ -55,6 +55,8 @@ typedef struct {
     double tolerance;      /* section V criterion threshold, default 1e-3 */
     int max_iterations;    /* outer iterations per step */
     int fail_on_no_convergence; /* on_no_convergence: fail (1) or warn (0) */
+    int connectivity;      /* direct's stencil: 4 (default) or 8; alg and sand: 4 only */
+    int routing;           /* direct: 0 proportional (default), 1 steepest (direct.h) */
 } rp_solver_opts;
 
 typedef struct {
@@ -94,6 +96,8 @@ typedef struct {
     char *output_dir;      /* output.dir, resolved against job_dir; default "out" */
     double lake_threshold_m; /* default 1e-3 */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
+    int flux;              /* output.flux: 1 (default) computes the flux; 0 skips it
+                              entirely (no flux raster, no flux_x/flux_y in series.h5) */
     char *format;          /* GDAL driver short name, default GTiff */
     char *compare_with;    /* output.compare_with: a reference lake raster
                               (resolved against job_dir) whose comparison
