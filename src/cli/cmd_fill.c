@@ -467,6 +467,8 @@ int rp_cmd_fill(int argc, char **argv)
         rp_error_prefix(&err, "DEM <%s>", o.dem);
         goto done;
     }
+    if (o.connectivity == 8 && water)
+        rp_domain_outlets_8(&d, valid); /* corner cells drain into nodata too */
     const rp_grid *g = &d.g;
     size_t n = rp_ncells(g), n_nodata = 0;
     for (size_t k = 0; k < n; k++)

@@ -303,6 +303,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         rp_error_prefix(&err, "DEM <%s>", dem);
         goto fail;
     }
+    if (job->solver.connectivity == 8)
+        rp_domain_outlets_8(&r.dom, r.valid); /* corner cells drain into nodata too */
     const rp_grid *g = &r.dom.g;
     size_t n = rp_ncells(g);
     if ((st = rp_sources_init(&r.src, job, &r.dom, &r.ref, &err)))

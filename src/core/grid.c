@@ -98,3 +98,24 @@ void rp_domain_free(rp_domain *d)
     free(d->open_fy);
     memset(d, 0, sizeof *d);
 }
+
+void rp_domain_outlets_8(rp_domain *d, const uint8_t *valid)
+{
+    const rp_grid *g = &d->g;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (valid[k] || d->type[k] != RP_CELL_OUTLET)
+                continue;
+            double m = d->h0[k];
+            for (int b = j - 1; b <= j + 1; b++)
+                for (int a = i - 1; a <= i + 1; a++) {
+                    if (a < 0 || b < 0 || a >= g->nx || b >= g->ny)
+                        continue;
+                    size_t kn = rp_idx(g, a, b);
+                    if (valid[kn] && d->h0[kn] < m)
+                        m = d->h0[kn];
+                }
+            d->h0[k] = m;
+        }
+}

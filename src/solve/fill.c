@@ -221,7 +221,24 @@ static inline int queued_beside(const flood *F, size_t n, double level)
     return 0;
 }
 
-/* Flags from the domain; every OUTLET cell seeds the queue, in grid order. */
+/* Does OUTLET cell k have an ACTIVE neighbour on F's stencil?  Only those
+ * seed the flood: an outlet amid outlets and walls can give no cell a
+ * level (on spDataLarge_nz_elev, 83 % sea, 1.35 million nodata outlets
+ * went through the heap for nothing, 5.3 times richdem's time). */
+static int touches_active(const flood *F, const rp_domain *d, size_t k)
+{
+    int i = (int)(k % (size_t)F->nx), j = (int)(k / (size_t)F->nx);
+    for (int s = 0; s < F->noff; s++) {
+        int a = i + NB_DI[s], b = j + NB_DJ[s];
+        if (a >= 0 && b >= 0 && a < F->nx && b < F->ny &&
+            d->type[(size_t)b * (size_t)F->nx + (size_t)a] == RP_CELL_ACTIVE)
+            return 1;
+    }
+    return 0;
+}
+
+/* Flags from the domain; every OUTLET cell beside an ACTIVE one seeds the
+ * queue, in grid order; the others are only marked seen. */
 static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z, uint8_t *fl,
                       rp_pq *q)
 {
@@ -236,7 +253,7 @@ static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z,
     size_t n = rp_ncells(g);
     memcpy(z, d->h0, n * sizeof *z);
     for (size_t k = 0; k < n; k++)
-        fl[k] = d->type[k] == RP_CELL_WALL ? F_SEEN : 0;
+        fl[k] = d->type[k] == RP_CELL_ACTIVE ? 0 : F_SEEN;
     for (int i = 0; i < g->nx; i++) {
         fl[rp_idx(g, i, 0)] |= F_EDGE;
         fl[rp_idx(g, i, g->ny - 1)] |= F_EDGE;
@@ -246,9 +263,9 @@ static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z,
         fl[rp_idx(g, g->nx - 1, j)] |= F_EDGE;
     }
     for (size_t k = 0; k < n; k++)
-        if (d->type[k] == RP_CELL_OUTLET) {
-            fl[k] |= F_SEEN | F_QUEUED;
-            if (rp_pq_push(q, z[k], k) != 0)
+        if (d->type[k] == RP_CELL_OUTLET && touches_active(F, d, k)) {
+            fl[k] |= F_QUEUED;
+            if (rp_pq_push(q, z[k], (uint32_t)k) != 0)
                 return -1;
         }
     return 0;
@@ -387,6 +404,9 @@ rp_status rp_fill_water_variant(const rp_domain *d, int connectivity,
         return rp_fail(err, RP_ERR_INTERNAL, "fill: unknown Priority-Flood variant %d",
                        (int)variant);
     size_t n = rp_ncells(&d->g);
+    if (n >= UINT32_MAX)
+        return rp_fail(err, RP_ERR_INPUT, "fill: a grid of %zu cells is beyond its 32-bit cell "
+                       "indices (at most %u)", n, UINT32_MAX - 1);
     uint8_t *fl = malloc(n ? n : 1);
     if (!fl)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the fill of a %d x %d grid",

@@ -84,4 +84,13 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
                          int nodata_is_outlet, rp_error *err);
 void rp_domain_free(rp_domain *d);
 
+/* For the 8-neighbour stencil: lower each nodata OUTLET (valid[k] = 0, as
+ * given to rp_domain_init) to the lowest valid h0 among its 8 neighbours
+ * when that is lower, so that a cell touching nodata only at a corner
+ * drains into it at its own height too (as richdem's Priority-Flood, which
+ * seeds every cell beside nodata at its own height).  Not for the
+ * 4-stencil, whose outlets keep their 4-neighbour height (the proportional
+ * split of direct depends on it). */
+void rp_domain_outlets_8(rp_domain *d, const uint8_t *valid);
+
 #endif
