@@ -348,6 +348,29 @@ static void apply0(const mg *M, const double *p, double *q)
         q[a] = M->diag0[M->mask[a]] * p[a] - nsum0(M, a, p);
 }
 
+/* q = L p on level 0 in edge form, sum of w (p_a - p_b): the flows that
+ * callers form edge by edge as w (phi_a - phi_b) then cancel exactly in
+ * the sum over the region, so that the residual left for the spanning
+ * tree (and dumped at its root) is round-off of the flows, not of phi,
+ * which is larger (the diagonal form left 1.5e-10 m on a 120,774-cell
+ * lake, this one under 1e-13). */
+static void apply0_edges(const mg *M, const double *p, double *q)
+{
+    for (size_t a = 0; a < M->m; a++) {
+        uint32_t k = M->cells[a];
+        unsigned v = M->mask[a];
+        double acc = 0.0;
+        for (int s = 0; s < M->nconn; s++) {
+            if (!(v >> s & 1u))
+                continue;
+            int32_t b = s == 0 ? (int32_t)a + 1 : s == 1 ? (int32_t)a - 1
+                                                         : M->pos[(ptrdiff_t)k + M->off[s]];
+            acc += M->wt[s] * (p[a] - p[b]);
+        }
+        q[a] = acc;
+    }
+}
+
 /* x = V-cycle applied to rhs on level l (m cells): a forward Gauss-Seidel
  * sweep from zero, the coarse correction (over-corrected, see RMG_ALPHA),
  * a backward sweep. */
@@ -389,6 +412,22 @@ static void vcycle(const mg *M, int l, size_t m, const double *rhs, double *x)
             x[a] = (rhs[a] + nsumc(F, a, x)) * F->diag[a];
 }
 
+/* The mean of v[0..m), summed with Neumaier's compensation: a plain sum of
+ * a lake's balances is off by round-off of its largest partial sums (on a
+ * 100,473-cell region with one sink, 7e-12 where the compensated sum is
+ * 1e-16), and what is left of it after the mean is removed lands on one
+ * cell. */
+static double mean_of(const double *v, size_t m)
+{
+    double s = 0.0, c = 0.0;
+    for (size_t a = 0; a < m; a++) {
+        double t = s + v[a];
+        c += fabs(s) >= fabs(v[a]) ? (s - t) + v[a] : (v[a] - t) + s;
+        s = t;
+    }
+    return (s + c) / (double)m;
+}
+
 static double dot(const double *a, const double *b, size_t m)
 {
     double s = 0.0;
@@ -405,10 +444,7 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     memset(rep, 0, sizeof *rep);
     if (m == 0)
         return RP_OK;
-    double mean = 0.0;
-    for (size_t a = 0; a < m; a++)
-        mean += b[a];
-    mean /= (double)m;
+    double mean = mean_of(b, m);
     for (size_t a = 0; a < m; a++) {
         b[a] -= mean;
         phi[a] = 0.0;
@@ -465,7 +501,7 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     }
     rep->iterations = it;
     /* The true residual, into b, and phi of mean zero. */
-    apply0(&M, phi, zq);
+    apply0_edges(&M, phi, zq);
     double pm = 0.0;
     for (size_t a = 0; a < m; a++) {
         b[a] -= zq[a];
@@ -495,6 +531,9 @@ rp_status rp_rmg_tree_flow(const rp_rmg_graph *g, const uint32_t *cells, size_t 
     if (!order)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the lake flux of %zu cells", m);
     int ns = g->connectivity == 8 ? 8 : 4;
+    double mean = mean_of(r, m); /* round-off: spread evenly, not left at the root */
+    for (size_t a = 0; a < m; a++)
+        r[a] -= mean;
     memset(parent_dir, 254, m);
     parent_dir[0] = 255;
     order[0] = 0;

@@ -652,6 +652,8 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
     size_t n = rp_ncells(&d->g);
     rp_status st = RP_OK;
     *out_m3 = 0.0;
+    if (cancelled(w))
+        return interrupted(err);
     w->last_h = h;
     w->n_sinks = 0;
     rp_pq_clear(&w->heap);

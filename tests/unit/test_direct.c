@@ -3,6 +3,7 @@
  * ridge before the basin behind it is full, flux from mass conservation. */
 #include <math.h>
 #include <setjmp.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -12,6 +13,7 @@
 #include <cmocka.h>
 
 #include "repose/solve/direct.h"
+#include "repose/solve/fill.h"
 
 typedef double (*hfn)(int i, int j, int nx, int ny);
 
@@ -308,6 +310,312 @@ static void test_flux_closes_mass_balance(void **state)
     rp_domain_free(&d);
 }
 
+/* ---- the lake flux of a region of 10^5 cells ---- */
+
+static double wide_bowl_fn(int i, int j, int nx, int ny)
+{
+    double x = (i - (nx - 1) / 2.0) / nx, y = (j - (ny - 1) / 2.0) / ny;
+    return 10.0 * (x * x + y * y) + 0.01 * sin(0.37 * i) * cos(0.23 * j);
+}
+
+/* A closed bowl of 126,000 cells (non-square cells) filled into one lake,
+ * then rained on again: the flux of the second step closes the balance of
+ * every cell to round-off, carries nothing uphill across any face, and
+ * inside the lake that stood before the step is a gradient (no swirl: the
+ * circulation around each square of four lake cells vanishes). */
+static void test_big_lake_flux(void **state)
+{
+    (void)state;
+    rp_domain d;
+    const int nx = 420, ny = 300;
+    const double dx = 2.0, dy = 3.0, dt = 3600.0;
+    make_domain(&d, nx, ny, dx, dy, wide_bowl_fn, 0);
+    size_t n = rp_ncells(&d.g);
+    rp_direct *w;
+    rp_error err;
+    assert_int_equal(rp_direct_create(&w, &d, NULL, &err), RP_OK);
+    double *h = malloc(n * sizeof *h), *hp = malloc(n * sizeof *hp), *in = calloc(n, sizeof *in);
+    double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
+    memcpy(h, d.h0, n * sizeof *h);
+    double out;
+    for (size_t k = 0; k < n; k++)
+        in[k] = 2.0 * dx * dy; /* 2 m everywhere: one lake over most of the bowl */
+    assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+    for (size_t k = 0; k < n; k++)
+        in[k] = 0.05 * dx * dy;
+    memcpy(hp, h, n * sizeof *h);
+    assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+    rp_direct_flux_report rep;
+    assert_int_equal(rp_direct_flux(w, dt, qx, qy, &rep, &err), RP_OK);
+    print_message("lake flux: %zu regions, %zu cells, largest %zu, %ld PCG iterations (at most "
+                  "%d), worst residual %.2e\n", rep.regions, rep.cells, rep.largest,
+                  rep.iterations, rep.iterations_max, rep.residual_max);
+    assert_true(rep.largest >= 100000);
+    assert_true(rep.complete);
+    assert_true(rep.residual_max <= RP_DIRECT_FLUX_TOL);
+    const rp_grid *g = &d.g;
+    double worst = 0.0, scale = 0.0, circ = 0.0, qmax = 0.0;
+    size_t uphill = 0, squares = 0;
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            double div = (qx[rp_fx(g, i + 1, j)] - qx[rp_fx(g, i, j)]) / dx +
+                         (qy[rp_fy(g, i, j + 1)] - qy[rp_fy(g, i, j)]) / dy;
+            double f = hp[k] + in[k] / (dx * dy);
+            worst = fmax(worst, fabs(dt * div - (f - h[k])));
+            scale = fmax(scale, fabs(f - h[k]));
+            qmax = fmax(qmax, fmax(fabs(qx[rp_fx(g, i, j)]), fabs(qy[rp_fy(g, i, j)])));
+            if (i > 0 && h[k] != h[k - 1] && (h[k] - h[k - 1]) * qx[rp_fx(g, i, j)] > 0.0)
+                uphill++; /* eastward flux into a higher cell, or westward */
+            if (j > 0 && h[k] != h[k - nx] && (h[k] - h[k - nx]) * qy[rp_fy(g, i, j)] > 0.0)
+                uphill++;
+        }
+    for (int j = 0; j + 1 < ny; j++)
+        for (int i = 0; i + 1 < nx; i++) {
+            size_t a = rp_idx(g, i, j), b = a + 1, c = b + nx, e = a + nx;
+            if (!(hp[a] > d.h0[a] && hp[b] > d.h0[b] && hp[c] > d.h0[c] && hp[e] > d.h0[e]))
+                continue; /* only squares that were lake before the step */
+            squares++;
+            double z = qx[rp_fx(g, i + 1, j)] * dx + qy[rp_fy(g, i + 1, j + 1)] * dy -
+                       qx[rp_fx(g, i + 1, j + 1)] * dx - qy[rp_fy(g, i, j + 1)] * dy;
+            circ = fmax(circ, fabs(z));
+        }
+    print_message("balance: worst |dt div q - (f - h)| %.2e m of %.2e; uphill faces %zu; "
+                  "worst circulation %.2e m^3/s over %zu squares (|q| up to %.2e m^2/s)\n",
+                  worst, scale, uphill, circ, squares, qmax);
+    assert_true(worst <= 1e-9 * scale + 1e-12);
+    assert_int_equal(uphill, 0);
+    assert_true(squares > 50000);
+    assert_true(circ <= 1e-6 * qmax * fmax(dx, dy));
+    free(h);
+    free(hp);
+    free(in);
+    free(qx);
+    free(qy);
+    rp_direct_free(w);
+    rp_domain_free(&d);
+}
+
+/* ---- 8 neighbours, steepest routing, cancel, no flux ---- */
+
+/* A pit at (2, 2) whose only lower neighbour is the corner (1, 1), which
+ * in turn drains only to the corner outlet (0, 0). */
+static double corner_fn(int i, int j, int nx, int ny)
+{
+    (void)nx;
+    (void)ny;
+    if (i == 0 && j == 0) return 0.0;
+    if (i == 1 && j == 1) return 0.5;
+    if (i == 2 && j == 2) return 1.0;
+    return (i == 0 || j == 0 || i == 4 || j == 4) ? 9.0 : 3.0;
+}
+
+static void run_long_storm(const rp_domain *d, int conn, rp_direct_routing routing, double *h)
+{
+    size_t n = rp_ncells(&d->g);
+    rp_direct_opts o;
+    rp_direct_opts_default(&o);
+    o.connectivity = conn;
+    o.routing = routing;
+    rp_direct *w;
+    rp_error err;
+    assert_int_equal(rp_direct_create(&w, d, &o, &err), RP_OK);
+    double *in = malloc(n * sizeof *in), out;
+    for (size_t k = 0; k < n; k++)
+        in[k] = 1e4 * d->g.dx * d->g.dy; /* far more than any depression holds */
+    memcpy(h, d->h0, n * sizeof *h);
+    assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+    free(in);
+    rp_direct_free(w);
+}
+
+static void test_corner_drain(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 5, 5, 1.0, 1.0, corner_fn, 1);
+    double h[25];
+    run_long_storm(&d, 4, RP_ROUTE_PROPORTIONAL, h);
+    /* 4 neighbours: the interior is shut in by the rim of 9 (the outlet at
+     * the corner touches it only diagonally) and fills to 9 */
+    assert_true(h[rp_idx(&d.g, 2, 2)] == 9.0);
+    assert_true(h[rp_idx(&d.g, 1, 1)] == 9.0);
+    run_long_storm(&d, 8, RP_ROUTE_PROPORTIONAL, h);
+    assert_true(h[rp_idx(&d.g, 2, 2)] == 1.0); /* 8: they drain through the corners */
+    assert_true(h[rp_idx(&d.g, 1, 1)] == 0.5);
+    rp_domain_free(&d);
+}
+
+static double noise_fn(int i, int j, int nx, int ny)
+{
+    (void)nx;
+    (void)ny;
+    unsigned s = (unsigned)(i * 7919 + j * 104729) * 2654435761u;
+    s ^= s >> 13;
+    s *= 2246822519u;
+    return 0.02 * i + 0.01 * j + (double)((s >> 8) & 0xffff) / 65536.0;
+}
+
+/* On a pitted DEM with nodata outlets (some touching valid cells only at
+ * a corner), a long storm on 8 neighbours ends exactly on the 8-connected
+ * Priority-Flood, under both routings; every 8-connected lake is flat and
+ * the water is conserved. */
+static void test_eight_long_storm_is_fill(void **state)
+{
+    (void)state;
+    const int nx = 47, ny = 33;
+    size_t n = (size_t)nx * ny;
+    double *dem = malloc(n * sizeof *dem);
+    uint8_t *valid = malloc(n);
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = (size_t)j * nx + i;
+            dem[k] = noise_fn(i, j, nx, ny);
+            valid[k] = !((i == 20 && j == 10) || (i >= 30 && i <= 33 && j >= 20 && j <= 22) ||
+                         (i == 10 && j == 25) || (i == 11 && j == 26)); /* a diagonal pair */
+        }
+    rp_grid g = {nx, ny, 1.5, 2.0};
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 1, &err), RP_OK);
+    rp_domain_outlets_8(&d, valid);
+    double *fill = malloc(n * sizeof *fill), *h = malloc(n * sizeof *h);
+    assert_int_equal(rp_fill_water(&d, 8, fill, &err), RP_OK);
+    int32_t *lab = malloc(n * sizeof *lab);
+    for (int r = 0; r < 2; r++) {
+        run_long_storm(&d, 8, r ? RP_ROUTE_STEEPEST : RP_ROUTE_PROPORTIONAL, h);
+        size_t lakes = 0;
+        for (size_t k = 0; k < n; k++) {
+            if (d.type[k] == RP_CELL_ACTIVE)
+                assert_true(h[k] == fill[k]);
+            lakes += h[k] > d.h0[k];
+        }
+        assert_true(lakes > 20);
+        double *depth = malloc(n * sizeof *depth);
+        for (size_t k = 0; k < n; k++)
+            depth[k] = d.type[k] == RP_CELL_ACTIVE ? h[k] - d.h0[k] : 0.0;
+        int nl;
+        assert_int_equal(rp_label_lakes(&d, depth, 0.0, 8, lab, &nl, &err), RP_OK);
+        double *lev = malloc((size_t)(nl + 1) * sizeof *lev);
+        for (int l = 0; l <= nl; l++)
+            lev[l] = NAN;
+        for (size_t k = 0; k < n; k++)
+            if (lab[k] > 0) {
+                if (isnan(lev[lab[k]]))
+                    lev[lab[k]] = h[k];
+                assert_true(h[k] == lev[lab[k]]); /* flat */
+            }
+        free(lev);
+        free(depth);
+    }
+    /* a few steps of moderate rain: mass to round-off */
+    rp_direct_opts o;
+    rp_direct_opts_default(&o);
+    o.connectivity = 8;
+    rp_direct *w;
+    assert_int_equal(rp_direct_create(&w, &d, &o, &err), RP_OK);
+    double *in = malloc(n * sizeof *in), out, total = 0.0, left = 0.0;
+    memcpy(h, d.h0, n * sizeof *h);
+    for (int s = 0; s < 5; s++) {
+        for (size_t k = 0; k < n; k++) {
+            in[k] = d.type[k] == RP_CELL_WALL ? 0.0 : 0.2 * g.dx * g.dy;
+            total += in[k];
+        }
+        assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+        left += out;
+        assert_true(fabs(stored(&d, h) + left - total) <= 1e-10 * total);
+    }
+    free(in);
+    rp_direct_free(w);
+    free(lab);
+    free(fill);
+    free(h);
+    free(dem);
+    free(valid);
+    rp_domain_free(&d);
+}
+
+static double tilted_fn(int i, int j, int nx, int ny)
+{
+    (void)ny;
+    return 0.02 * (nx - i) + 0.004 * j;
+}
+
+/* Steepest routing sends all of a cell's water one way: on a plane
+ * falling west and, less steeply, south, nothing crosses a y-face; the
+ * proportional split sends part of it south. */
+static void test_steepest_routing(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 20, 12, 1.0, 1.0, tilted_fn, 1);
+    size_t n = rp_ncells(&d.g);
+    double *h = malloc(n * sizeof *h), *in = malloc(n * sizeof *in), out;
+    double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
+    for (int r = 0; r < 2; r++) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.routing = r ? RP_ROUTE_STEEPEST : RP_ROUTE_PROPORTIONAL;
+        rp_direct *w;
+        rp_error err;
+        assert_int_equal(rp_direct_create(&w, &d, &o, &err), RP_OK);
+        memcpy(h, d.h0, n * sizeof *h);
+        for (size_t k = 0; k < n; k++)
+            in[k] = 1.0;
+        assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(w, 1.0, qx, qy, NULL, &err), RP_OK);
+        double ymax = 0.0;
+        for (size_t f = 0; f < rp_nfy(&d.g); f++)
+            ymax = fmax(ymax, fabs(qy[f]));
+        if (r)
+            assert_true(ymax == 0.0);
+        else
+            assert_true(ymax > 0.0);
+        rp_direct_free(w);
+    }
+    free(h);
+    free(in);
+    free(qx);
+    free(qy);
+    rp_domain_free(&d);
+}
+
+/* The cancel flag stops a step (RP_ERR_INTERRUPTED); without the flux
+ * recorded, asking for it is an error, not a silent zero. */
+static void test_cancel_and_no_flux(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 30, 20, 1.0, 1.0, bowl_fn, 0);
+    size_t n = rp_ncells(&d.g);
+    volatile sig_atomic_t stop = 1;
+    rp_direct_opts o;
+    rp_direct_opts_default(&o);
+    o.cancel = &stop;
+    o.flux = 0;
+    rp_direct *w;
+    rp_error err;
+    assert_int_equal(rp_direct_create(&w, &d, &o, &err), RP_OK);
+    double *h = malloc(n * sizeof *h), *in = malloc(n * sizeof *in), out;
+    memcpy(h, d.h0, n * sizeof *h);
+    for (size_t k = 0; k < n; k++)
+        in[k] = 1.0;
+    assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_ERR_INTERRUPTED);
+    stop = 0;
+    assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+    double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
+    assert_int_not_equal(rp_direct_flux(w, 1.0, qx, qy, NULL, &err), RP_OK);
+    o.connectivity = 6;
+    rp_direct *w2 = NULL;
+    assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_ERR_INPUT);
+    free(qx);
+    free(qy);
+    free(h);
+    free(in);
+    rp_direct_free(w);
+    rp_domain_free(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -315,6 +623,11 @@ int main(void)
         cmocka_unit_test(test_two_reservoirs_fill_then_spill),
         cmocka_unit_test(test_plane_no_lake_linear_flux),
         cmocka_unit_test(test_flux_closes_mass_balance),
+        cmocka_unit_test(test_big_lake_flux),
+        cmocka_unit_test(test_corner_drain),
+        cmocka_unit_test(test_eight_long_storm_is_fill),
+        cmocka_unit_test(test_steepest_routing),
+        cmocka_unit_test(test_cancel_and_no_flux),
     };
     return cmocka_run_group_tests_name("direct", tests, NULL, NULL);
 }

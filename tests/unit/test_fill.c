@@ -652,6 +652,40 @@ static void test_labels(void **state)
     rp_domain_free(&d);
 }
 
+/* Issue 9, part 4: with 8 neighbours and nodata outlets, a cell that
+ * touches nodata only at a corner drains into it at its own height (as
+ * richdem seeds every cell beside nodata), whatever the nodata cell's
+ * 4-neighbours are: the pit of 1 below is left alone.  With 4 neighbours
+ * the corner is no way out and the pit fills to its rim of 5.  Outlets
+ * amid outlets seed nothing, and the answer is the same. */
+static void test_corner_nodata_outlet(void **state)
+{
+    (void)state;
+    static const char *const dem[] = {
+        "5 5 5 5 5",
+        "5 5 5 5 5",
+        "5 5 1 5 5",
+        "5 5 5 x 9",
+        "5 5 5 9 x",
+    };
+    double z[25];
+    uint8_t valid[25];
+    dem_from(dem, 5, 5, z, valid);
+    rp_grid g = {5, 5, 1.0, 1.0};
+    double got[25];
+    rp_error e;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_domain d;
+        assert_int_equal(rp_domain_init(&d, &g, z, valid, 0, 1, &e), RP_OK);
+        if (conn == 8)
+            rp_domain_outlets_8(&d, valid);
+        assert_int_equal(rp_fill_water(&d, conn, got, &e), RP_OK);
+        size_t pit = (size_t)2 * 5 + 2;
+        assert_true(got[pit] == (conn == 8 ? 1.0 : 5.0));
+        rp_domain_free(&d);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -662,6 +696,7 @@ int main(void)
         cmocka_unit_test(test_edge_outlet),
         cmocka_unit_test(test_no_outlet),
         cmocka_unit_test(test_connectivity),
+        cmocka_unit_test(test_corner_nodata_outlet),
         cmocka_unit_test(test_ties_determinism),
         cmocka_unit_test(test_random_against_oracle),
         cmocka_unit_test(test_bad_args),

@@ -88,7 +88,8 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
 /* Flows on a spanning tree of R (breadth first from cells[0]) that carry r
  * exactly: on return r[a] is the flow from cell a to its parent and
  * parent_dir[a] the direction (RP_RMG_DI/DJ index) of that parent, 255
- * for the root.  sum r must be zero (what is left reaches the root). */
+ * for the root.  sum r must be zero: its round-off is taken off every cell
+ * evenly first (a compensated sum), so none of it piles up at the root. */
 rp_status rp_rmg_tree_flow(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
                            const int32_t *pos, double *r, uint8_t *parent_dir,
                            rp_error *err);
