@@ -33,6 +33,7 @@
 #include "repose/cli/cmd.h"
 #include "cmd_args.h"
 #include "repose/solve/fill.h"
+#include "repose/io/lake_table.h"
 #include "repose/io/outdir.h"
 #include "repose/core/grid.h"
 #include "repose/io/raster.h"
@@ -286,31 +287,6 @@ static rp_status write_summary(const char *path, const fill_report *R, rp_error 
     json_object_object_add(tot, "max_depth_m", jnum(R->max_depth_m));
     json_object_object_add(root, water ? "lakes" : "deposits", tot);
 
-    json_object *list = json_object_new_array_ext(R->n_lakes);
-    for (int l = 0; l < R->n_lakes; l++) {
-        const rp_lake *L = &R->lakes[l];
-        json_object *x = json_object_new_object();
-        int i = (int)(L->deepest % (size_t)d->g.nx), j = (int)(L->deepest / (size_t)d->g.nx);
-        json_object_object_add(x, "id", json_object_new_int(L->label));
-        json_object_object_add(x, "cells", json_object_new_int64((int64_t)L->cells));
-        json_object_object_add(x, "area_m2", jnum(L->area_m2));
-        json_object_object_add(x, "volume_m3", jnum(L->volume_m3));
-        json_object_object_add(x, "max_depth_m", jnum(L->max_depth_m));
-        if (water) {
-            json_object_object_add(x, "spill_elevation_m", jnum(L->level_max_m));
-        } else {
-            json_object_object_add(x, "surface_min_m", jnum(L->level_min_m));
-            json_object_object_add(x, "surface_max_m", jnum(L->level_max_m));
-        }
-        json_object *deep = json_object_new_object();
-        json_object_object_add(deep, "i", json_object_new_int(i));
-        json_object_object_add(deep, "j", json_object_new_int(j));
-        json_object_object_add(deep, "x", jnum(rp_georef_x(R->ref, i)));
-        json_object_object_add(deep, "y", jnum(rp_georef_y(R->ref, j)));
-        json_object_object_add(x, "deepest", deep);
-        json_object_array_add(list, x);
-    }
-    json_object_object_add(root, water ? "depressions" : "deposit_list", list);
 
     json_object *files = json_object_new_object();
     char nm[64];
@@ -330,12 +306,16 @@ static rp_status write_summary(const char *path, const fill_report *R, rp_error 
         json_object_array_add(w, json_object_new_string(R->warnings[q]));
     json_object_object_add(root, "warnings", w);
 
-    int rc = json_object_to_file_ext(path, root, JSON_C_TO_STRING_PRETTY | JSON_C_TO_STRING_SPACED |
-                                                     JSON_C_TO_STRING_NOSLASHESCAPE);
+    /* The lake list goes last, streamed as a table (lake_table.h). */
+    const char *head = json_object_to_json_string_ext(root, JSON_C_TO_STRING_PRETTY |
+                                                              JSON_C_TO_STRING_SPACED |
+                                                              JSON_C_TO_STRING_NOSLASHESCAPE);
+    rp_status st = head ? rp_lake_table_write(path, head, water ? "depressions" : "deposit_list",
+                                              R->lakes, (size_t)R->n_lakes, water, R->ref,
+                                              d->g.nx, err)
+                        : rp_fail(err, RP_ERR_INTERNAL, "out of memory for <%s>", path);
     json_object_put(root);
-    if (rc != 0)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, json_util_get_last_err());
-    return RP_OK;
+    return st;
 }
 
 /* ---- the verb ------------------------------------------------------- */

@@ -89,6 +89,8 @@ struct rp_direct {
     size_t cap_members;
     uint32_t *sinks;
     size_t n_sinks, cap_sinks;
+    uint32_t *fifo;     /* a flood's cells found at its level */
+    size_t cap_fifo;
     rp_pq pq, heap;
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
@@ -240,6 +242,15 @@ static int receivers(const rp_direct *w, const double *h, uint32_t k, nbr nb[8],
 
 /* ---- create ---- */
 
+/* The IEEE bits of x as an unsigned key in the order of x (-0 as +0). */
+static inline uint64_t sortable(double x)
+{
+    uint64_t u;
+    x += 0.0;
+    memcpy(&u, &x, sizeof u);
+    return (u >> 63) ? ~u : u | 0x8000000000000000ull;
+}
+
 /* The ACTIVE cells sorted by h0, highest first, ties by index (a stable
  * least-significant-digit radix sort on the IEEE bits of -h0, 16 bits a
  * pass, skipping passes where every key has the same digit). */
@@ -266,11 +277,7 @@ static int sort_by_height(rp_direct *w)
         int shift = 16 * pass;
         memset(count, 0, 65536 * sizeof *count);
         for (size_t a = 0; a < m; a++) {
-            uint64_t u;
-            double x = -d->h0[src[a]] + 0.0; /* + 0.0: -0 sorts with +0 */
-            memcpy(&u, &x, sizeof u);
-            u = (u >> 63) ? ~u : u | 0x8000000000000000ull;
-            count[(u >> shift) & 0xffff]++;
+            count[(sortable(-d->h0[src[a]]) >> shift) & 0xffff]++;
         }
         int trivial = 0;
         for (size_t b = 0; b < 65536; b++)
@@ -285,11 +292,7 @@ static int sort_by_height(rp_direct *w)
             acc += c;
         }
         for (size_t a = 0; a < m; a++) {
-            uint64_t u;
-            double x = -d->h0[src[a]] + 0.0;
-            memcpy(&u, &x, sizeof u);
-            u = (u >> 63) ? ~u : u | 0x8000000000000000ull;
-            dst[count[(u >> shift) & 0xffff]++] = src[a];
+            dst[count[(sortable(-d->h0[src[a]]) >> shift) & 0xffff]++] = src[a];
         }
         uint32_t *t = src;
         src = dst;
@@ -364,6 +367,7 @@ void rp_direct_free(rp_direct *w)
     free(w->flags);
     free(w->members);
     free(w->sinks);
+    free(w->fifo);
     free(w->vol_fx);
     free(w->vol_fy);
     free(w->bal);
@@ -411,8 +415,9 @@ static int queue_for_routing(rp_direct *w, const double *h, uint32_t c)
     return rp_pq_push(&w->heap, -h[c], c);
 }
 
-/* Pass the excess of cell c to its receivers (queued for routing when
- * `queue`), or list c as a sink when it has none. */
+/* Pass the excess of cell c to its receivers, or list c as a sink when it
+ * has none.  queue 2: every receiver goes to the routing heap (later
+ * rounds); 1: only lake cells (the first round, route_first). */
 static int route_cell(rp_direct *w, const double *h, uint32_t c, int queue, double *out_m3)
 {
     const rp_domain *d = w->d;
@@ -432,7 +437,9 @@ static int route_cell(rp_direct *w, const double *h, uint32_t c, int queue, doub
             continue;
         }
         w->excess[o] += share;
-        if (queue && queue_for_routing(w, h, o))
+        /* In the first round a dry receiver is later in the height order
+         * anyway; only a lake cell (out of place there) needs the heap. */
+        if ((queue == 2 || (queue == 1 && h[o] > d->h0[o])) && queue_for_routing(w, h, o))
             return -1;
     }
     return 0;
@@ -451,34 +458,107 @@ static rp_status route(rp_direct *w, const double *h, double *out_m3, rp_error *
         w->flags[c] &= (uint8_t)~F_QUEUED;
         if (!(w->excess[c] > 0.0))
             continue;
-        if (route_cell(w, h, c, 1, out_m3))
+        if (route_cell(w, h, c, 2, out_m3))
             return rp_fail(err, RP_ERR_INTERNAL, "out of memory routing water");
     }
     return RP_OK;
 }
 
-/* The first round over dry land, in the height order of create: each dry
- * cell passes its water on to lower cells, which come later.  A lake cell
- * (h > h0: out of place in that order) with a lower neighbour goes to the
- * heap, one without is a sink. */
-static rp_status route_dry(rp_direct *w, const double *h, double *out_m3, rp_error *err)
+/* Sort cells a[0..m) by key, highest first, ties by cell index (a stable
+ * least-significant-digit radix sort on the IEEE bits of -key, 8 bits a
+ * pass, skipping passes where every key has the same digit), through tmp
+ * (m entries).  a must come in ascending index order. */
+static void sort_desc(uint32_t *a, uint32_t *tmp, size_t m, const double *key)
+{
+    size_t count[256];
+    uint32_t *src = a, *dst = tmp;
+    for (int shift = 0; shift < 64; shift += 8) {
+        memset(count, 0, sizeof count);
+        for (size_t t = 0; t < m; t++)
+            count[(sortable(-key[src[t]]) >> shift) & 0xff]++;
+        int trivial = 0;
+        for (int b = 0; b < 256; b++)
+            trivial |= count[b] == m;
+        if (trivial)
+            continue;
+        size_t acc = 0;
+        for (int b = 0; b < 256; b++) {
+            size_t c = count[b];
+            count[b] = acc;
+            acc += c;
+        }
+        for (size_t t = 0; t < m; t++)
+            dst[count[(sortable(-key[src[t]]) >> shift) & 0xff]++] = src[t];
+        uint32_t *x = src;
+        src = dst;
+        dst = x;
+    }
+    if (src != a)
+        memcpy(a, src, m * sizeof *a);
+}
+
+/* The first round, highest cell first as a heap would take them (ties by
+ * index): dry cells in the height order of create, merged with the wet
+ * lake cells (h > h0, out of place in that order) sorted by their level.
+ * A cell gives only to lower cells, which come later, so each passes on
+ * everything it received; one without a lower neighbour is a sink. */
+static rp_status route_first(rp_direct *w, const double *h, double *out_m3, rp_error *err)
 {
     const double *h0 = w->d->h0;
-    for (size_t a = 0; a < w->n_order; a++) {
-        if ((a + 1) % CHECK_EVERY == 0 && cancelled(w))
-            return interrupted(err);
-        uint32_t c = w->order[a];
-        if (!(w->excess[c] > 0.0))
+    size_t nl = 0; /* the wet lake cells, by index, into members */
+    const size_t n = rp_ncells(&w->d->g);
+    for (size_t k = 0; k < n; k++) {
+        if (!(w->excess[k] > 0.0) || !(h[k] > h0[k]))
             continue;
-        int rc;
-        if (h[c] > h0[c]) {
-            nbr nb[8];
-            double wg[8], ws;
-            rc = receivers(w, h, c, nb, wg, &ws) ? queue_for_routing(w, h, c) : add_sink(w, c);
-        } else {
-            rc = route_cell(w, h, c, 0, out_m3);
+        if (grow(&w->members, &w->cap_members, nl + 1))
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory routing water");
+        w->members[nl++] = (uint32_t)k;
+        w->flags[k] |= F_QUEUED; /* scheduled: water reaching it waits for its turn */
+    }
+    if (nl > 1) {
+        if (grow(&w->sinks, &w->cap_sinks, nl))
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory routing water");
+        sort_desc(w->members, w->sinks, nl, h);
+    }
+    /* Three streams, highest first: dry cells, the lake list, and the heap
+     * of lake cells that water reached without their being wet (they come
+     * last among equals, as cells pushed later would). */
+    size_t a = 0, l = 0;
+    for (size_t t = 0;; t++) {
+        if ((t + 1) % CHECK_EVERY == 0 && cancelled(w))
+            return interrupted(err);
+        while (a < w->n_order && h[w->order[a]] != h0[w->order[a]])
+            a++; /* a lake cell: taken from the lake list */
+        uint32_t c = UINT32_MAX;
+        int from = -1;
+        if (a < w->n_order) {
+            c = w->order[a];
+            from = 0;
         }
-        if (rc)
+        if (l < nl) {
+            uint32_t y = w->members[l];
+            if (from < 0 || h[y] > h[c] || (h[y] == h[c] && y < c)) {
+                c = y;
+                from = 1;
+            }
+        }
+        if (!rp_pq_empty(&w->heap)) {
+            uint32_t y = w->heap.items[0].cell;
+            if (from < 0 || h[y] > h[c])
+                from = 2;
+        }
+        if (from < 0)
+            break;
+        if (from == 0) {
+            a++;
+        } else if (from == 1) {
+            l++;
+            w->flags[c] &= (uint8_t)~F_QUEUED;
+        } else {
+            c = rp_pq_pop(&w->heap).cell;
+            w->flags[c] &= (uint8_t)~F_QUEUED;
+        }
+        if (w->excess[c] > 0.0 && route_cell(w, h, c, 1, out_m3))
             return rp_fail(err, RP_ERR_INTERNAL, "out of memory routing water");
     }
     return RP_OK;
@@ -490,10 +570,8 @@ typedef struct {
     double e;          /* the whole volume of the flood, m^3 */
     double href, level;
     double sum;        /* over members of (h - href) */
-    size_t n, scan;    /* members; the first not yet expanded */
-    uint32_t wo;       /* the lowest way out found (UINT32_MAX: none) */
-    uint32_t wo_from;  /* the member it was found from */
-    int wo_dir;
+    size_t n;          /* members */
+    size_t head, tail; /* the queue of cells found at the level (w->fifo) */
 } flood_state;
 
 /* Make c a member: the water waiting on it joins the flood. */
@@ -530,40 +608,6 @@ static void settle(rp_direct *w, double *h, const flood_state *F, double level)
     }
 }
 
-/* Expand the members not yet expanded: neighbours at the level join, lower
- * ones (and OUTLETs no higher) are ways out, higher ones wait in the
- * queue. */
-static int expand(rp_direct *w, const double *h, flood_state *F)
-{
-    const uint8_t *type = w->d->type;
-    while (F->scan < F->n) {
-        uint32_t c = w->members[F->scan++];
-        nbr nb[8];
-        int m = neighbours(w, c, nb);
-        for (int t = 0; t < m; t++) {
-            uint32_t o = nb[t].nb;
-            if (w->mark[o] == w->epoch)
-                continue;
-            w->mark[o] = w->epoch;
-            double ho = h[o];
-            int out = type[o] == RP_CELL_OUTLET ? ho <= F->level : ho < F->level;
-            if (out) {
-                if (F->wo == UINT32_MAX || ho < h[F->wo]) {
-                    F->wo = o;
-                    F->wo_from = c;
-                    F->wo_dir = nb[t].s;
-                }
-            } else if (ho == F->level && type[o] != RP_CELL_OUTLET) {
-                if (join(w, h, o, F))
-                    return -1;
-            } else if (rp_pq_push(&w->pq, ho, o)) {
-                return -1;
-            }
-        }
-    }
-    return 0;
-}
-
 /* Pass volume v over from member p in direction s to cell o. */
 static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, double v,
                  double *out_m3)
@@ -579,14 +623,37 @@ static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, d
     return queue_for_routing(w, h, o);
 }
 
+/* The member of the flood beside cell c (the first in stencil order) and
+ * the direction from it to c; returns 0 when there is none. */
+static int member_beside(const rp_direct *w, uint32_t c, uint32_t *p, int *s)
+{
+    nbr nb[8];
+    int m = neighbours(w, c, nb);
+    for (int t = 0; t < m; t++)
+        if (w->flags[nb[t].nb] & F_MEMBER) {
+            *p = nb[t].nb;
+            *s = RP_RMG_OPP[nb[t].s];
+            return 1;
+        }
+    return 0;
+}
+
 /* Flood from sink s with the excess it holds (see the header comment).
- * Cells of the flood are set to the final level.  The volume that passes
- * the sill is put on the cell beyond it (queued for routing) or, at an
- * OUTLET, added to *out_m3.  What enters, rises and leaves is recorded
- * per cell (bal) and per face (vol_f*) for rp_direct_flux. */
+ * The cells are taken in the order of one priority queue of the rim (pq.h:
+ * lowest first, ties by insertion), as Barnes et al.'s Priority-Flood
+ * would: a rim cell lower than the level is a way out and is taken next
+ * (the lowest of those the member just taken has found); cells found at
+ * exactly the level go through a FIFO instead of the heap, which gives the
+ * same order (they were inserted after every queued cell of that key) at
+ * no heap cost, so a lake is joined in linear time.  Cells of the flood
+ * are set to the final level.  The volume that passes the sill is put on
+ * the cell beyond it (queued for routing) or, at an OUTLET, added to
+ * *out_m3.  What enters, rises and leaves is recorded per cell (bal) and
+ * per face (vol_f*) for rp_direct_flux. */
 static rp_status flood(rp_direct *w, double *h, uint32_t s, double *out_m3, rp_error *err)
 {
     const rp_domain *d = w->d;
+    const uint8_t *type = d->type;
     const double area = d->g.dx * d->g.dy;
     if (!(w->excess[s] > 0.0))
         return RP_OK;
@@ -597,49 +664,83 @@ static rp_status flood(rp_direct *w, double *h, uint32_t s, double *out_m3, rp_e
     rp_pq_clear(&w->pq);
     /* cost(H) = (n (H - href) - sum) A is what raising every member from
      * its height to H takes; it is compared with e as a whole. */
-    flood_state F = {0.0, h[s], h[s], 0.0, 0, 0, UINT32_MAX, 0, 0};
+    flood_state F = {0.0, h[s], h[s], 0.0, 0, 0, 0};
     w->mark[s] = w->epoch;
-    if (join(w, h, s, &F))
-        goto oom;
+    uint32_t c = s;
     for (unsigned tick = 1;; tick++) {
         if (tick % CHECK_EVERY == 0 && cancelled(w))
             return interrupted(err);
-        if (expand(w, h, &F))
+        /* c is taken: it joins, and its neighbours are found */
+        if (join(w, h, c, &F))
             goto oom;
-        if (F.wo != UINT32_MAX) { /* a way out at the level */
+        nbr nb[8];
+        int m = neighbours(w, c, nb);
+        uint32_t wo = UINT32_MAX;
+        int wo_dir = 0;
+        for (int t = 0; t < m; t++) {
+            uint32_t o = nb[t].nb;
+            if (w->mark[o] == w->epoch)
+                continue;
+            w->mark[o] = w->epoch;
+            double ho = h[o];
+            if (ho < F.level) { /* a way out: the lowest found from c goes first */
+                if (wo == UINT32_MAX || ho < h[wo]) {
+                    wo = o;
+                    wo_dir = nb[t].s;
+                }
+            } else if (ho == F.level) {
+                if (grow(&w->fifo, &w->cap_fifo, F.tail + 1))
+                    goto oom;
+                w->fifo[F.tail++] = o;
+            } else if (rp_pq_push(&w->pq, ho, o)) {
+                goto oom;
+            }
+        }
+        if (wo != UINT32_MAX) {
             double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
             settle(w, h, &F, F.level);
-            if (spill(w, h, F.wo_from, F.wo_dir, F.wo, F.e - cost, out_m3))
+            if (spill(w, h, c, wo_dir, wo, F.e - cost, out_m3))
                 goto oom;
             return RP_OK;
+        }
+        /* the next cell: queued ones of this key first (inserted earlier),
+         * then those found at the level, then the rim */
+        int from_pq = !rp_pq_empty(&w->pq) && w->pq.items[0].key == F.level;
+        if (!from_pq && F.head < F.tail) {
+            c = w->fifo[F.head++];
+            if (type[c] == RP_CELL_OUTLET) { /* an outlet at the level: leave there */
+                double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
+                uint32_t p;
+                int dir;
+                int found = member_beside(w, c, &p, &dir);
+                settle(w, h, &F, F.level);
+                if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
+                    goto oom;
+                return RP_OK;
+            }
+            continue;
         }
         if (rp_pq_empty(&w->pq)) { /* no way out: a closed domain fills as one lake */
             settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
             return RP_OK;
         }
-        uint32_t c = rp_pq_pop(&w->pq).cell;
+        c = rp_pq_pop(&w->pq).cell;
         double hc = h[c];
         double cost = ((double)F.n * (hc - F.href) - F.sum) * area;
         if (cost >= F.e) {
             settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
             return RP_OK;
         }
-        if (d->type[c] == RP_CELL_OUTLET) {
-            /* an outlet above the level: rise to it, the rest leaves there,
-             * from the first member beside it */
-            nbr nb[8];
-            int m = neighbours(w, c, nb), t = 0;
-            while (t < m && !(w->flags[nb[t].nb] & F_MEMBER))
-                t++;
-            uint32_t p = t < m ? nb[t].nb : c;
+        if (type[c] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
+            uint32_t p;
+            int dir;
+            int found = member_beside(w, c, &p, &dir);
             settle(w, h, &F, hc);
-            if (t < m && spill(w, h, p, RP_RMG_OPP[nb[t].s], c, F.e - cost, out_m3))
+            if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
                 goto oom;
             return RP_OK;
         }
         F.level = hc;
-        if (join(w, h, c, &F))
-            goto oom;
     }
 oom:
     return rp_fail(err, RP_ERR_INTERNAL, "out of memory flooding a lake");
@@ -672,7 +773,7 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
         else
             w->excess[k] = v;
     }
-    if ((st = route_dry(w, h, out_m3, err)) || (st = route(w, h, out_m3, err)))
+    if ((st = route_first(w, h, out_m3, err)) || (st = route(w, h, out_m3, err)))
         return st;
     /* Each round floods each sink once, then routes what spilled; a flood
      * either uses its water up or passes it over a sill, strictly
