@@ -338,7 +338,7 @@ int rp_cmd_fill(int argc, char **argv)
     memset(&ref, 0, sizeof ref);
     rp_domain d;
     memset(&d, 0, sizeof d);
-    double *dem = NULL, *surf = NULL, *depth = NULL;
+    double *dem = NULL, *surf = NULL;
     uint8_t *valid = NULL;
     float *fbuf = NULL;
     int32_t *labels = NULL;
@@ -383,17 +383,16 @@ int rp_cmd_fill(int argc, char **argv)
     if ((st = rp_outdir_open(&od, o.out_dir, 0, &err)))
         goto done;
 
-    /* Fill, label, measure. */
-    /* The surface goes into the DEM's array, which the domain has copied
-     * and which is already in memory (as richdem fills in place); depth
-     * gets an array of its own. */
-    depth = malloc(n * sizeof *depth);
+    /* Fill, label, measure.  The surface goes into the DEM's array, which
+     * the domain has copied and which is already in memory (as richdem
+     * fills in place); depth is never stored (surface - h0); one buffer of
+     * 4 bytes a cell holds the labels, then each float raster in turn. */
     surf = dem;
     dem = NULL;
     labels = malloc(n * sizeof *labels);
-    fbuf = malloc(n * sizeof *fbuf);
-    if (!depth || !labels || !fbuf) {
-            st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
+    fbuf = (float *)labels;
+    if (!labels) {
+        st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
                      g->nx, g->ny);
         goto done;
     }
@@ -406,17 +405,16 @@ int rp_cmd_fill(int argc, char **argv)
     double t1 = now_s();
     if (st != RP_OK)
         goto done;
-    for (size_t k = 0; k < n; k++)
-        depth[k] = d.type[k] == RP_CELL_WALL ? 0.0 : surf[k] - d.h0[k];
     int n_lakes = 0;
-    if ((st = rp_label_lakes(&d, depth, o.threshold_m, o.connectivity, labels, &n_lakes, &err)))
+    if ((st = rp_label_lakes_surface(&d, surf, o.threshold_m, o.connectivity, labels, &n_lakes,
+                                     &err)))
         goto done;
     lakes = malloc((size_t)(n_lakes > 0 ? n_lakes : 1) * sizeof *lakes);
     if (!lakes) {
         st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for %d lakes", n_lakes);
         goto done;
     }
-    if ((st = rp_lake_stats(&d, depth, labels, n_lakes, lakes, &err)))
+    if ((st = rp_lake_stats_surface(&d, surf, labels, n_lakes, lakes, &err)))
         goto done;
     double t2 = now_s();
     double area = 0.0, vol = 0.0, maxd = 0.0;
@@ -436,7 +434,8 @@ int rp_cmd_fill(int argc, char **argv)
                  water ? "water" : "sand",
                  d.n_outlet == 0 ? "; use --boundary open or --nodata outlet" : "");
 
-    /* Rasters into the staging folder. */
+    /* Rasters into the staging folder: the labels first, then the buffer
+     * takes the surface and the depth. */
     const char *ext = rp_format_ext(o.format);
     const float nod = (float)(ref.has_nodata ? ref.nodata : -9999.0);
     const int has_nod = ref.has_nodata || n_nodata > 0;
@@ -445,21 +444,6 @@ int rp_cmd_fill(int argc, char **argv)
                             {"REPOSE_COMMAND", cmd},
                             {"REPOSE_DEM", o.dem},
                             {"REPOSE_LAYER", ""}};
-    struct {
-        const char *name, *band;
-    } layer[2] = {{"surface", water ? "water surface (m)" : "sand surface (m)"},
-                  {"depth", water ? "water depth (m)" : "sand thickness (m)"}};
-    for (int q = 0; q < 2; q++) {
-        for (size_t k = 0; k < n; k++)
-            fbuf[k] = !valid[k] ? nod : (float)(q == 0 ? surf[k] : depth[k]);
-        snprintf(path, sizeof path, "%s/%s.%s", od.stage, layer[q].name, ext);
-        meta[3].value = layer[q].name;
-        const void *b[1] = {fbuf};
-        const char *bn[1] = {layer[q].band};
-        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_FLOAT32, 1, b, bn, meta, 4,
-                                  nod, has_nod, &err)))
-            goto done;
-    }
     {
         snprintf(path, sizeof path, "%s/lakes.%s", od.stage, ext);
         meta[3].value = "lakes";
@@ -467,6 +451,23 @@ int rp_cmd_fill(int argc, char **argv)
         const char *bn[1] = {"lake label (0 = none)"};
         if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_INT32, 1, b, bn, meta, 4, 0.0, 0,
                                   &err)))
+            goto done;
+    }
+    struct {
+        const char *name, *band;
+    } layer[2] = {{"surface", water ? "water surface (m)" : "sand surface (m)"},
+                  {"depth", water ? "water depth (m)" : "sand thickness (m)"}};
+    for (int q = 0; q < 2; q++) {
+        for (size_t k = 0; k < n; k++)
+            fbuf[k] = !valid[k] ? nod
+                      : (float)(q == 0 ? surf[k]
+                                       : d.type[k] == RP_CELL_WALL ? 0.0 : surf[k] - d.h0[k]);
+        snprintf(path, sizeof path, "%s/%s.%s", od.stage, layer[q].name, ext);
+        meta[3].value = layer[q].name;
+        const void *b[1] = {fbuf};
+        const char *bn[1] = {layer[q].band};
+        if ((st = rp_raster_write(path, o.format, &ref, RP_BAND_FLOAT32, 1, b, bn, meta, 4,
+                                  nod, has_nod, &err)))
             goto done;
     }
     for (int q = 0; q < n_warn; q++)
@@ -497,9 +498,7 @@ done:
     free(dem);
     free(valid);
     free(surf);
-    free(depth);
-    free(fbuf);
-    free(labels);
+    free(labels); /* fbuf shares it */
     free(lakes);
     rp_domain_free(&d);
     rp_georef_free(&ref);

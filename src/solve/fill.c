@@ -606,23 +606,43 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
     return RP_OK;
 }
 
-rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m,
-                         int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+/* depth of cell k from a depth array, or from a surface (surface - h0) */
+static inline double depth_at(const rp_domain *d, const double *v, int is_surface, size_t k)
+{
+    if (!is_surface)
+        return v[k];
+    return d->type[k] == RP_CELL_WALL ? 0.0 : v[k] - d->h0[k];
+}
+
+static rp_status label_lakes(const rp_domain *d, const double *v, int is_surface,
+                             double threshold_m, int connectivity, int32_t *labels,
+                             int *n_lakes, rp_error *err)
 {
     size_t n = rp_ncells(&d->g);
     uint8_t *mask = malloc(n ? n : 1);
     if (!mask)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
     for (size_t k = 0; k < n; k++)
-        mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth[k] > threshold_m);
+        mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth_at(d, v, is_surface, k) > threshold_m);
     rp_status st = rp_label_mask(&d->g, mask, connectivity, labels, n_lakes, err);
     free(mask);
     return st;
 }
 
-rp_status rp_lake_stats(const rp_domain *d, const double *depth,
-                        const int32_t *labels, int n_lakes, rp_lake *lakes,
-                        rp_error *err)
+rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m,
+                         int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+{
+    return label_lakes(d, depth, 0, threshold_m, connectivity, labels, n_lakes, err);
+}
+
+rp_status rp_label_lakes_surface(const rp_domain *d, const double *surface, double threshold_m,
+                                 int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+{
+    return label_lakes(d, surface, 1, threshold_m, connectivity, labels, n_lakes, err);
+}
+
+static rp_status lake_stats(const rp_domain *d, const double *v, int is_surface,
+                            const int32_t *labels, int n_lakes, rp_lake *lakes, rp_error *err)
 {
     const double cell = d->g.dx * d->g.dy;
     for (int l = 0; l < n_lakes; l++) {
@@ -642,11 +662,12 @@ rp_status rp_lake_stats(const rp_domain *d, const double *depth,
             return rp_fail(err, RP_ERR_INTERNAL, "lake statistics: label %d above the count %d",
                            (int)lab, n_lakes);
         rp_lake *L = &lakes[lab - 1];
-        double level = d->h0[k] + depth[k];
+        double depth = depth_at(d, v, is_surface, k);
+        double level = d->h0[k] + depth;
         L->cells++;
-        L->volume_m3 += depth[k] * cell;
-        if (depth[k] > L->max_depth_m) {
-            L->max_depth_m = depth[k];
+        L->volume_m3 += depth * cell;
+        if (depth > L->max_depth_m) {
+            L->max_depth_m = depth;
             L->deepest = k;
         }
         if (level < L->level_min_m) L->level_min_m = level;
@@ -655,4 +676,18 @@ rp_status rp_lake_stats(const rp_domain *d, const double *depth,
     for (int l = 0; l < n_lakes; l++)
         lakes[l].area_m2 = (double)lakes[l].cells * cell;
     return RP_OK;
+}
+
+rp_status rp_lake_stats(const rp_domain *d, const double *depth,
+                        const int32_t *labels, int n_lakes, rp_lake *lakes,
+                        rp_error *err)
+{
+    return lake_stats(d, depth, 0, labels, n_lakes, lakes, err);
+}
+
+rp_status rp_lake_stats_surface(const rp_domain *d, const double *surface,
+                                const int32_t *labels, int n_lakes, rp_lake *lakes,
+                                rp_error *err)
+{
+    return lake_stats(d, surface, 1, labels, n_lakes, lakes, err);
 }

@@ -49,7 +49,11 @@ done
 [ "$(value "$T/out/lakes.tif" 5 2)" = 0 ] || bad "the spill cell (depth 0) is labelled"
 grep -q '"count": 1,' "$T/out/summary.json" || bad "summary: lake count"
 grep -q '"volume_m3": 24.0' "$T/out/summary.json" || bad "summary: volume 6 m x 4 m^2"
-grep -q '"spill_elevation_m": 4.0' "$T/out/summary.json" || bad "summary: spill elevation"
+# the depression list, a streamed table: one row per lake, its columns named
+grep -q '"columns": \["id", "cells", "area_m2", "volume_m3", "max_depth_m", "spill_elevation_m", "deepest_i", "deepest_j", "deepest_x", "deepest_y"\]' \
+    "$T/out/summary.json" || bad "summary: the depressions' columns"
+grep -q '\[1, 3, 12, 24, 3, 4, 2, 2, 1005, 2005\]' "$T/out/summary.json" \
+    || bad "summary: the row of the lake (3 cells, 12 m^2, 24 m^3, 3 m deep, spill 4 m, deepest (2, 2))"
 grep -q '"command": "repose fill ' "$T/out/summary.json" || bad "summary: command line"
 grep -q '"fill_seconds":' "$T/out/summary.json" || bad "summary: fill_seconds"
 info=$(gdalinfo "$T/out/surface.tif")

@@ -100,4 +100,12 @@ rp_status rp_lake_stats(const rp_domain *d, const double *depth,
                         const int32_t *labels, int n_lakes, rp_lake *lakes,
                         rp_error *err);
 
+/* The same two from the filled surface itself (depth = surface - h0, 0 on
+ * WALL cells), with no depth array: `repose fill` needs none. */
+rp_status rp_label_lakes_surface(const rp_domain *d, const double *surface, double threshold_m,
+                                 int connectivity, int32_t *labels, int *n_lakes, rp_error *err);
+rp_status rp_lake_stats_surface(const rp_domain *d, const double *surface,
+                                const int32_t *labels, int n_lakes, rp_lake *lakes,
+                                rp_error *err);
+
 #endif
