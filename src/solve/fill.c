@@ -545,6 +545,28 @@ rp_status rp_fill_sand(const rp_domain *d, double gamma, double *surface,
     return st;
 }
 
+/* Labelling by runs: each row's runs of masked cells are joined (union
+ * find, path halving) with the runs of the row below that they touch
+ * (overlapping columns; one column wider on the 8-stencil), then numbered
+ * in the order of their first run, which is grid order of the first cell.
+ * Sequential passes over the mask, instead of a depth-first walk that
+ * jumps about the grid (which took 2.6 s on a 4096^2 DEM of large
+ * lakes). */
+typedef struct {
+    int32_t i0, i1; /* columns [i0, i1] */
+    uint32_t up;    /* union-find parent; then the root itself */
+    int32_t lab;    /* the label, on roots */
+} run;
+
+static uint32_t find_root(run *r, uint32_t x)
+{
+    while (r[x].up != x) {
+        r[x].up = r[r[x].up].up;
+        x = r[x].up;
+    }
+    return x;
+}
+
 rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
                         int32_t *labels, int *n_labels, rp_error *err)
 {
@@ -552,56 +574,77 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
         return rp_fail(err, RP_ERR_INTERNAL, "lake labels: connectivity must be 4 or 8, not %d",
                        connectivity);
     size_t n = rp_ncells(g);
-    for (size_t k = 0; k < n; k++)
-        labels[k] = 0;
     *n_labels = 0;
-    size_t *stack = NULL, cap = 0;
-    /* Faces first, then corners. */
-    static const int di[8] = {1, 0, -1, 0, 1, -1, -1, 1};
-    static const int dj[8] = {0, 1, 0, -1, 1, 1, -1, -1};
-    int32_t next = 0;
-    for (size_t k0 = 0; k0 < n; k0++) {
-        if (labels[k0] || !mask[k0])
-            continue;
-        if (next == INT32_MAX) {
-            free(stack);
-            return rp_fail(err, RP_ERR_INTERNAL, "lake labels: more than %d lakes", INT32_MAX - 1);
-        }
-        next++;
-        labels[k0] = next;
-        if (cap == 0) {
-            cap = 1024;
-            stack = malloc(cap * sizeof *stack);
-            if (!stack)
-                return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
-        }
-        size_t top = 0;
-        stack[top++] = k0;
-        while (top > 0) {
-            size_t k = stack[--top];
-            int i = (int)(k % (size_t)g->nx), j = (int)(k / (size_t)g->nx);
-            for (int s = 0; s < connectivity; s++) {
-                int a = i + di[s], b = j + dj[s];
-                if (a < 0 || b < 0 || a >= g->nx || b >= g->ny)
-                    continue;
-                size_t m = rp_idx(g, a, b);
-                if (labels[m] || !mask[m])
-                    continue;
-                labels[m] = next;
-                if (top == cap) {
-                    size_t *s2 = realloc(stack, 2 * cap * sizeof *s2);
-                    if (!s2) {
-                        free(stack);
-                        return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
-                    }
-                    stack = s2;
-                    cap *= 2;
-                }
-                stack[top++] = m;
+    run *r = NULL;
+    size_t nr = 0, cap = 0;
+    size_t *row0 = malloc(((size_t)g->ny + 1) * sizeof *row0);
+    if (!row0)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
+    const int wide = connectivity == 8;
+    for (int j = 0; j < g->ny; j++) {
+        row0[j] = nr;
+        const uint8_t *m = mask + (size_t)j * (size_t)g->nx;
+        size_t below = j > 0 ? row0[j - 1] : 0, below_end = j > 0 ? row0[j] : 0;
+        for (int i = 0; i < g->nx;) {
+            if (!m[i]) {
+                i++;
+                continue;
             }
+            int i0 = i;
+            while (i < g->nx && m[i])
+                i++;
+            if (nr == cap) {
+                size_t c2 = cap ? 2 * cap : 4096;
+                run *r2 = realloc(r, c2 * sizeof *r2);
+                if (!r2) {
+                    free(r);
+                    free(row0);
+                    return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
+                }
+                r = r2;
+                cap = c2;
+            }
+            r[nr] = (run){i0, i - 1, (uint32_t)nr, 0};
+            /* the runs below that touch this one */
+            while (below < below_end && r[below].i1 < i0 - wide)
+                below++;
+            for (size_t b = below; b < below_end && r[b].i0 <= i - 1 + wide; b++) {
+                uint32_t x = find_root(r, (uint32_t)nr), y = find_root(r, (uint32_t)b);
+                if (x != y) {
+                    if (x < y) r[y].up = x;
+                    else r[x].up = y;
+                }
+            }
+            nr++;
         }
     }
-    free(stack);
+    row0[g->ny] = nr;
+    /* every run to its root (the lowest run of its component, since the
+     * smaller index always becomes the parent), then the roots numbered in
+     * order */
+    int32_t next = 0;
+    for (size_t q = 0; q < nr; q++) {
+        r[q].up = find_root(r, (uint32_t)q);
+        if (r[q].up == q) {
+            if (next == INT32_MAX) {
+                free(r);
+                free(row0);
+                return rp_fail(err, RP_ERR_INTERNAL, "lake labels: more than %d lakes",
+                               INT32_MAX - 1);
+            }
+            r[q].lab = ++next;
+        }
+    }
+    for (size_t k = 0; k < n; k++)
+        labels[k] = 0;
+    for (int j = 0; j < g->ny; j++)
+        for (size_t q = row0[j]; q < row0[j + 1]; q++) {
+            int32_t lab = r[r[q].up].lab, *L = labels + (size_t)j * (size_t)g->nx;
+            for (int i = r[q].i0; i <= r[q].i1; i++)
+                L[i] = lab;
+        }
+    free(r);
+    free(row0);
     *n_labels = (int)next;
     return RP_OK;
 }
