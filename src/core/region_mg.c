@@ -29,6 +29,9 @@
  * RMG_STRONG times the other's (1.5 and 1.3 took 20 iterations at
  * wx/wy = 3.4 where 2.0 took 16). */
 #define RMG_STRONG 2.0
+/* CG steps behind the energy-error estimate (a delay of 4 misses the tail
+ * by about 0.6^8, 2 %, at the 0.6 contraction of hard regions). */
+#define RMG_DELAY 4
 
 
 
@@ -468,8 +471,17 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     vcycle(&M, 0, m, r, zq);
     memcpy(p, zq, m * sizeof *p);
     double rz = dot(r, zq, m), rn = bnorm;
-    int it = 0;
-    while (it < max_iterations && rn > tol * bnorm) {
+    /* The stopping test: the error of the flux in the norm it minimizes,
+     * ||phi - phi*||_L, relative to ||phi*||_L, below tol.  CG gives both
+     * (Hestenes and Stiefel 1952; Strakos and Tichy 2002): ||phi*||_L^2 is
+     * the sum of alpha_j rho_j over all iterations from zero, and the last
+     * RMG_DELAY terms bound the error of the iterate RMG_DELAY steps back
+     * from below, the current one's being smaller still.  (A residual test
+     * at the same tol took 38 iterations on N57E011's sea where this takes
+     * fewer; the residual is reported all the same.) */
+    double tail[RMG_DELAY] = {0}, total = 0.0, recent = 0.0;
+    int it = 0, energy_ok = 0;
+    while (it < max_iterations && rn > tol * bnorm && !energy_ok) {
         if (cancel && *cancel) {
             st = rp_fail(err, RP_ERR_INTERRUPTED, "lake flux solve interrupted after %d iterations",
                          it);
@@ -484,13 +496,17 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
             phi[a] += alpha * p[a];
             r[a] -= alpha * zq[a];
         }
+        recent += alpha * rz - tail[it % RMG_DELAY];
+        tail[it % RMG_DELAY] = alpha * rz;
+        total += alpha * rz;
         it++;
+        energy_ok = it >= RMG_DELAY && recent <= tol * tol * total;
         rn = sqrt(dot(r, r, m));
         if (!isfinite(rn)) {
             st = rp_fail(err, RP_ERR_NUMERIC, "lake flux: the solve of %zu cells gave NaN", m);
             break;
         }
-        if (rn <= tol * bnorm)
+        if (rn <= tol * bnorm || energy_ok)
             break;
         vcycle(&M, 0, m, r, zq);
         double rz2 = dot(r, zq, m);
@@ -511,7 +527,8 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     for (size_t a = 0; a < m; a++)
         phi[a] -= pm;
     rep->residual = sqrt(dot(b, b, m)) / bnorm;
-    rep->converged = st == RP_OK && rep->residual <= tol;
+    rep->energy_error = total > 0.0 ? sqrt(fmax(recent, 0.0) / total) : 0.0;
+    rep->converged = st == RP_OK && (rep->residual <= tol || energy_ok);
 done:
     if (r && p && zq)
         mg_free(&M);

@@ -942,6 +942,8 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
             rep->iterations_max = rr.iterations;
         if (rr.residual > rep->residual_max)
             rep->residual_max = rr.residual;
+        if (rr.energy_error > rep->error_max)
+            rep->error_max = rr.energy_error;
         if (!rr.converged)
             rep->regions_short++;
     }

@@ -22,9 +22,11 @@
  * after it, so that the preconditioner is symmetric.  Each level has at
  * most a quarter of the cells of the one below plus its border, so a cycle
  * costs O(m); the iterations to a fixed tolerance grow only slowly with m
- * (measured in test_region_mg.c).  The stopping test is
- * ||b - L phi||_2 <= tol ||b||_2; a solve that meets the iteration cap or
- * is cancelled says so in the report, never silently.
+ * (measured in test_region_mg.c).  The stopping test is on the error of
+ * the flows in the norm they minimize, sum (F - F*)^2 / w, estimated from
+ * the CG coefficients: ||phi - phi*||_L <= tol ||phi*||_L (or a residual
+ * ||b - L phi||_2 <= tol ||b||_2); a solve that meets the iteration cap
+ * or is cancelled says so in the report, never silently.
  *
  * Exact divergence whatever the tolerance: rp_rmg_tree_flow carries any
  * residual r (sum r = 0) on a spanning tree of R exactly, so that adding
@@ -53,7 +55,8 @@ typedef struct {
     int iterations;         /* PCG iterations */
     int levels;             /* multigrid levels, the region's own included */
     double residual;        /* ||b - L phi||_2 / ||b||_2 at the end (b with its mean removed) */
-    int converged;          /* residual <= tol */
+    double energy_error;    /* the estimate of ||phi - phi*||_L / ||phi*||_L at the end */
+    int converged;          /* energy_error <= tol (or residual <= tol) */
 } rp_rmg_report;
 
 /* The region's edges from cell k to its neighbours, in the order used by

@@ -77,16 +77,18 @@ typedef struct {
     long iterations;       /* PCG iterations, summed over the regions */
     int iterations_max;    /* of the hardest region */
     double residual_max;   /* worst relative residual ||b - L phi|| / ||b|| */
+    double error_max;      /* worst estimated relative flux error (region_mg.h) */
     size_t regions_short;  /* regions whose solve reached the iteration cap above
                               RP_DIRECT_FLUX_TOL: their flux still carries the
-                              inflow exactly, but is swirl-free only to
-                              residual_max, not to the tolerance */
+                              inflow exactly, but is the least-norm (swirl-free)
+                              one only to error_max, not to the tolerance */
     int complete;          /* regions_short == 0 */
 } rp_direct_flux_report;
 
 /* The lake-flux tolerance: float32's unit round-off 2^-24, below which the
- * flux outputs (float32) cannot show a difference; and the iteration cap
- * (about 15 are needed on a 1.4 million cell lake, test_region_mg.c). */
+ * flux outputs (float32) cannot show a difference, on the relative error of
+ * the lake's flows in the norm they minimize; and the iteration cap (10 to
+ * 30 are needed on lakes of 10^5 to 1.4 x 10^6 cells, test_region_mg.c). */
 #define RP_DIRECT_FLUX_TOL 5.9604644775390625e-8
 #define RP_DIRECT_FLUX_MAX_ITERATIONS 200
 
