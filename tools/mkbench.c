@@ -3,6 +3,8 @@
  *
  *   mkbench fractal N OUT.tif [SEED]   N x N cells of fractal terrain
  *   mkbench nested  N OUT.tif [SEED]   rimmed basins inside rimmed basins
+ *   mkbench lake    N OUT.tif [SEED]   one round basin that floods into a
+ *                                      single lake of about 0.785 N^2 cells
  *
  * "fractal" is fractional Brownian motion from value noise: octaves of a
  * bilinearly interpolated lattice of hashed values, each octave of twice
@@ -10,7 +12,12 @@
  * H = 1, like the "fractal" DEMs of PEERS.md), plus a little white noise
  * (5 cm) that leaves a pit in most cells' neighbourhoods.  "nested" lays a
  * grid of bowls whose rims rise towards a few larger bowls, the kind of
- * DEM where most cells lie in depressions of known spill level.  Heights in
+ * DEM where most cells lie in depressions of known spill level.  "lake" is
+ * the paraboloid z = 10 r^2 (r = distance from the centre over the side)
+ * with 1 cm of white noise: with open edges it spills where it meets the
+ * middle of an edge, at r = 1/2 and 2.5 m, so that about 1 m of rain over
+ * the square fills one lake over the inscribed disk (1.13 million cells at
+ * N = 1200: the bench of a step against `repose fill`).  Heights in
  * metres on 1 m cells, origin (0, 0), no CRS.  The hash (a 64-bit
  * finaliser of MurmurHash3, public domain) makes every run identical.
  */
@@ -75,10 +82,17 @@ static float nested(uint64_t seed, int n, int i, int j)
     return (float)z;
 }
 
+static float lake(uint64_t seed, int n, int i, int j)
+{
+    double x = (i + 0.5) / n - 0.5, y = (j + 0.5) / n - 0.5;
+    return (float)(10.0 * (x * x + y * y) + 0.01 * lattice(seed, 97, i, j));
+}
+
 int main(int argc, char **argv)
 {
-    if (argc < 4 || (strcmp(argv[1], "fractal") && strcmp(argv[1], "nested"))) {
-        fprintf(stderr, "usage: mkbench fractal|nested N OUT.tif [SEED]\n");
+    if (argc < 4 || (strcmp(argv[1], "fractal") && strcmp(argv[1], "nested") &&
+                     strcmp(argv[1], "lake"))) {
+        fprintf(stderr, "usage: mkbench fractal|nested|lake N OUT.tif [SEED]\n");
         return 2;
     }
     int n = atoi(argv[2]);
@@ -87,7 +101,7 @@ int main(int argc, char **argv)
         return 2;
     }
     uint64_t seed = argc > 4 ? strtoull(argv[4], NULL, 10) : 1;
-    int frac = !strcmp(argv[1], "fractal");
+    int frac = !strcmp(argv[1], "fractal"), one = !strcmp(argv[1], "lake");
     size_t cells = (size_t)n * (size_t)n;
     float *z = malloc(cells * sizeof *z);
     if (!z) {
@@ -96,7 +110,8 @@ int main(int argc, char **argv)
     }
     for (int j = 0; j < n; j++)
         for (int i = 0; i < n; i++)
-            z[(size_t)j * n + i] = frac ? fractal(seed, n, i, j) : nested(seed, n, i, j);
+            z[(size_t)j * n + i] = one ? lake(seed, n, i, j)
+                                   : frac ? fractal(seed, n, i, j) : nested(seed, n, i, j);
     rp_georef ref;
     memset(&ref, 0, sizeof ref);
     ref.g.nx = ref.g.ny = n;
@@ -105,7 +120,8 @@ int main(int argc, char **argv)
     memcpy(ref.geotransform, gt, sizeof gt);
     ref.crs_wkt = "";
     const void *b[1] = {z};
-    const char *names[1] = {frac ? "fractal terrain (m)" : "nested basins (m)"};
+    const char *names[1] = {one ? "one basin (m)" : frac ? "fractal terrain (m)"
+                                                          : "nested basins (m)"};
     rp_meta_item meta[1] = {{"REPOSE_BENCH", argv[1]}};
     rp_error err;
     rp_status st = rp_raster_write(argv[3], "GTiff", &ref, RP_BAND_FLOAT32, 1, b, names, meta, 1,
