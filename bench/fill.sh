@@ -37,7 +37,8 @@ peers() {
     esac
 }
 
-printf '%-8s %6s %10s %12s %12s %7s\n' DEM cells lakes "repose (s)" "richdem (s)" ratio
+printf '%-8s %6s %10s %12s %12s %7s %10s %8s\n' DEM cells lakes "repose (s)" "richdem (s)" ratio \
+    "whole cpu" "B/cell"
 for kind in fractal nested; do
     for n in $SIZES; do
         dem=$CACHE/$kind-$n.tif
@@ -45,21 +46,30 @@ for kind in fractal nested; do
             "$MKBENCH" "$kind" "$n" "$dem.part" && mv "$dem.part" "$dem" || exit 1
         fi
         times=""
+        cpus=""
+        rss=""
         r=0
         while [ $r -lt "$RUNS" ]; do
             rm -rf "$T/out"
-            "$REPOSE" fill "$dem" "$T/out" --connectivity 8 >/dev/null || exit 1
+            /usr/bin/time -f "%U %S %M" -o "$T/time" "$REPOSE" fill "$dem" "$T/out" --connectivity 8 >/dev/null || exit 1
             t=$(sed -n 's/.*"fill_seconds": *\([0-9.eE+-]*\).*/\1/p' "$T/out/summary.json")
             times="$times $t"
+            cpus="$cpus $(awk '{print $1 + $2}' "$T/time")"
+            rss="$rss $(awk '{print $3}' "$T/time")"
             r=$((r + 1))
         done
+        cpu=$(printf '%s\n' $cpus | sort -g | awk '{a[NR] = $1} END {print a[int((NR + 1) / 2)]}')
+        kb=$(printf '%s\n' $rss | sort -g | awk '{a[NR] = $1} END {print a[int((NR + 1) / 2)]}')
         lakes=$(sed -n 's/.*"count": *\([0-9]*\).*/\1/p' "$T/out/summary.json" | head -n 1)
         med=$(printf '%s\n' $times | sort -g | awk '{a[NR] = $1} END {print a[int((NR + 1) / 2)]}')
         set -- $(peers "$kind" "$n")
-        awk -v k="$kind" -v n="$n" -v l="$lakes" -v m="$med" -v ps="$1" -v pc="$2" 'BEGIN {
+        awk -v k="$kind" -v n="$n" -v l="$lakes" -v m="$med" -v ps="$1" -v pc="$2" \
+            -v c="$cpu" -v kb="$kb" 'BEGIN {
             ref = ps * n * n / pc
-            printf "%-8s %5d^2 %10d %12.3f %12.3f %7.2f\n", k, n, l, m, ref, m / ref
+            printf "%-8s %5d^2 %10d %12.3f %12.3f %7.2f %10.2f %8.1f\n", k, n, l, m, ref, m / ref,
+                c, kb * 1024 / (n * n)
         }'
     done
 done
 echo "repose: median of $RUNS runs of fill_seconds; richdem: PEERS.md's Zhou 2016 rate scaled to the cell count"
+echo "whole cpu: median user + system seconds of the process; B/cell: its peak resident set per cell"

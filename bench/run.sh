@@ -88,3 +88,11 @@ column -s, -t < "$CSV" 2>/dev/null || cat "$CSV"
 echo "bench: CSV in $CSV"
 # repose fill against richdem's Priority-Flood (issue 4)
 [ -n "${NO_FILL_BENCH:-}" ] || BUILD=$BUILD sh "$(dirname "$0")/fill.sh"
+
+# ---- water at scale (issue 9): direct against repose fill and the peers ----
+# Each figure is the median of RUNS alternating runs, as process CPU seconds
+# (user + system, robust on a shared machine) and wall seconds; the ratios
+# are of CPU seconds.  Peers cannot be built here: Fill-Spill-Merge's
+# figures are PEERS.md's (compute seconds on this kind of machine), so a
+# ratio against them compares our whole process with their computation.
+[ -n "${NO_SCALE_BENCH:-}" ] || BUILD=$BUILD sh "$(dirname "$0")/water_scale.sh"

@@ -140,6 +140,16 @@ solver:
   # on_no_convergence: what a step that does not converge does.
   # warn (default): say so and go on | fail: stop with exit status 4.
   on_no_convergence: warn
+  # connectivity: the direct method's stencil, 4 (default, the paper's
+  # five-point stencil) | 8 (also corner neighbours, as D8 tools:
+  # richdem, Fill-Spill-Merge, TauDEM).  Floods, lakes and lakes.tif follow
+  # it; a corner transfer's flux is split onto its two L-shaped face paths.
+  # alg and sand solve on the five-point stencil: 8 is a job error there.
+  connectivity: 4
+  # routing: how direct sends water off a cell, proportional (default: to
+  # every lower neighbour by slope times face width) | steepest (all to the
+  # steepest lower neighbour, as single-direction tools).  Direct only.
+  routing: proportional
 
 output:
   # dir: folder for the outputs, resolved against this file's folder.
@@ -163,3 +173,8 @@ output:
   # metrics (IoU, per-lake matching, depth and volume errors) go into
   # summary.json under "compare".  Default: none.
   # compare_with: ../refs/lakes.tif
+  # flux: true (default) | false.  false skips the flux entirely: no flux
+  # raster (flux in rasters is then a job error), no flux_x and flux_y in
+  # series.h5, and the direct method neither records nor solves it (faster,
+  # 24 bytes a cell less), for batches that want lakes only.
+  flux: true
