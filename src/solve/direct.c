@@ -997,6 +997,11 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
         w->flags[k] &= (uint8_t)~F_SEEN;
     memset(w->mark, 0, n * sizeof *w->mark);
     w->epoch = 0;
+    free(w->phi); /* scratch of the largest lake: not kept between snapshots */
+    free(w->pdir);
+    w->phi = NULL;
+    w->pdir = NULL;
+    w->cap_scratch = 0;
     rep.complete = rep.regions_short == 0;
     if (rep_out)
         *rep_out = rep;
