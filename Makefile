@@ -4,7 +4,7 @@
 # src/cli/main.c is the binary; everything else is librepose.a; tools/ the scene generators.
 
 CC      ?= cc
-PKGS    ?= gdal hdf5 yaml-0.1 json-c
+PKGS    ?= gdal hdf5 yaml-0.1 json-c cairo fontconfig
 OPT     ?= -O2 -g
 CFLAGS  ?= $(OPT) -std=c11 -Wall -Wextra -Wshadow -Wno-unused-parameter
 CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \
@@ -12,6 +12,13 @@ CPPFLAGS += -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -Iinclude -MMD -MP \
 LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lhdf5_hl -lm
 TEST_LDLIBS = $(shell pkg-config --libs cmocka 2>/dev/null)
 BUILD   ?= build
+# The commit the binary says it was built from (repose --version,
+# summary.json, series.h5): git describe in a git checkout, else
+# "unknown"; a packager may set it (make REPOSE_COMMIT=v0.1.0).
+REPOSE_COMMIT ?= $(shell if git -C "$(CURDIR)" rev-parse --show-toplevel 2>/dev/null | grep -qx "$(CURDIR)"; then git -C "$(CURDIR)" describe --always --dirty 2>/dev/null; fi)
+ifeq ($(strip $(REPOSE_COMMIT)),)
+REPOSE_COMMIT := unknown
+endif
 
 LAYERS   := core solve job io cli
 LIB_SRC  := $(filter-out src/cli/main.c,$(foreach l,$(LAYERS),$(wildcard src/$(l)/*.c)))
@@ -26,7 +33,8 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers
+.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers \
+        install uninstall docs-images
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -49,6 +57,14 @@ $(BUILD)/obj/scenes/%.o: tests/scenes/%.c
 $(BUILD)/tests/scene_%: $(BUILD)/obj/scenes/scene_%.o $(BUILD)/librepose.a
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(LDFLAGS) $^ $(TEST_LDLIBS) $(LDLIBS) -o $@
+
+# version.o alone carries the commit, and is rebuilt when it changes.
+$(BUILD)/commit.stamp: FORCE
+	@mkdir -p $(BUILD)
+	@echo '$(REPOSE_COMMIT)' | cmp -s - $@ 2>/dev/null || echo '$(REPOSE_COMMIT)' > $@
+$(BUILD)/obj/cli/version.o: $(BUILD)/commit.stamp
+$(BUILD)/obj/cli/version.o: CPPFLAGS += -DREPOSE_COMMIT='"$(REPOSE_COMMIT)"'
+FORCE:
 
 $(BUILD)/librepose.a: $(LIB_OBJ)
 	@rm -f $@
@@ -112,7 +128,7 @@ FUZZ_SECONDS ?= 60
 FUZZ_CFLAGS  ?= -O1 -g -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined \
                 -fno-sanitize-recover=undefined -DRP_JOB_GLOB_MAX_ENTRIES=5000
 FUZZ_JOB_SRC := $(wildcard src/job/*.c) src/core/status.c
-FUZZ_DEM_SRC := src/io/raster_gdal.c src/core/status.c
+FUZZ_DEM_SRC := src/io/raster_gdal.c src/io/gdal_scope.c src/core/status.c src/core/georef.c
 
 $(FUZZ_BUILD)/fuzz_job: tests/fuzz/fuzz_job.c $(FUZZ_JOB_SRC) $(wildcard src/job/*.h include/repose/*/*.h)
 	@mkdir -p $(dir $@)
@@ -131,6 +147,39 @@ fuzz: $(FUZZ_BUILD)/fuzz_job $(FUZZ_BUILD)/fuzz_dem
 	    tests/fuzz/corpus/job
 	$(FUZZ_BUILD)/fuzz_dem -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
 	    -max_len=65536 -artifact_prefix=$(FUZZ_BUILD)/ $(FUZZ_BUILD)/corpus-dem tests/fuzz/corpus/dem
+
+# make install PREFIX=/usr/local DESTDIR=: the binary, the man page
+# repose(1) (docs/repose.1, written in mdoc), the bash completion and
+# config/reference.yaml under share/repose/.  make uninstall removes
+# exactly these files (and the folders it made, when empty).
+PREFIX  ?= /usr/local
+DESTDIR ?=
+INSTALLED := $(DESTDIR)$(PREFIX)/bin/repose $(DESTDIR)$(PREFIX)/share/man/man1/repose.1 \
+             $(DESTDIR)$(PREFIX)/share/bash-completion/completions/repose \
+             $(DESTDIR)$(PREFIX)/share/repose/reference.yaml
+
+install: $(BUILD)/repose
+	install -d $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/share/man/man1 \
+	    $(DESTDIR)$(PREFIX)/share/bash-completion/completions $(DESTDIR)$(PREFIX)/share/repose
+	install -m 755 $(BUILD)/repose $(DESTDIR)$(PREFIX)/bin/repose
+	install -m 644 docs/repose.1 $(DESTDIR)$(PREFIX)/share/man/man1/repose.1
+	install -m 644 completions/repose.bash $(DESTDIR)$(PREFIX)/share/bash-completion/completions/repose
+	install -m 644 config/reference.yaml $(DESTDIR)$(PREFIX)/share/repose/reference.yaml
+
+uninstall:
+	rm -f $(INSTALLED)
+	-rmdir $(DESTDIR)$(PREFIX)/share/repose 2>/dev/null
+
+# make docs-images: the README's pictures, made from a shipped job
+# (config/demo.yaml), not by hand: one water quicklook and timeseries.png
+# into docs/img/ (committed).
+docs-images: all data
+	@rm -rf $(BUILD)/docs-images
+	$(BUILD)/repose run config/demo.yaml --quiet --set output.dir=$(CURDIR)/$(BUILD)/docs-images \
+	    --set time.start=2024-06-01T06:00:00Z
+	@mkdir -p docs/img
+	cp $(BUILD)/docs-images/quicklook_004.png docs/img/demo_quicklook.png
+	cp $(BUILD)/docs-images/timeseries.png docs/img/demo_timeseries.png
 
 clean:
 	rm -rf build build-asan build-fuzz

@@ -10,7 +10,7 @@
 #   steps     24 one-hour steps against one step of the same 50 mm of rain,
 #             one snapshot at the end (goal: at most 4x);
 #   fsm       one step of 0.5 m to rest (output.flux: false, depth only)
-#             against Fill-Spill-Merge's compute seconds in PEERS.md (it cannot
+#             against Fill-Spill-Merge's compute seconds in docs/PEERS.md (it cannot
 #             be built here: the ratio compares our whole process with its
 #             computation; goal: at most 0.5x);
 #   N57E011   24 h of 10 mm/h in 1 h steps, a snapshot each hour (goal: under
@@ -89,14 +89,14 @@ for n in $SIZES; do
         row "24 steps of it, $kind ${n}^2" day "${ratio}x" "at most 4x one step"
         bpc=$(awk -v k="$(median day 3)" -v n="$n" 'BEGIN { printf "%.0f", k * 1024 / (n * n) }')
         echo "    peak memory of the 24 steps: $bpc bytes per cell (goal: at most 100)"
-        # PEERS.md, Fill-Spill-Merge compute seconds at 1024^2 and 4096^2
+        # docs/PEERS.md, Fill-Spill-Merge compute seconds at 1024^2 and 4096^2
         case "$kind:$n" in
         nested:1024) fsm=0.61 ;; fractal:1024) fsm=1.21 ;;
         nested:4096) fsm=12.3 ;; fractal:4096) fsm=207 ;; *) fsm="" ;;
         esac
         if [ -n "$fsm" ]; then
             ratio=$(awk -v a="$(median rest 1)" -v b="$fsm" 'BEGIN { printf "%.2f", a / b }')
-            row "0.5 m to rest, $kind ${n}^2" rest "${ratio}x" "at most 0.5x FSM ($fsm s, PEERS.md)"
+            row "0.5 m to rest, $kind ${n}^2" rest "${ratio}x" "at most 0.5x FSM ($fsm s, docs/PEERS.md)"
         else
             row "0.5 m to rest, $kind ${n}^2" rest "" "no FSM figure"
         fi

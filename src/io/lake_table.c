@@ -6,6 +6,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 static void num(FILE *f, double v)
 {
@@ -59,8 +60,13 @@ rp_status rp_lake_table_write(const char *path, const char *head_json, const cha
         fputc(']', f);
     }
     fprintf(f, "%s]\n  }\n}\n", n ? "\n    " : "");
-    int bad = ferror(f);
-    if (fclose(f) != 0 || bad)
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
+    /* flushed and synced, or no file: a half-written summary must not
+     * look complete */
+    int bad = ferror(f) || fflush(f) != 0 || fsync(fileno(f)) != 0;
+    int e = errno;
+    if (fclose(f) != 0 || bad) {
+        unlink(path);
+        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(e ? e : errno));
+    }
     return RP_OK;
 }

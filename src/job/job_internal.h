@@ -24,7 +24,6 @@ extern const char *const rp_job_formulation_names[4]; /* auto, reduced, full, ob
 extern const char *const rp_job_shape_names[4];
 extern const char *const rp_job_on_no_convergence_names[2]; /* [0] warn, [1] fail */
 extern const char *const rp_job_routing_names[2];  /* proportional, steepest */
-extern const char *const rp_job_bool_names[2];     /* false, true */
 #define RP_JOB_N_RASTERS 4
 extern const char *const rp_job_raster_names[RP_JOB_N_RASTERS];
 
@@ -44,6 +43,10 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
  * (and err filled) when out of memory. */
 rp_status rp_job_warn(rp_job *job, rp_error *err, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
+
+/* Free n sources (or losses) and their strings and hyetographs, then the
+ * array (NULL is harmless). */
+void rp_job_free_sources(rp_source *s, size_t n);
 
 /* name resolved against dir (the job's folder): absolute names are kept,
  * relative ones joined to dir (a leading "./" dropped).  NULL when out of

@@ -26,7 +26,8 @@
 /* Write path: the JSON object head_json (a complete object "{...}", e.g.
  * from a JSON library; may be "{}") with the member table_key holding the
  * table of lakes[0..n) added as its last member.  water selects the level
- * columns.  The file is written and closed (checked) here. */
+ * columns.  The file is written, flushed, synced and closed (checked) here;
+ * a failed write removes it. */
 rp_status rp_lake_table_write(const char *path, const char *head_json, const char *table_key,
                               const rp_lake *lakes, size_t n, int water, const rp_georef *ref,
                               int nx, rp_error *err);
