@@ -239,7 +239,7 @@ rp_status run_write_quicklook(run_state *r, long index, rp_error *err)
     rp_status st = RP_OK;
     float *mag = NULL;
     double q_river = INFINITY;
-    if (!sand && r->t > 0.0) {
+    if (!sand && r->t > 0.0 && run_series_flux(r)) { /* rivers need the flux */
         if ((st = run_flux(r, err)))
             return st;
         if (!(mag = malloc(n * sizeof *mag)))

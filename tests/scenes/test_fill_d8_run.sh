@@ -7,8 +7,8 @@
 #  - 50 mm of rain (steepest routing, as single-direction D8 tools route)
 #    agrees with Fill-Spill-Merge (refs/fsm, 0.05 m on every cell, no
 #    georeferencing: compared pixel by pixel, a lake cell deeper than
-#    1 mm) at the lake IoU measured for each DEM (the issue's goal is 0.9;
-#    taudem_MED_01_01 stays below it, see README "8-connected water");
+#    1 mm) at the lake IoU measured for each DEM (0.96 to 1.00; the goal
+#    is 0.9);
 #  - the lakes raster is labelled 8-connected, and output.flux: false
 #    leaves no flux raster and no flux_x in series.h5.
 # Needs ../shared/data; skips (77) without it.
@@ -50,6 +50,20 @@ if command -v h5ls >/dev/null 2>&1; then
     h5ls "$T/out-SainteHelens/series.h5" | grep -q '^flux_x' && fail "output.flux: false wrote flux_x"
 fi
 
+# alg and sand stay on the five-point stencil: asking them for 8 (or for a
+# routing) is a job error (exit 3) naming the key and where it is.
+printf 'dem: %s\ntime: {end: 1h}\nsolver: {method: alg, connectivity: 8}\n' "$S/dem/R_volcano.tif" > "$T/alg8.yaml"
+msg=$("$R" validate "$T/alg8.yaml" 2>&1); rc=$?
+echo "$msg" | grep -q 'alg8.yaml:3:[0-9]*: solver.connectivity: 8' && [ $rc -eq 3 ] \
+    || fail "alg with connectivity 8: exit $rc, <$msg>"
+printf 'dem: %s\nmaterial: sand\nrepose_angle_deg: 30\ntime: {end: 1h}\nsolver: {routing: steepest}\n' \
+    "$S/dem/R_volcano.tif" > "$T/sand8.yaml"
+msg=$("$R" validate "$T/sand8.yaml" 2>&1); rc=$?
+echo "$msg" | grep -q 'sand8.yaml:5:[0-9]*: solver.routing: steepest' && [ $rc -eq 3 ] \
+    || fail "sand with steepest routing: exit $rc, <$msg>"
+printf 'dem: %s\ntime: {end: 1h}\noutput: {flux: false, rasters: [flux]}\n' "$S/dem/R_volcano.tif" > "$T/nf.yaml"
+"$R" validate "$T/nf.yaml" >/dev/null 2>&1 && fail "output.flux: false with a flux raster accepted"
+
 # Pixel-by-pixel lake IoU against Fill-Spill-Merge (lake: depth > 1 mm;
 # -1 is the reference's nodata, <= -9000 ours).
 iou() {
@@ -60,8 +74,8 @@ iou() {
         i += a && b; u += a || b } END { if (u) printf "%.4f\n", i / u; else print "undefined" }'
 }
 # DEM and the IoU floor measured for it (README "8-connected water").
-for pair in lidar_pothole_dem:0.99 SainteHelens:0.97 gmt_Kilauea:0.93 opengeos_dtm:0.99 \
-            pysheds_roi:0.99 spDataLarge_dem:0.99 R_volcano:0.99 taudem_MED_01_01:0.84; do
+for pair in lidar_pothole_dem:0.99 SainteHelens:0.97 gmt_Kilauea:0.95 opengeos_dtm:0.99 \
+            pysheds_roi:0.99 spDataLarge_dem:0.99 R_volcano:0.99 taudem_MED_01_01:0.97; do
     dem=${pair%%:*}
     floor=${pair#*:}
     cat > "$T/fsm-$dem.yaml" <<EOF2
