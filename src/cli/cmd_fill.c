@@ -188,9 +188,9 @@ typedef struct {
     char *cmd;
     rp_georef ref;
     rp_domain d;
-    double *surf, *depth;
+    double *surf;      /* the DEM's array, filled in place; depth is surf - h0, never stored */
     uint8_t *valid;
-    float *fbuf;
+    float *fbuf;       /* shares labels' buffer (4 bytes a cell): the labels first */
     int32_t *labels;
     rp_lake *lakes;
     int n_lakes;
@@ -229,10 +229,9 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     const rp_domain *d = &F->d;
     size_t n = rp_ncells(&d->g);
     const int water = o->repose_angle_deg == 0.0;
-    F->depth = malloc(n * sizeof *F->depth);
     F->labels = malloc(n * sizeof *F->labels);
-    F->fbuf = malloc(n * sizeof *F->fbuf);
-    if (!F->depth || !F->labels || !F->fbuf)
+    F->fbuf = (float *)F->labels;
+    if (!F->labels)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
                        d->g.nx, d->g.ny);
     double t0 = now_s();
@@ -243,15 +242,13 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     F->t_fill = now_s() - t0;
     if (st != RP_OK)
         return st;
-    for (size_t k = 0; k < n; k++)
-        F->depth[k] = d->type[k] == RP_CELL_WALL ? 0.0 : F->surf[k] - d->h0[k];
-    if ((st = rp_label_lakes(d, F->depth, o->threshold_m, o->connectivity, F->labels, &F->n_lakes,
-                             err)))
+    if ((st = rp_label_lakes_surface(d, F->surf, o->threshold_m, o->connectivity, F->labels,
+                                     &F->n_lakes, err)))
         return st;
     F->lakes = malloc((size_t)(F->n_lakes > 0 ? F->n_lakes : 1) * sizeof *F->lakes);
     if (!F->lakes)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for %d lakes", F->n_lakes);
-    if ((st = rp_lake_stats(d, F->depth, F->labels, F->n_lakes, F->lakes, err)))
+    if ((st = rp_lake_stats_surface(d, F->surf, F->labels, F->n_lakes, F->lakes, err)))
         return st;
     F->t_compute = now_s() - t0;
     for (int l = 0; l < F->n_lakes; l++) {
@@ -270,7 +267,8 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     return RP_OK;
 }
 
-/* Surface, depth and lakes into the staging folder. */
+/* Lakes, surface and depth into the staging folder: the labels first,
+ * then their buffer takes each float raster in turn. */
 static rp_status fill_write(fill_run *F, const char *ext, rp_error *err)
 {
     const fill_opts *o = &F->o;
@@ -281,13 +279,16 @@ static rp_status fill_write(fill_run *F, const char *ext, rp_error *err)
     char path[4400], file[300];
     rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION}, {"REPOSE_COMMAND", F->cmd},
                             {"REPOSE_DEM", o->dem}, {"REPOSE_LAYER", ""}};
+    const rp_domain *d = &F->d;
     const char *name[3] = {"surface", "depth", "lakes"};
     const char *band[3] = {water ? "water surface (m)" : "sand surface (m)",
                            water ? "water depth (m)" : "sand thickness (m)", "lake label (0 = none)"};
-    for (int q = 0; q < 3; q++) {
-        if (q < 2)
-            for (size_t k = 0; k < n; k++)
-                F->fbuf[k] = !F->valid[k] ? nod : (float)(q == 0 ? F->surf[k] : F->depth[k]);
+    for (int p = 0; p < 3; p++) {
+        int q = (p + 2) % 3; /* lakes, surface, depth */
+        for (size_t k = 0; q < 2 && k < n; k++)
+            F->fbuf[k] = !F->valid[k] ? nod
+                         : (float)(q == 0 ? F->surf[k]
+                                          : d->type[k] == RP_CELL_WALL ? 0.0 : F->surf[k] - d->h0[k]);
         snprintf(file, sizeof file, "%s%s%s", name[q], ext[0] ? "." : "", ext);
         rp_outdir_path(&F->od, file, path, sizeof path);
         meta[3].value = name[q];
@@ -308,9 +309,7 @@ static void fill_free(fill_run *F)
     free(F->cmd);
     free(F->valid);
     free(F->surf);
-    free(F->depth);
-    free(F->fbuf);
-    free(F->labels);
+    free(F->labels); /* fbuf shares it */
     free(F->lakes);
     rp_domain_free(&F->d);
     rp_georef_free(&F->ref);

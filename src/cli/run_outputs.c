@@ -24,8 +24,7 @@ double run_now_s(void)
 
 int run_series_flux(const run_state *r)
 {
-    (void)r;
-    return 1;
+    return r->job->flux; /* output.flux: false skips it entirely */
 }
 
 float run_series_fill(const run_state *r)
@@ -71,6 +70,13 @@ rp_status run_flux(run_state *r, rp_error *err)
     rp_status st = r->method->flux(r->self, r->qx, r->qy, &failed, err);
     if (st == RP_OK)
         r->flux_fresh = 1;
+    if (st == RP_OK && (failed & RP_CHECK_FLUX_SOLVE)) {
+        /* never silent: the step counts as not converged */
+        r->cm.steps_not_converged++;
+        run_log(r->o, 1, "warning: step %ld (t = %g s): a lake-flux solve stopped at its "
+                "iteration cap; the flux carries the inflow exactly but is swirl-free only to "
+                "the residual reached", r->cm.step, r->t);
+    }
     return st;
 }
 
@@ -234,7 +240,7 @@ rp_status run_write_quicklook(run_state *r, long index, rp_error *err)
     rp_status st = RP_OK;
     float *mag = NULL;
     double q_river = INFINITY;
-    if (!sand && r->t > 0.0) {
+    if (!sand && r->t > 0.0 && run_series_flux(r)) { /* rivers need the flux */
         if ((st = run_flux(r, err)))
             return st;
         if (!(mag = malloc(n * sizeof *mag)))

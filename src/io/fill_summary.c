@@ -3,14 +3,16 @@
  * The content is the verb's since it began: the options, the grid with
  * its CRS, the domain's cell counts, the totals, one entry per depression
  * (water) or deposit (sand) with its deepest cell, the files and the
- * timings.  The list of depressions is depressions_json(), apart, because
- * it is the one part that grows with the DEM.
+ * timings.  The list of depressions is the one part that grows with the
+ * DEM: it is streamed last as a table (lake_table.h), not built as a tree.
  */
 #include "repose/io/fill_summary.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 
 #include "repose/io/json_out.h"
+#include "repose/io/lake_table.h"
 
 static void dem_grid_json(rp_json_doc *j, rp_json *root, const rp_fill_summary *s)
 {
@@ -53,35 +55,6 @@ static void options_json(rp_json_doc *j, rp_json *root, const rp_fill_summary *s
         rp_json_num(j, root, "gamma", s->gamma);
 }
 
-/* One entry per depression (deposit), in label order, with its deepest
- * cell in grid and map coordinates. */
-static void depressions_json(rp_json_doc *j, rp_json *root, const rp_fill_summary *s)
-{
-    const rp_domain *d = s->d;
-    rp_json *list = rp_json_array(j, root, s->water ? "depressions" : "deposit_list");
-    for (int l = 0; l < s->n_lakes; l++) {
-        const rp_lake *L = &s->lakes[l];
-        rp_json *x = rp_json_object(j, list, NULL);
-        int i = (int)(L->deepest % (size_t)d->g.nx), jj = (int)(L->deepest / (size_t)d->g.nx);
-        rp_json_int(j, x, "id", L->label);
-        rp_json_int(j, x, "cells", (int64_t)L->cells);
-        rp_json_num(j, x, "area_m2", L->area_m2);
-        rp_json_num(j, x, "volume_m3", L->volume_m3);
-        rp_json_num(j, x, "max_depth_m", L->max_depth_m);
-        if (s->water) {
-            rp_json_num(j, x, "spill_elevation_m", L->level_max_m);
-        } else {
-            rp_json_num(j, x, "surface_min_m", L->level_min_m);
-            rp_json_num(j, x, "surface_max_m", L->level_max_m);
-        }
-        rp_json *deep = rp_json_object(j, x, "deepest");
-        rp_json_int(j, deep, "i", i);
-        rp_json_int(j, deep, "j", jj);
-        rp_json_num(j, deep, "x", rp_georef_x(s->ref, i));
-        rp_json_num(j, deep, "y", rp_georef_y(s->ref, jj));
-    }
-}
-
 static void files_json(rp_json_doc *j, rp_json *root, const rp_fill_summary *s)
 {
     static const char *const layers[3] = {"surface", "depth", "lakes"};
@@ -116,7 +89,6 @@ rp_status rp_fill_summary_write(const char *path, const rp_fill_summary *s, rp_e
     rp_json_num(&j, tot, "area_m2", s->area_m2);
     rp_json_num(&j, tot, "volume_m3", s->volume_m3);
     rp_json_num(&j, tot, "max_depth_m", s->max_depth_m);
-    depressions_json(&j, root, s);
     files_json(&j, root, s);
 
     rp_json_num(&j, root, "fill_seconds", s->fill_s);
@@ -125,7 +97,15 @@ rp_status rp_fill_summary_write(const char *path, const rp_fill_summary *s, rp_e
     rp_json *w = rp_json_array(&j, root, "warnings");
     for (int q = 0; q < s->n_warnings; q++)
         rp_json_str(&j, w, NULL, s->warnings[q]);
-    rp_status st = rp_json_write(path, &j, root, err);
+    /* The depression list goes last, streamed as a table (lake_table.h):
+     * a tree of 336,948 of them took a third of a fill's time. */
+    char *head = rp_json_text(&j, root);
     rp_json_free(root);
+    if (!head)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory writing <%s>", path);
+    rp_status st = rp_lake_table_write(path, head, s->water ? "depressions" : "deposit_list",
+                                       s->lakes, (size_t)s->n_lakes, s->water, s->ref,
+                                       s->d->g.nx, err);
+    free(head);
     return st;
 }

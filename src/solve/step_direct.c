@@ -38,7 +38,13 @@ static rp_status direct_create(void **self, const rp_domain *d, const rp_step_pa
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the direct step");
     }
     s->d = d;
-    rp_status st = rp_direct_create(&s->w, d, err);
+    rp_direct_opts o;
+    rp_direct_opts_default(&o);
+    o.connectivity = p->connectivity ? p->connectivity : 4;
+    o.routing = (rp_direct_routing)p->routing;
+    o.flux = !p->no_flux;
+    o.cancel = p->cancel;
+    rp_status st = rp_direct_create(&s->w, d, &o, err);
     if (st != RP_OK) {
         direct_free(s);
         return st;
@@ -68,8 +74,11 @@ static rp_status direct_step(void *self, double dt_s, const double *h_prev, cons
 static rp_status direct_flux(void *self, double *qx, double *qy, unsigned *failed, rp_error *err)
 {
     step_direct *s = self;
-    (void)failed;
-    return rp_direct_flux(s->w, s->dt_s, qx, qy, err);
+    rp_direct_flux_report rep;
+    rp_status st = rp_direct_flux(s->w, s->dt_s, qx, qy, &rep, err);
+    if (st == RP_OK && !rep.complete && failed)
+        *failed |= RP_CHECK_FLUX_SOLVE; /* a lake solve stopped at its cap */
+    return st;
 }
 
 static size_t direct_state_size(const void *self)

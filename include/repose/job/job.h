@@ -81,6 +81,8 @@ typedef struct {
                                 RP_FLAT_THRESHOLD_DEFAULT_M (step.h) */
     int max_iterations;    /* outer iterations per step */
     int fail_on_no_convergence; /* on_no_convergence: fail (1) or warn (0) */
+    int connectivity;      /* direct's stencil: 4 (default) or 8; alg and sand: 4 only */
+    int routing;           /* direct: 0 proportional (default), 1 steepest (direct.h) */
 } rp_solver_opts;
 
 typedef struct {
@@ -127,6 +129,8 @@ typedef struct {
     double lake_threshold_m; /* outputs and compare only: a lake cell has depth >
                                 this; default RP_LAKE_THRESHOLD_DEFAULT_M */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
+    int flux;              /* output.flux: 1 (default) computes the flux; 0 skips it
+                              entirely (no flux raster, no flux_x/flux_y in series.h5) */
     double checkpoint_every_s; /* output.checkpoint_every: wall seconds between
                                   periodic checkpoints, default 600 */
     char *format;          /* GDAL driver short name, default GTiff */
