@@ -97,6 +97,7 @@ static rp_status take_lock(rp_outdir *o, rp_error *err)
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write in output folder <%s>: %s", o->dir,
                        strerror(errno));
     struct stat sb;
+    memset(&sb, 0, sizeof sb);
     if (fstat(fd, &sb) != 0 || !S_ISREG(sb.st_mode) || sb.st_nlink != 1) {
         close(fd);
         return rp_fail(err, RP_ERR_OUTPUT, "lock <%s/%s> is not a plain file of its own (%s): "
@@ -187,7 +188,7 @@ static void set_lib_path(rp_outdir *o)
         snprintf(o->lib, sizeof o->lib, "%.63s", o->stage);
 }
 
-/* Make or check the staging folder: a real folder, ours, closed to others. */
+/* Make or check the staging folder: a real folder, ours, that no one else may write. */
 static rp_status open_stage(rp_outdir *o, int keep, int depth, rp_error *err)
 {
     int made = mkdirat(o->dir_fd, o->stage_name, 0700) == 0;
@@ -201,11 +202,14 @@ static rp_status open_stage(rp_outdir *o, int keep, int depth, rp_error *err)
                        errno == ELOOP || errno == ENOTDIR ? "not a folder (a symbolic link or a file)"
                                                            : strerror(errno));
     struct stat sb;
-    if (fstat(fd, &sb) != 0 || sb.st_uid != geteuid() || (sb.st_mode & 077)) {
+    memset(&sb, 0, sizeof sb);
+    /* ours, and nobody else may write into it (repose makes it 0700; an
+     * older repose made it 0755, which is as safe) */
+    if (fstat(fd, &sb) != 0 || sb.st_uid != geteuid() || (sb.st_mode & 022)) {
         close(fd);
         return rp_fail(err, RP_ERR_OUTPUT, "staging folder <%s> is owned by uid %ld with mode %03o, "
-                       "not a folder repose made (uid %ld, mode 700): it will neither use nor "
-                       "remove it (remove it by hand)", o->stage, (long)sb.st_uid,
+                       "not a folder repose made (uid %ld, writable by no one else): it will "
+                       "neither use nor remove it (remove it by hand)", o->stage, (long)sb.st_uid,
                        (unsigned)(sb.st_mode & 0777), (long)geteuid());
     }
     o->stage_fd = fd;

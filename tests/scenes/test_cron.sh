@@ -79,7 +79,7 @@ solver: {method: alg, max_iterations: 1000000, tolerance: 1e-12}
 output: {dir: crawl}
 EOF2
 "$R" run "$T/crawl.yaml" --quiet 2>"$T/errc" & p=$!
-wait_for 30 grep -q "pid $p" "$T/crawl/.repose.lock" 2>/dev/null
+wait_for 60 test -f "$T/crawl/.repose-partial/series.h5" # the time loop is about to start
 sleep 1 # inside the first step's outer iterations
 t0=$(now); kill -TERM $p; wait $p; rc=$?; t1=$(now)
 took=$(elapsed "$t0" "$t1")
@@ -87,11 +87,16 @@ took=$(elapsed "$t0" "$t1")
     && grep -q "the step in progress abandoned" "$T/errc" && [ -f "$T/crawl/.repose-partial/checkpoint.h5" ] \
     && echo "ok   SIGTERM inside a slow step: exit 10 after ${took} s, checkpoint written" \
     || { fail "SIGTERM inside a slow step: exit $rc after ${took} s"; cat "$T/errc"; }
-t0=$(now); "$R" run "$T/crawl.yaml" --quiet --timeout 2s 2>"$T/errt"; rc=$?; t1=$(now)
+# the timer starts before the lock is taken: from the lock to the exit is
+# at most the 2 s of the timeout and the 2 s a stop may take
+rm -f "$T/crawl/.repose.lock"
+"$R" run "$T/crawl.yaml" --quiet --timeout 2s 2>"$T/errt" & p=$!
+wait_for 60 grep -q "pid $p" "$T/crawl/.repose.lock" 2>/dev/null; t0=$(now)
+wait $p; rc=$?; t1=$(now)
 took=$(elapsed "$t0" "$t1")
 [ $rc -eq 10 ] && awk -v t="$took" 'BEGIN { exit !(t < 4) }' && grep -q "timeout 2s reached" "$T/errt" \
     && [ -f "$T/crawl/.repose-partial/checkpoint.h5" ] \
-    && echo "ok   --timeout 2s on a slow step: exit 10 after ${took} s (2 s + the stop), the reason said" \
+    && echo "ok   --timeout 2s on a slow step: exit 10 ${took} s after the lock (2 s + the stop), the reason said" \
     || { fail "--timeout 2s: exit $rc after ${took} s"; cat "$T/errt"; }
 
 # A run cut inside a step resumes to the uninterrupted run's answer: the

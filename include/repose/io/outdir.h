@@ -24,9 +24,9 @@
  * relative to its descriptor (openat, mkdirat, renameat, unlinkat), and
  * nothing a run makes or removes is ever reached through a symbolic link:
  * the lock is opened O_NOFOLLOW and must be a regular file with one link;
- * the staging folder must be a real folder owned by this user and closed
- * to others (mode 0700), or the run refuses it (RP_ERR_OUTPUT) instead of
- * cleaning it; libraries (GDAL, HDF5) write into it through
+ * the staging folder must be a real folder owned by this user that no one
+ * else may write into (made 0700), or the run refuses it (RP_ERR_OUTPUT)
+ * instead of cleaning it; libraries (GDAL, HDF5) write into it through
  * /proc/self/fd/N, so a folder renamed or replaced under the run does not
  * redirect them; a rename into place replaces a link planted at an output
  * name instead of writing through it.  The output folder's own path is the
