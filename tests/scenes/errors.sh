@@ -3,23 +3,23 @@
 # and a failed run leaves no output that looks complete and loses nothing
 # that was there before.  Each case: the job, the exit code, a piece of the
 # message that must appear.
-BUILD=${BUILD:-build}
-R="$BUILD/repose"
-T=$(mktemp -d /tmp/repose-errors-XXXXXX)
-trap 'rm -rf "$T"' EXIT
-fails=0
-"$BUILD/mkdem" bowl "$T/bowl.tif" 10 || exit 1
+. "$(dirname "$0")/../lib.sh"
+scratch errors
+"$MK" bowl "$T/bowl.tif" 10 || exit 1
 
-expect() { # name, expected exit code, message piece, command...
+# expect NAME CODE PIECE CMD...: a case (lib.sh's begin): CMD exits CODE
+# with PIECE in its stderr; the checks that follow (bad) belong to it.
+expect() {
     name=$1; code=$2; piece=$3; shift 3
+    begin "$name"
     "$@" >"$T/stdout" 2>"$T/err"; rc=$?
     if [ "$rc" -ne "$code" ]; then
-        echo "FAIL $name: exit $rc, expected $code"; sed 's/^/  /' "$T/err"; fails=$((fails + 1)); return
+        bad "$name: exit $rc, expected $code"; sed 's/^/  /' "$T/err"; return
     fi
     if ! grep -qF -- "$piece" "$T/err"; then
-        echo "FAIL $name: message lacks <$piece>:"; sed 's/^/  /' "$T/err"; fails=$((fails + 1)); return
+        bad "$name: message lacks <$piece>:"; sed 's/^/  /' "$T/err"; return
     fi
-    echo "ok   $name: exit $rc: $(grep -F -- "$piece" "$T/err" | head -n 1)"
+    echo "     exit $rc: $(grep -F -- "$piece" "$T/err" | head -n 1)"
 }
 
 job() { # name, body: writes $T/name.yaml
@@ -35,7 +35,7 @@ time: {end: 2h, step: 1h}"
 job typo "$base
 solvr: {method: direct}"
 expect "unknown key with suggestion" 3 "typo.yaml:6:1" "$R" run "$T/typo.yaml"
-grep -q "did you mean <solver>" "$T/err" || { echo "FAIL no suggestion"; fails=$((fails + 1)); }
+grep -q "did you mean <solver>" "$T/err" || bad "no suggestion"
 
 job badunit "dem: bowl.tif
 time: {end: 2 fortnights}"
@@ -76,7 +76,7 @@ repose_angle_deg: 1
 solver: {formulation: reduced}
 output: {dir: out-reduced}"
 expect "reduced needs a gentle support" 3 "reduced formulation needs" "$R" run "$T/sandreduced.yaml"
-[ -e "$T/out-reduced/summary.json" ] && { echo "FAIL summary.json after a refused run"; fails=$((fails + 1)); }
+[ -e "$T/out-reduced/summary.json" ] && bad "summary.json after a refused run"
 
 job missing "dem: nowhere.tif
 time: {end: 1h}"
@@ -114,21 +114,22 @@ expect "unwritable output folder" 6 "blocker" "$R" run "$T/unwritable.yaml"
 
 # A failed run keeps the previous complete outputs: run once, then fail
 # (no convergence with on_no_convergence: fail) into the same folder.
+begin "a good run before the failing one"
 job good "$base
 output: {dir: keep}"
-"$R" run "$T/good.yaml" --quiet || { echo "FAIL good run"; fails=$((fails + 1)); }
+"$R" run "$T/good.yaml" --quiet || bad "good run"
 before=$(cat "$T/keep/summary.json" "$T/keep/depth.tif" | cksum)
 job nonconv "$base
 solver: {method: alg, max_iterations: 1, on_no_convergence: fail}
 output: {dir: keep}"
 expect "no convergence fails with exit 4" 4 "did not converge" "$R" run "$T/nonconv.yaml"
 after=$(cat "$T/keep/summary.json" "$T/keep/depth.tif" | cksum)
-[ "$before" = "$after" ] || { echo "FAIL the failed run changed the previous outputs"; fails=$((fails + 1)); }
-ls -a "$T/keep" | grep -q partial && { echo "FAIL staging folder left behind"; fails=$((fails + 1)); }
+[ "$before" = "$after" ] || bad "the failed run changed the previous outputs"
+ls -a "$T/keep" | grep -q partial && bad "staging folder left behind"
 
 # validate prints the resolved job, which loads again
-"$R" validate "$T/good.yaml" > "$T/resolved.yaml" 2>"$T/err" || { echo "FAIL validate"; fails=$((fails + 1)); }
-"$R" validate "$T/resolved.yaml" >/dev/null 2>&1 || { echo "FAIL resolved job does not validate"; fails=$((fails + 1)); }
+begin "validate prints a resolved job that loads again"
+"$R" validate "$T/good.yaml" > "$T/resolved.yaml" 2>"$T/err" || bad "validate"
+"$R" validate "$T/resolved.yaml" >/dev/null 2>&1 || bad "resolved job does not validate"
 
-echo "$fails failures"
-[ "$fails" -eq 0 ]
+finish

@@ -6,18 +6,8 @@
 # ASCII writer makes (tolerated, and said), --fail-below-iou (exit 9),
 # surfaces with --dem, and bad command lines (exit 2).
 set -u
-BUILD=${BUILD:-build}
-# VALGRIND=1 (make valgrind) runs every repose under valgrind; a memory
-# error or a definite leak makes it exit 99, which fails the check.
-VG=
-if [ "${VALGRIND:-0}" = 1 ] && command -v valgrind >/dev/null 2>&1; then
-    VG="valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite"
-fi
-rp() { $VG "$BUILD/repose" "$@"; }
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
+. "$(dirname "$0")/../lib.sh"
+scratch compare
 
 # grid NAME XLL YLL CELL ROWS...: an ESRI ASCII raster, north row first
 grid() {
@@ -44,6 +34,7 @@ grid cand_depth.asc 0 0 10 \
     "0 0 1 1 1 1 0 0" \
     "0 0 0 0 0 0 0 0"
 
+begin "a square shifted one column: IoU 12/20, depth and volume errors, text json csv"
 out=$(rp compare "$T/ref_depth.asc" "$T/cand_depth.asc" 2>&1)
 rc=$?
 [ $rc -eq 0 ] || bad "compare exited $rc: $out"
@@ -60,17 +51,20 @@ rp compare "$T/ref_depth.asc" "$T/cand_depth.asc" --format csv >"$T/o.csv" || ba
 [ "$(wc -l <"$T/o.csv")" -eq 2 ] || bad "csv is not a header and one row"
 [ "$(tail -n 1 "$T/o.csv" | cut -d, -f5)" = 0.6 ] || bad "csv: iou"
 
+begin "--fail-below-iou: exit 9 below, 0 at the bound"
 # --fail-below-iou: 9 below, 0 at or above; a measurement exits 0 otherwise.
 rp compare "$T/ref_depth.asc" "$T/cand_depth.asc" --fail-below-iou 0.7 >/dev/null 2>&1
 [ $? -eq 9 ] || bad "--fail-below-iou 0.7 with IoU 0.6 did not exit 9"
 rp compare "$T/ref_depth.asc" "$T/cand_depth.asc" --fail-below-iou 0.6 >/dev/null 2>&1 ||
     bad "--fail-below-iou 0.6 with IoU 0.6 did not exit 0"
 
+begin "a threshold above every candidate depth: no candidate lake"
 # A depth threshold above the candidate's depth: no candidate lake at all.
 rp compare "$T/ref_depth.asc" "$T/cand_depth.asc" --threshold-m 1.5 >"$T/o.txt" 2>&1
 grep -q '^IoU 0.000000' "$T/o.txt" && grep -q 'missed 1 lakes (1600 m^2)' "$T/o.txt" ||
     bad "threshold 1.5: $(cat "$T/o.txt")"
 
+begin "grids that differ: named exactly, exit 5; --align measures the overlap"
 # Grids that differ: said exactly, exit 5; --align measures the overlap.
 grid moved.asc 20 10 10 \
     "0 0 0 0 0 0" \
@@ -91,13 +85,16 @@ echo "$out" | grep -q '30 compared, 18 left out' || bad "--align overlap: $out"
 echo "$out" | grep -q '^IoU 0.750000  precision 0.750000  recall 1.000000' || bad "--align overlap IoU: $out"
 grid fine.asc 0 0 5 "0 0" "0 0"
 rp compare "$T/ref_depth.asc" "$T/fine.asc" 2>"$T/err" >/dev/null
+[ $? -eq 5 ] || bad "different cell sizes did not exit 5"
 grep -q 'cells 10 x 10 vs 5 x 5' "$T/err" || bad "cell size not named: $(cat "$T/err")"
 
+begin "half a cell off (landlab's ESRI ASCII writer): same grid, noted"
 # Half a cell off (landlab's deprecated write_esri_ascii): the same grid, with a note.
 sed 's/^xllcorner 0/xllcorner 5/; s/^yllcorner 0/yllcorner 5/' "$T/cand_depth.asc" >"$T/half.asc"
 out=$(rp compare "$T/ref_depth.asc" "$T/half.asc" 2>&1) || bad "half-cell shift exited $?"
 echo "$out" | grep -q 'offset by 0.5, 0.5 cells' || bad "half-cell shift not noted: $out"
 
+begin "a lake mask against depths; a surface with --dem"
 # Masks and surfaces: a lake mask (labels) against depths; a surface with --dem.
 grid lakes.asc 0 0 10 \
     "0 0 0 0 0 0 0 0" \
@@ -123,6 +120,7 @@ out=$(rp compare "$T/filled.asc" "$T/ref_depth.asc" --dem "$T/dem.asc" 2>&1) ||
     bad "surface with --dem exited $?"
 echo "$out" | grep -q '^IoU 1.000000' && echo "$out" | grep -q 'RMSE 0 m' || bad "surface - dem: $out"
 
+begin "bad command lines: exit 2 before any raster is read, 5 for a missing one"
 # Bad command lines: 2, before any raster is opened.
 check_rc() {
     want=$1
@@ -141,4 +139,4 @@ check_rc 2 "$T/ref_depth.asc" "$T/cand_depth.asc" --reference-kind lake
 check_rc 2 "$T/no-such.tif" "$T/cand_depth.asc" --bogus
 check_rc 5 "$T/no-such.tif" "$T/cand_depth.asc"
 grep -q '<.*no-such.tif>' "$T/err" || bad "the missing raster is not named in angle brackets"
-exit $fail
+finish

@@ -17,16 +17,12 @@
 # from the x and y node arrays), which must give the same answer with no
 # --align.
 set -u
-BUILD=${BUILD:-build}
-REPOSE=$BUILD/repose
-DATA=$(dirname "$(pwd)")/shared/data
-if [ ! -d "$DATA/landlab" ] || [ ! -d "$DATA/dem" ]; then
-    echo "skip: $DATA/landlab not found (the shared test data lives beside the repo)"
-    exit 77
-fi
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
+. "$(dirname "$0")/../lib.sh"
+shared_data landlab
+shared_data dem
+DATA=$S
+REPOSE=$R
+scratch fill-landlab
 n=0
 
 # compare REF CAND [args]: print "IoU lakes_ref lakes_cand matched rmse" from the CSV row
@@ -44,29 +40,26 @@ for ref in "$DATA"/landlab/*_lmb_depth.tif; do
     b=$(basename "$ref" _lmb_depth.tif)
     dem="$DATA/dem/$b.tif"
     [ -f "$dem" ] || continue
+    begin "$b"
     out="$T/$b"
     if ! "$REPOSE" fill "$dem" "$out" --connectivity 4 --nodata wall --boundary open \
             >"$T/fill.out" 2>"$T/fill.err"; then
-        echo "FAIL $b: repose fill failed: $(cat "$T/fill.err")"
-        fail=1
+        bad "$b: repose fill failed: $(cat "$T/fill.err")"
         continue
     fi
     set -- $(measure "$ref" "$out/depth.tif")
     if [ $# -ne 5 ]; then
-        echo "FAIL $b: $*"
-        fail=1
+        bad "$b: $*"
         continue
     fi
     n=$((n + 1))
     echo "$b: IoU $1, lakes landlab $2 repose $3 matched $4, depth RMSE $5 m"
     if [ "$1" != 1 ] || [ "$2" != "$3" ] || [ "$2" != "$4" ]; then
-        echo "FAIL $b: a 4-connected fill with nodata walls must reproduce LakeMapperBarnes exactly"
-        fail=1
+        bad "$b: a 4-connected fill with nodata walls must reproduce LakeMapperBarnes exactly"
     fi
     # depths agree to rounding: landlab works in double, the DEM is at most float32
     if ! awk -v r="$5" 'BEGIN { exit !(r + 0 < 1e-6) }'; then
-        echo "FAIL $b: depth RMSE $5 m against landlab"
-        fail=1
+        bad "$b: depth RMSE $5 m against landlab"
     fi
     # landlab's own file formats of the same run
     for f in "$DATA/landlab/$b.depression__depth.asc" "$DATA/landlab/$b.nc"; do
@@ -74,8 +67,7 @@ for ref in "$DATA"/landlab/*_lmb_depth.tif; do
         set -- $(measure "$f" "$out/depth.tif")
         echo "  $(basename "$f"): IoU ${1:-?}, lakes ${2:-?} / ${3:-?}, matched ${4:-?}"
         if [ "${1:-}" != 1 ] || [ "${4:-}" != "${2:-x}" ]; then
-            echo "FAIL $b: landlab's $(basename "$f") read differently from its GeoTIFF"
-            fail=1
+            bad "$b: landlab's $(basename "$f") read differently from its GeoTIFF"
         fi
     done
 done
@@ -83,24 +75,20 @@ done
 # netCDF: drainage area and discharge are compared when both sides have them.
 nc="$DATA/landlab/R_volcano.nc"
 if [ -f "$nc" ]; then
+    begin "netCDF: drainage area and discharge compared; a variable named as GDAL names it"
     "$REPOSE" compare "$nc" "$nc" >"$T/nc.txt" 2>&1
     if ! grep -q "^drainage area (m^2) over 5307 cells: mean error 0," "$T/nc.txt" ||
        ! grep -q "^discharge (m^3/s) over 5307 cells: mean error 0," "$T/nc.txt"; then
-        echo "FAIL netCDF fields: drainage_area and surface_water__discharge not compared"
+        bad "netCDF fields: drainage_area and surface_water__discharge not compared"
         cat "$T/nc.txt"
-        fail=1
     fi
     # The netCDF variable named explicitly, as GDAL names subdatasets.
     set -- $(measure "NETCDF:\"$nc\":depression__depth" "$DATA/landlab/R_volcano_lmb_depth.tif")
     if [ "${1:-}" != 1 ]; then
-        echo "FAIL NETCDF:\"...\":depression__depth against the GeoTIFF: IoU ${1:-?}"
-        fail=1
+        bad "NETCDF:\"...\":depression__depth against the GeoTIFF: IoU ${1:-?}"
     fi
 fi
 
-if [ $n -eq 0 ]; then
-    echo "FAIL: no landlab reference was compared"
-    exit 1
-fi
+[ $n -gt 0 ] || bad "no landlab reference was compared"
 echo "$n DEMs compared with landlab"
-exit $fail
+finish

@@ -5,25 +5,14 @@
 # output, the sand pyramid, the no-outlet rule, that a failed run leaves the
 # previous complete output intact, and the exit codes of bad command lines.
 set -u
-BUILD=${BUILD:-build}
-# VALGRIND=1 (make valgrind) runs every repose under valgrind; a memory
-# error or a definite leak makes it exit 99, which fails the check.
-VG=
-if [ "${VALGRIND:-0}" = 1 ] && command -v valgrind >/dev/null 2>&1; then
-    VG="valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite"
-fi
-rp() { $VG "$BUILD/repose" "$@"; }
-for t in gdalinfo gdallocationinfo; do
-    command -v $t >/dev/null 2>&1 || { echo "skip: $t (gdal-bin) not installed"; exit 77; }
-done
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
+. "$(dirname "$0")/../lib.sh"
+need gdalinfo gdallocationinfo python3
+scratch fill-outputs
 
 # value FILE COL ROW (row 0 = north, as gdallocationinfo counts)
 value() { gdallocationinfo -valonly "$1" "$2" "$3"; }
 
+begin "a pit filled to its spill level; georeference, nodata, metadata and summary kept"
 # A pit whose rim is lowest (4) at the east edge; 2 m cells.
 cat >"$T/pit.asc" <<'EOF'
 ncols 7
@@ -47,11 +36,12 @@ done
 [ "$(value "$T/out/depth.tif" 1 1)" = 0 ] || bad "depth off the lake is not 0"
 [ "$(value "$T/out/lakes.tif" 3 2)" = 1 ] || bad "lake label is not 1"
 [ "$(value "$T/out/lakes.tif" 5 2)" = 0 ] || bad "the spill cell (depth 0) is labelled"
-grep -q '"count": 1,' "$T/out/summary.json" || bad "summary: lake count"
-grep -q '"volume_m3": 24.0' "$T/out/summary.json" || bad "summary: volume 6 m x 4 m^2"
-grep -q '"spill_elevation_m": 4.0' "$T/out/summary.json" || bad "summary: spill elevation"
-grep -q '"command": "repose fill ' "$T/out/summary.json" || bad "summary: command line"
-grep -q '"fill_seconds":' "$T/out/summary.json" || bad "summary: fill_seconds"
+S_=$T/out/summary.json
+json "$S_" 's["lakes"]["count"] == 1' || bad "summary: lake count"
+json "$S_" 's["lakes"]["volume_m3"] == 24.0' || bad "summary: volume 6 m x 4 m^2"
+json "$S_" 's["depressions"][0]["spill_elevation_m"] == 4.0' || bad "summary: spill elevation"
+json "$S_" 's["command"].startswith("repose fill ")' || bad "summary: command line"
+json "$S_" 's["fill_seconds"] >= 0' || bad "summary: fill_seconds"
 info=$(gdalinfo "$T/out/surface.tif")
 echo "$info" | grep -q 'Origin = (1000.0*,2010.0*)' || bad "geotransform origin not kept"
 echo "$info" | grep -q 'Pixel Size = (2.0*,-2.0*)' || bad "cell size not kept"
@@ -60,6 +50,7 @@ echo "$info" | grep -q 'REPOSE_VERSION=' || bad "no REPOSE_VERSION metadata"
 echo "$info" | grep -q 'REPOSE_COMMAND=repose fill ' || bad "no REPOSE_COMMAND metadata"
 ls -a "$T/out" | grep -q '^\.repose-partial' && bad "staging folder left behind"
 
+begin "a write failure (EFBIG) exits 6 and leaves the previous output as it was"
 # A failed run leaves the previous complete output as it was: a 200 x 200
 # noisy DEM is filled once, then again under a file size limit (with
 # SIGXFSZ ignored, so that write() fails with EFBIG), which must exit 6.
@@ -81,6 +72,7 @@ cmp -s "$T/big/summary.json" "$T/summary.before" || bad "a failed run touched su
 cmp -s "$T/big/surface.tif" "$T/surface.before" || bad "a failed run touched surface.tif"
 ls -a "$T/big" | grep -q '^\.repose-partial' && bad "a failed run left its staging folder"
 
+begin "ESRI ASCII output into a new nested folder"
 # ESRI ASCII, as landlab's read_esri_ascii loads it, into a new nested folder.
 rp fill "$T/pit.asc" "$T/a/b" --format AAIGrid >/dev/null 2>"$T/stderr" ||
     bad "AAIGrid output: $(cat "$T/stderr")"
@@ -89,6 +81,7 @@ grep -q '"depth": "depth.asc"' "$T/a/b/summary.json" || bad "summary does not na
 head -n 6 "$T/a/b/depth.asc" | grep -qi '^xllcorner *1000' || bad "depth.asc lost its georeference"
 [ "$(value "$T/a/b/depth.asc" 2 2)" = 3 ] || bad "depth.asc holds the wrong depth"
 
+begin "a nodata hole: an outlet drains its pit, a wall lets it fill"
 # A nodata hole in a pit: an outlet drains it, a wall lets it fill.
 cat >"$T/hole.asc" <<'EOF'
 ncols 5
@@ -109,13 +102,15 @@ rp fill "$T/hole.asc" "$T/hw" --nodata wall >/dev/null 2>&1 || bad "hole, wall"
 [ "$(value "$T/hw/depth.tif" 1 1)" = 7 ] || bad "a pit round a nodata wall is not filled to 9"
 [ "$(value "$T/hw/depth.tif" 2 2)" = -9999 ] || bad "nodata cell not written as nodata"
 
+begin "no outlet: the DEM comes back unfilled, with a warning"
 # No outlet at all: no steady state; the DEM comes back unfilled, with a warning.
 rp fill "$T/pit.asc" "$T/closed" --boundary closed --nodata wall >/dev/null 2>"$T/stderr" ||
     bad "closed domain exited $?"
 grep -q 'reach no outlet' "$T/stderr" || bad "no warning for a domain without outlet"
-grep -q '"undrained_cells": 35' "$T/closed/summary.json" || bad "summary: undrained_cells"
+json "$T/closed/summary.json" 's["domain"]["undrained_cells"] == 35' || bad "summary: undrained_cells"
 [ "$(value "$T/closed/depth.tif" 2 2)" = 0 ] || bad "closed domain was filled"
 
+begin "sand on a flat table: a pyramid of slope tan 30"
 # Sand on a flat 21 x 21 table with open edges, 30 degrees: a pyramid of
 # slope tan 30; its apex, 10 cells from every edge, at 10 tan 30 less at
 # most a cell's slope (the ridge error of first-order fast marching).
@@ -137,6 +132,7 @@ awk -v a="$apex" -v s="$side" 'BEGIN {
 }' || bad "sand pyramid: apex $apex, 3 cells in $side (want 10 and 3 times tan 30)"
 grep -q '"material": "sand"' "$T/sand/summary.json" || bad "summary: material sand"
 
+begin "bad command lines: exit 2 before any raster is read, 5 naming the file"
 # Bad command lines: usage errors (2) before any raster is opened, input
 # errors (5) naming the file in angle brackets.
 check_rc() {
@@ -159,4 +155,4 @@ grep -q '<.*no-such.tif>' "$T/stderr" || bad "the missing DEM is not named in an
 [ -e "$T/x" ] && bad "a failed run created its output folder"
 check_rc 5 "$T/pit.asc" "$T/x" --max-cells 10
 rp fill --help >/dev/null 2>&1 || bad "--help exited $?"
-exit $fail
+finish

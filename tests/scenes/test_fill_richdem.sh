@@ -22,20 +22,13 @@
 # follows no rule that a fill could reproduce; the IoU is reported and only
 # guarded against regression (measured 0.754 with --nodata outlet).
 set -u
-BUILD=${BUILD:-build}
-REPOSE=$BUILD/repose
-DATA=$(dirname "$(pwd)")/shared/data
-if [ ! -d "$DATA/refs/pf" ] || [ ! -d "$DATA/dem" ]; then
-    echo "skip: $DATA/refs/pf not found (the shared test data lives beside the repo)"
-    exit 77
-fi
-if ! command -v gdal_translate >/dev/null 2>&1; then
-    echo "skip: gdal_translate (gdal-bin) not installed"
-    exit 77
-fi
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
+. "$(dirname "$0")/../lib.sh"
+shared_data refs/pf
+shared_data dem
+DATA=$S
+need gdal_translate gdalinfo
+REPOSE=$R
+scratch fill-richdem
 n=0
 
 # measure REF CAND DEM: "IoU lakes_ref lakes_cand matched depth_max_abs_error"
@@ -55,21 +48,20 @@ for ref in "$DATA"/refs/pf/*.filled.tif; do
     b=$(basename "$ref" .filled.tif)
     dem="$DATA/dem/$b.tif"
     [ -f "$dem" ] || continue
+    begin "$b"
     out="$T/$b"
     if ! "$REPOSE" fill "$dem" "$out" --connectivity 8 --nodata outlet >/dev/null 2>"$T/err"; then
-        echo "FAIL $b: repose fill failed: $(cat "$T/err")"
-        fail=1
+        bad "$b: repose fill failed: $(cat "$T/err")"
         continue
     fi
     set -- $(measure "$ref" "$out/depth.tif" "$dem")
-    [ $# -eq 5 ] || { echo "FAIL $b: $*"; fail=1; continue; }
+    [ $# -eq 5 ] || { bad "$b: $*"; continue; }
     n=$((n + 1))
     nd=$(nodata_cells "$out")
     echo "$b: IoU $1, lakes richdem $2 repose $3 matched $4, max depth error $5 m ($nd nodata cells)"
     if [ "$nd" = 0 ]; then
         if [ "$1" != 1 ] || [ "$2" != "$4" ] || [ "$3" != "$4" ] || [ "$5" != 0 ]; then
-            echo "FAIL $b: without nodata, an 8-connected fill must reproduce richdem exactly"
-            fail=1
+            bad "$b: without nodata, an 8-connected fill must reproduce richdem exactly"
         fi
         continue
     fi
@@ -78,25 +70,21 @@ for ref in "$DATA"/refs/pf/*.filled.tif; do
     case "$nodata" in
     nan|NaN|-nan)
         if ! awk -v r="$1" 'BEGIN { exit !(r + 0 >= 0.75) }'; then
-            echo "FAIL $b: IoU $1 fell below the measured 0.754 (NaN nodata, see the header)"
-            fail=1
+            bad "$b: IoU $1 fell below the measured 0.754 (NaN nodata, see the header)"
         fi
         continue
         ;;
     esac
-    gdal_translate -q -a_nodata none "$dem" "$T/$b.plain.tif" || { fail=1; continue; }
+    gdal_translate -q -a_nodata none "$dem" "$T/$b.plain.tif" ||
+        { bad "$b: gdal_translate -a_nodata none failed"; continue; }
     "$REPOSE" fill "$T/$b.plain.tif" "$out.plain" --connectivity 8 >/dev/null 2>"$T/err" ||
-        { echo "FAIL $b: fill of the copy: $(cat "$T/err")"; fail=1; continue; }
+        { bad "$b: fill of the copy: $(cat "$T/err")"; continue; }
     set -- $(measure "$ref" "$out.plain/depth.tif" "$dem")
     echo "  nodata $nodata read as an ordinary height, as richdem does: IoU $1, matched $4 of $2"
     if [ "$1" != 1 ] || [ "$2" != "$4" ] || [ "$3" != "$4" ]; then
-        echo "FAIL $b: with nodata as the lowest height the fill must reproduce richdem"
-        fail=1
+        bad "$b: with nodata as the lowest height the fill must reproduce richdem"
     fi
 done
-if [ $n -eq 0 ]; then
-    echo "FAIL: no richdem reference was compared"
-    exit 1
-fi
+[ $n -gt 0 ] || bad "no richdem reference was compared"
 echo "$n DEMs compared with richdem"
-exit $fail
+finish

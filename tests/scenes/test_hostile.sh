@@ -14,16 +14,10 @@
 # POSIX sh; cwd = the repository; BUILD (default build) holds repose and
 # mkdem; gdal_translate and gdal_create come from gdal-bin.  Exit 0 pass,
 # 1 fail, 77 skip.
-BUILD=${BUILD:-build}
-R="$BUILD/repose"
-MK="$BUILD/mkdem"
-for tool in gdal_translate gdal_create timeout; do
-    command -v $tool >/dev/null 2>&1 || { echo "skip: $tool not installed (gdal-bin, coreutils)"; exit 77; }
-done
-[ -x "$R" ] && [ -x "$MK" ] || { echo "skip: build $R and $MK first"; exit 77; }
-T=$(mktemp -d /tmp/repose-hostile-XXXXXX) || exit 1
-trap 'rm -rf "$T"' EXIT
-fails=0
+. "$(dirname "$0")/../lib.sh"
+need gdal_translate gdal_create timeout
+[ -x "$R" ] && [ -x "$MK" ] || skip_all "build $R and $MK first"
+scratch hostile
 TABLE=${HOSTILE_TABLE:-}
 [ -n "$TABLE" ] && : > "$TABLE"
 
@@ -56,12 +50,11 @@ check() {
     fi
     outcome=$( [ "$want" -eq 0 ] && echo "runs" || echo "refused")
     if [ -n "$why" ]; then
-        echo "FAIL $name: $why"
+        fail "$name: $why"
         sed 's/^/    /' "$T/stderr" | tail -n 15
-        fails=$((fails + 1))
         return 1
     fi
-    echo "ok   $name: exit $rc ($outcome)${msg:+: $msg}"
+    pass "$name: exit $rc ($outcome)${msg:+: $msg}"
     if [ -n "$TABLE" ]; then
         shown=$(printf '%s' "$msg" | sed "s|$T/||g; s|$T|TMP|g; s/|/\\\\|/g" | cut -c 1-200)
         printf '| %s | %s | %s | %s |\n' "$what" "$rc" "$outcome" "$shown" >> "$TABLE"
@@ -70,7 +63,7 @@ check() {
 }
 
 # more NAME CONDITION-TEXT: a failed extra check of a case that ran
-more_fail() { echo "FAIL $1: $2"; fails=$((fails + 1)); }
+more_fail() { fail "$1: $2"; }
 
 # The first number after "KEY": in a summary.json (one key per line).
 jnum() { sed -n "s/^ *\"$1\": *\([-0-9.eE+]*\).*/\1/p" "$2" | head -n 1; }
@@ -313,5 +306,4 @@ jobsrc rainfar bowl.tif "{shape: raster, path: far.tif}"
 check rain-disjoint 5 "gives no positive rate" "a rain raster that misses the DEM" "$T/out-rainfar" \
     "$R" run "$T/rainfar.yaml"
 
-echo "$fails failures"
-[ "$fails" -eq 0 ]
+finish

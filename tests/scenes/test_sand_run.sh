@@ -7,16 +7,8 @@
 # full formulation reported (a warning, or exit 4 with on_no_convergence: fail);
 # SIGTERM and --resume give the uninterrupted run's pile exactly.
 set -u
-BUILD=${BUILD:-build}
-VG=
-if [ "${VALGRIND:-0}" = 1 ] && command -v valgrind >/dev/null 2>&1; then
-    VG="valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite"
-fi
-rp() { $VG "$BUILD/repose" "$@"; }
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
+. "$(dirname "$0")/../lib.sh"
+scratch sand-run
 "$BUILD/mkdem" flat-table "$T/table.tif" 16 || exit 1
 "$BUILD/mkdem" platform "$T/platform.tif" 24 || exit 1
 
@@ -119,4 +111,4 @@ elif [ $rc -eq 0 ]; then
 else
     bad "SIGTERM on a sand run: exit $rc"
 fi
-exit $fail
+finish
