@@ -1,7 +1,18 @@
-/* scene_util.h - what the scene tests share: a scratch folder, job files,
- * running build/repose (under valgrind when VALGRIND=1), reading outputs
- * back through the project's own raster adapter and summary.json through
- * json-c.  Header-only: each scene test is one translation unit. */
+/* scene_util.h - what the scene tests share: the quick/long split, a
+ * scratch folder, job files, running build/repose (under valgrind when
+ * VALGRIND=1), reading outputs back through the project's own raster
+ * adapter and summary.json through json-c.  Header-only: each scene test
+ * is one translation unit; include it after <cmocka.h>.  Every helper is
+ * `static inline` (or marked unused), so a test may use any few of them.
+ *
+ * The quick/long split.  `make test` must stay under 5 minutes on the
+ * project's 2 cores, so a case that takes more than about 20 s is a long
+ * case: it runs only when REPOSE_LONG=1 (`make check-long`, which CI also
+ * runs), and is counted as skipped otherwise.  Mark it in the test table,
+ *     scene_long_test(test_x),            instead of cmocka_unit_test(test_x)
+ * or at the top of the case,
+ *     SCENE_LONG_CASE();
+ * tests/run_all.sh --long runs the binaries whose source names either. */
 #ifndef SCENE_UTIL_H
 #define SCENE_UTIL_H
 
@@ -17,15 +28,43 @@
 #include "repose/core/grid.h"
 #include "repose/io/raster.h"
 
-static char scene_dir[512];
+#ifndef cmocka_unit_test
+#error "include <cmocka.h> before scene_util.h"
+#endif
 
-static const char *build_dir(void)
+/* 1 when long cases run (REPOSE_LONG=1: make check-long). */
+static inline int scene_long(void)
+{
+    const char *v = getenv("REPOSE_LONG");
+    return v && !strcmp(v, "1");
+}
+
+/* A long case outside make check-long: skipped, and said so. */
+static inline void scene_skip_long(void **state)
+{
+    (void)state;
+    print_message("a long case: make check-long (REPOSE_LONG=1) runs it\n");
+    skip();
+}
+
+#define SCENE_LONG_CASE()                                                                          \
+    do {                                                                                           \
+        if (!scene_long())                                                                         \
+            scene_skip_long(NULL);                                                                 \
+    } while (0)
+
+/* A test-table entry like cmocka_unit_test(f), run only when scene_long(). */
+#define scene_long_test(f) {#f, scene_long() ? f : scene_skip_long, NULL, NULL, NULL}
+
+static char scene_dir[512] __attribute__((unused));
+
+static inline const char *build_dir(void)
 {
     const char *b = getenv("BUILD");
     return b && *b ? b : "build";
 }
 
-static void scene_setup_dir(void)
+static inline void scene_setup_dir(void)
 {
     snprintf(scene_dir, sizeof scene_dir, "/tmp/repose-scene-XXXXXX");
     if (!mkdtemp(scene_dir)) {
@@ -34,7 +73,7 @@ static void scene_setup_dir(void)
     }
 }
 
-static void scene_cleanup_dir(void)
+static inline void scene_cleanup_dir(void)
 {
     char cmd[1024];
     if (getenv("KEEP"))
@@ -45,8 +84,8 @@ static void scene_cleanup_dir(void)
 }
 
 /* Run a shell command, return its exit status (or -1). */
-static int sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static int sh(const char *fmt, ...)
+static inline int sh(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static inline int sh(const char *fmt, ...)
 {
     char cmd[8192];
     va_list ap;
@@ -59,7 +98,7 @@ static int sh(const char *fmt, ...)
 
 /* Generate scene DEM `name` as DIR/name.tif (with NX cells across, or the
  * scene's default when 0); returns its path in a static buffer. */
-static const char *make_dem(const char *name, int nx)
+static inline const char *make_dem(const char *name, int nx)
 {
     static char path[1024];
     snprintf(path, sizeof path, "%s/%s-%d.tif", scene_dir, name, nx);
@@ -71,9 +110,9 @@ static const char *make_dem(const char *name, int nx)
 }
 
 /* Write a job file (printf format) as DIR/<name>.yaml; returns its path. */
-static const char *write_job(const char *name, const char *fmt, ...)
+static inline const char *write_job(const char *name, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
-static const char *write_job(const char *name, const char *fmt, ...)
+static inline const char *write_job(const char *name, const char *fmt, ...)
 {
     static char path[1024];
     snprintf(path, sizeof path, "%s/%s.yaml", scene_dir, name);
@@ -89,9 +128,16 @@ static const char *write_job(const char *name, const char *fmt, ...)
 }
 
 /* repose run JOB --quiet; returns the exit status.  The log goes to
- * DIR/<job>.log so a failing test can show it. */
-static int run_job(const char *job)
+ * DIR/<job>.log so a failing test can show it; a log of an earlier run of
+ * the same job is removed first (--log appends), so that what the test
+ * reads from the log is this run's. */
+static inline int run_job(const char *job)
 {
+    char p[1100];
+    snprintf(p, sizeof p, "%s.log", job);
+    unlink(p);
+    snprintf(p, sizeof p, "%s.err", job);
+    unlink(p);
     const char *vg = getenv("VALGRIND") && *getenv("VALGRIND") == '1'
                          ? "valgrind -q --error-exitcode=99 --leak-check=full " : "";
     return sh("%s%s/repose run '%s' --log '%s.log' --quiet 2>>'%s.err'", vg, build_dir(), job,
@@ -104,7 +150,7 @@ typedef struct {
     uint8_t *valid;
 } raster;
 
-static int read_raster(const char *path, int band, raster *r)
+static inline int read_raster(const char *path, int band, raster *r)
 {
     rp_error err;
     memset(r, 0, sizeof *r);
@@ -115,7 +161,7 @@ static int read_raster(const char *path, int band, raster *r)
     return 0;
 }
 
-static void free_raster(raster *r)
+static inline void free_raster(raster *r)
 {
     free(r->v);
     free(r->valid);
@@ -123,7 +169,7 @@ static void free_raster(raster *r)
 }
 
 /* A number in summary.json by a dotted path ("volumes.in_m3"); NAN if absent. */
-static double summary_num(const char *dir, const char *dotted)
+static inline double summary_num(const char *dir, const char *dotted)
 {
     char path[1024], key[256];
     snprintf(path, sizeof path, "%s/summary.json", dir);
