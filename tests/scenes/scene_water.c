@@ -137,6 +137,16 @@ static void read_run(const char *outdir, const char *job, int n, steps *st)
     assert_true(summary_num(outdir, "iterations.steps_not_converged") == st->n_reported);
 }
 
+/* A run's exit: 0, or for alg 12 exactly when a step did not converge
+ * (its log then holds a warning naming it). */
+static void assert_run_exit(const steps *st, int rc, int expect_exact)
+{
+    if (expect_exact)
+        assert_int_equal(rc, 0);
+    else
+        assert_int_equal(rc, st->n_reported ? 12 : 0);
+}
+
 static void free_run(steps *st)
 {
     free(st->in);
@@ -212,7 +222,6 @@ static void bowl(const char *method, int expect_exact)
         "time: {end: 12h, step: %s}\n%soutput: {dir: %s}\n", dem, expect_exact ? "1h" : "4h",
         solver_line(method), out);
     int rc = run_job(job);
-    assert_int_equal(rc, 0);
     raster d0;
     assert_int_equal(read_raster(dem, 1, &d0), 0);
     const rp_grid *g = &d0.ref.g;
@@ -225,6 +234,7 @@ static void bowl(const char *method, int expect_exact)
         floor_ = fmin(floor_, d0.v[k]);
     steps st;
     read_run(out, job, nsteps, &st);
+    assert_run_exit(&st, rc, expect_exact);
     char p[1100];
     snprintf(p, sizeof p, "%s/series.h5", out);
     double *depth = malloc(n * sizeof *depth);
@@ -361,7 +371,6 @@ static void two_reservoirs(const char *method, int expect_exact)
         "    radius_m: 0\n    discharge_m3_per_s: %g\ntime: {end: %g, step: %g, output_every: %g}\n"
         "%soutput: {dir: %s}\n", dem, Q, tend, dt, dt, solver_line(method), out);
     int rc = run_job(job);
-    assert_int_equal(rc, 0);
     raster d0;
     assert_int_equal(read_raster(dem, 1, &d0), 0);
     const rp_grid *g = &d0.ref.g;
@@ -376,6 +385,7 @@ static void two_reservoirs(const char *method, int expect_exact)
     double t1 = si.va / Q;
     steps st;
     read_run(out, job, nsteps, &st);
+    assert_run_exit(&st, rc, expect_exact);
     char p[1100];
     snprintf(p, sizeof p, "%s/series.h5", out);
     double *depth = malloc(n * sizeof *depth);
@@ -456,13 +466,14 @@ static void plane(const char *method, int expect_exact)
     const char *job = write_job(strrchr(out, '/') + 1,
         "dem: %s\nboundary: open\nsources:\n  - shape: uniform\n    rate_mm_per_h: 10\n"
         "time: {end: 2h, step: 30min}\n%soutput: {dir: %s}\n", dem, solver_line(method), out);
-    assert_int_equal(run_job(job), 0);
+    int rc = run_job(job);
     raster d0;
     assert_int_equal(read_raster(dem, 1, &d0), 0);
     const rp_grid *g = &d0.ref.g;
     size_t n = rp_ncells(g);
     steps st;
     read_run(out, job, nsteps, &st);
+    assert_run_exit(&st, rc, expect_exact);
     char p[1100];
     snprintf(p, sizeof p, "%s/series.h5", out);
     double *fx = malloc(n * sizeof *fx), *fy = malloc(n * sizeof *fy), *depth = malloc(n * sizeof *depth);
