@@ -3,17 +3,15 @@
  * (billion laughs, deep nesting, long strings, binary junk), warnings,
  * relative paths, the round trip rp_job_to_yaml -> rp_job_load, DEM lists
  * and glob patterns, tiles, and --set overrides.
- * Job files are written under a mkdtemp folder, removed at the end.
+ * Job files are written under a mkdtemp folder (test_util.h), removed at
+ * the end.
  */
-#define _XOPEN_SOURCE 700 /* nftw */
-
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
 #include <stdint.h>
 #include <cmocka.h>
 
-#include <ftw.h>
 #include <limits.h>
 #include <math.h>
 #include <stdio.h>
@@ -24,8 +22,8 @@
 #include <unistd.h>
 
 #include "repose/job/job.h"
+#include "test_util.h"
 
-static char tmp_dir[256]; /* realpath of the mkdtemp folder */
 
 /* ---- helpers ---- */
 
@@ -43,10 +41,10 @@ static void write_bytes(const char *path, const char *bytes, size_t n)
     assert_int_equal(fclose(f), 0);
 }
 
-/* tmp_dir/name, created with text; path receives its name. */
+/* tu_dir/name, created with text; path receives its name. */
 static void job_file(char *path, size_t size, const char *name, const char *text)
 {
-    snprintf(path, size, "%s/%s", tmp_dir, name);
+    snprintf(path, size, "%s/%s", tu_dir, name);
     write_bytes(path, text, strlen(text));
 }
 
@@ -86,7 +84,7 @@ static void expect_error(const char *text, rp_status code, ...)
 static char *in_tmp(const char *name)
 {
     static char buf[PATH_MAX];
-    snprintf(buf, sizeof buf, "%s/%s", tmp_dir, name);
+    snprintf(buf, sizeof buf, "%s/%s", tu_dir, name);
     return buf;
 }
 
@@ -110,7 +108,7 @@ static void test_defaults_filled(void **state)
     (void)state;
     rp_job job;
     load_ok("dem: bowl.tif\ntime:\n  end: 1h\n", &job);
-    assert_string_equal(job.job_dir, tmp_dir);
+    assert_string_equal(job.job_dir, tu_dir);
     assert_string_equal(job.dem, in_tmp("bowl.tif"));
     assert_int_equal(job.band, 1);
     assert_int_equal(job.material, RP_MATERIAL_WATER);
@@ -504,7 +502,7 @@ static void test_yaml_syntax_error(void **state)
     char path[PATH_MAX];
     rp_job job;
     rp_error err = {RP_OK, ""};
-    snprintf(path, sizeof path, "%s/junk.yaml", tmp_dir);
+    snprintf(path, sizeof path, "%s/junk.yaml", tu_dir);
     write_bytes(path, junk, sizeof junk - 1);
     assert_int_equal(rp_job_load(path, &job, &err), RP_ERR_JOB);
     assert_has(err.msg, "junk.yaml:1:7: YAML syntax error:");
@@ -527,7 +525,7 @@ static void test_file_errors(void **state)
     assert_int_equal(rp_job_load(in_tmp("no-such.yaml"), &job, &err), RP_ERR_INPUT);
     assert_has(err.msg, "cannot open job file <");
     assert_has(err.msg, "no-such.yaml>: No such file or directory");
-    assert_int_equal(rp_job_load(tmp_dir, &job, &err), RP_ERR_INPUT);
+    assert_int_equal(rp_job_load(tu_dir, &job, &err), RP_ERR_INPUT);
     assert_has(err.msg, "cannot read job file <");
 
     /* a valid job padded with a comment past 16 MiB */
@@ -706,7 +704,7 @@ static void test_relative_paths(void **state)
     rp_job_free(&job);
 
     /* a job in a subfolder: paths follow the job, not the working folder */
-    snprintf(path, sizeof path, "%s/sub", tmp_dir);
+    snprintf(path, sizeof path, "%s/sub", tu_dir);
     assert_int_equal(mkdir(path, 0700), 0);
     job_file(path, sizeof path, "sub/j.yaml",
              "dem: bowl.tif\ntime: {end: 1h}\nsources:\n  - {shape: raster, path: r.tif}\n");
@@ -1239,24 +1237,13 @@ static void test_set_errors(void **state)
 static int setup(void **state)
 {
     (void)state;
-    char tmpl[] = "/tmp/test_job.XXXXXX";
-    char real[PATH_MAX];
-    if (!mkdtemp(tmpl) || !realpath(tmpl, real) || strlen(real) >= sizeof tmp_dir)
-        return -1;
-    strcpy(tmp_dir, real);
-    return 0;
-}
-
-static int remove_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
-{
-    (void)st, (void)flag, (void)ftw;
-    return remove(path);
+    return tu_dir_make("job");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    return nftw(tmp_dir, remove_one, 16, FTW_DEPTH | FTW_PHYS);
+    return tu_dir_remove();
 }
 
 int main(void)

@@ -26,12 +26,12 @@
 #include <ogr_srs_api.h>
 
 #include "repose/io/raster.h"
+#include "test_util.h"
 
-static char tmpdir[256];
 
 static void path_in(char *buf, size_t size, const char *name)
 {
-    snprintf(buf, size, "%s/%s", tmpdir, name);
+    snprintf(buf, size, "%s/%s", tu_dir, name);
 }
 
 static char *wkt_of_epsg(int code)
@@ -100,17 +100,14 @@ static int setup(void **state)
     (void)state;
     GDALAllRegister();
     CPLPushErrorHandler(CPLQuietErrorHandler); /* the raw calls in the tests */
-    snprintf(tmpdir, sizeof tmpdir, "/tmp/test_raster_XXXXXX");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    return tu_dir_make("raster");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[300];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
     CPLPopErrorHandler();
-    return system(cmd) == 0 ? 0 : -1;
+    return tu_dir_remove();
 }
 
 /* ---- round trip and row order --------------------------------------- */
@@ -268,7 +265,7 @@ static void test_tiny_shapes(void **state)
         for (int k = 0; k < nx * ny; k++)
             data[k] = (float)(k + 1);
         char path[512];
-        snprintf(path, sizeof path, "%s/tiny_%dx%d.tif", tmpdir, nx, ny);
+        snprintf(path, sizeof path, "%s/tiny_%dx%d.tif", tu_dir, nx, ny);
         write_float(path, "GTiff", &ref, data, 0.0, 0);
         double *dem = NULL;
         uint8_t *valid = NULL;
@@ -596,7 +593,7 @@ static void test_other_drivers(void **state)
             continue;
         }
         char path[512];
-        snprintf(path, sizeof path, "%s/other.%s", tmpdir, ext[d]);
+        snprintf(path, sizeof path, "%s/other.%s", tu_dir, ext[d]);
         rp_error err = {0};
         if (rp_raster_write(path, drivers[d], &ref, RP_BAND_FLOAT32, 1, bands, names, meta, 2,
                             -9999.0, 1, &err) != RP_OK)
@@ -802,7 +799,7 @@ static void test_write_failures(void **state)
         const char *drivers[2] = {"GTiff", "AAIGrid"};
         for (int d = 0; d < 2; d++) {
             char part[512];
-            snprintf(part, sizeof part, "%s/partial_%s", tmpdir, drivers[d]);
+            snprintf(part, sizeof part, "%s/partial_%s", tu_dir, drivers[d]);
             struct rlimit old, lim;
             assert_int_equal(getrlimit(RLIMIT_FSIZE, &old), 0);
             lim = old;

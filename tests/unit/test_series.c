@@ -24,10 +24,10 @@
 #include <hdf5.h>
 
 #include "repose/io/series.h"
+#include "test_util.h"
 
 enum { NX = 3, NY = 2 };
 
-static char tmpdir[256];
 static const char *crs = "LOCAL_CS[\"repose test\",UNIT[\"metre\",1]]";
 
 static void make_ref(rp_georef *ref)
@@ -82,16 +82,13 @@ static void write_series(const char *path, const char *job)
 static int setup(void **state)
 {
     (void)state;
-    snprintf(tmpdir, sizeof tmpdir, "/tmp/test_series_XXXXXX");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    return tu_dir_make("series");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[300];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
-    return system(cmd) == 0 ? 0 : -1;
+    return tu_dir_remove();
 }
 
 /* ---- reading back with HDF5 ------------------------------------------ */
@@ -132,7 +129,7 @@ static void test_layout_and_values(void **state)
 {
     (void)state;
     char path[512];
-    snprintf(path, sizeof path, "%s/series.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/series.h5", tu_dir);
     write_series(path, "dem: dem.tif\ntime:\n  end: 3 s\n");
 
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
@@ -244,7 +241,7 @@ static int have_ncdump(void)
 static int run_ncdump(const char *args, const char *path, char **out)
 {
     char cmd[1200], txt[600];
-    snprintf(txt, sizeof txt, "%s/ncdump.txt", tmpdir);
+    snprintf(txt, sizeof txt, "%s/ncdump.txt", tu_dir);
     snprintf(cmd, sizeof cmd, "ncdump %s '%s' >'%s' 2>&1", args, path, txt);
     int rc = system(cmd);
     FILE *fp = fopen(txt, "r");
@@ -267,7 +264,7 @@ static void test_ncdump_reads_it(void **state)
         skip();
     }
     char path[512];
-    snprintf(path, sizeof path, "%s/series_nc.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/series_nc.h5", tu_dir);
     write_series(path, "dem: \"dem.tif\"\n");
     char *out = NULL;
     int rc = run_ncdump("-h", path, &out);
@@ -325,7 +322,7 @@ static void test_large_job_attribute(void **state)
         job[k] = (k % 80 == 79) ? '\n' : (char)('a' + k % 26);
     job[n] = '\0';
     char path[512];
-    snprintf(path, sizeof path, "%s/bigjob.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/bigjob.h5", tu_dir);
     write_series(path, job);
     hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
     assert_true(f >= 0);
@@ -357,7 +354,7 @@ static void test_failures(void **state)
     /* Not a regular file (a device, a folder): refused before HDF5 is
      * asked, and nothing is removed. */
     struct stat sb;
-    const char *not_files[2] = {"/dev/full", tmpdir};
+    const char *not_files[2] = {"/dev/full", tu_dir};
     for (int k = 0; k < 2; k++) {
         if (stat(not_files[k], &sb) != 0)
             continue;
@@ -392,7 +389,7 @@ static void test_disk_fills_mid_run(void **state)
         f[k] = (float)(u >> 8);
     }
     char path[512];
-    snprintf(path, sizeof path, "%s/full.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/full.h5", tu_dir);
     struct rlimit old, lim;
     assert_int_equal(getrlimit(RLIMIT_FSIZE, &old), 0);
     lim = old;
@@ -429,7 +426,7 @@ static void test_one_cell(void **state)
     ref.g.nx = ref.g.ny = 1;
     ref.crs_wkt = (char *)"";
     char path[512];
-    snprintf(path, sizeof path, "%s/one.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/one.h5", tu_dir);
     rp_series *s = NULL;
     rp_error err = {0};
     assert_int_equal(rp_series_create(&s, path, &ref, NULL, NULL, NULL, &err), RP_OK);

@@ -17,22 +17,19 @@
 #include <json-c/json.h>
 
 #include "repose/io/summary.h"
+#include "test_util.h"
 
-static char tmpdir[256];
 
 static int setup(void **state)
 {
     (void)state;
-    snprintf(tmpdir, sizeof tmpdir, "/tmp/test_summary_XXXXXX");
-    return mkdtemp(tmpdir) ? 0 : -1;
+    return tu_dir_make("summary");
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    char cmd[300];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
-    return system(cmd) == 0 ? 0 : -1;
+    return tu_dir_remove();
 }
 
 /* A resolved job built by hand, so that this test needs no YAML. */
@@ -165,7 +162,7 @@ static void test_fields(void **state)
     rp_summary s;
     make_summary(&s, warn, 2);
     char path[512];
-    snprintf(path, sizeof path, "%s/summary.json", tmpdir);
+    snprintf(path, sizeof path, "%s/summary.json", tu_dir);
     rp_error err = {0};
     assert_int_equal(rp_summary_write(path, &job, &s, &err), RP_OK);
 
@@ -268,7 +265,7 @@ static void test_no_job_no_warnings(void **state)
     s.method = NULL;
     s.method_reason = NULL;
     char path[512];
-    snprintf(path, sizeof path, "%s/failed.json", tmpdir);
+    snprintf(path, sizeof path, "%s/failed.json", tu_dir);
     rp_error err = {0};
     assert_int_equal(rp_summary_write(path, NULL, &s, &err), RP_OK);
     json_object *o = json_object_from_file(path);
@@ -299,8 +296,8 @@ static void test_write_failures(void **state)
         assert_true(S_ISCHR(sb.st_mode));
     }
     /* a folder in the way */
-    assert_int_equal(rp_summary_write(tmpdir, NULL, &s, &err), RP_ERR_OUTPUT);
-    assert_non_null(strstr(err.msg, tmpdir));
+    assert_int_equal(rp_summary_write(tu_dir, NULL, &s, &err), RP_ERR_OUTPUT);
+    assert_non_null(strstr(err.msg, tu_dir));
 }
 
 int main(void)
