@@ -26,7 +26,7 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers
+.PHONY: all test check-long unit scenes demo deps data bench asan valgrind clean fuzz check-layers
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -69,10 +69,19 @@ data: $(BUILD)/mkdem
 	@mkdir -p data
 	$(BUILD)/mkdem all data
 
-# make test: cmocka unit tests, then the scene and error tests that drive
-# the binary.  The last line is "N passed, N failed".
+# make test: the quick set, under 5 minutes on 2 cores: cmocka unit tests,
+# then the scene and script tests that drive the binary, long cases skipped.
+# One line per program (cases, wall time), every output kept in
+# $(BUILD)/test-logs/NAME.log; the last line is "N passed, N failed,
+# N skipped", counting cases (tests/README.md).
 test: all $(TEST_BIN) $(SCENE_BIN) data
 	@BUILD=$(BUILD) sh tests/run_all.sh $(TEST_BIN)
+
+# make check-long: the long cases (over about 20 s each; REPOSE_LONG=1),
+# with the quick cases of the programs that hold them.  Logs in
+# $(BUILD)/test-logs/long/.  CI runs it after make test.
+check-long: all $(SCENE_BIN) data
+	@BUILD=$(BUILD) sh tests/run_all.sh --long
 
 unit: $(TEST_BIN)
 	@for t in $(TEST_BIN); do $$t || exit 1; done
@@ -95,10 +104,12 @@ bench: all data
 	@BUILD=$(BUILD) sh bench/run.sh
 	@BUILD=$(BUILD) sh bench/sand.sh
 
+# make asan: the quick set (make test) built with ASan + UBSan in build-asan/.
 asan:
 	$(MAKE) BUILD=build-asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \
 	    LDFLAGS="-fsanitize=address,undefined" test
 
+# make valgrind: the scene and script tests with build/repose under valgrind.
 valgrind: all $(SCENE_BIN) data
 	@BUILD=$(BUILD) VALGRIND=1 sh tests/run_all.sh --scenes-only
 
