@@ -22,6 +22,7 @@
 
 #include "repose/solve/sand.h"
 #include "repose/core/stencil.h"
+#include "scene_util.h" /* scene_long_test: the quick/long split */
 
 static int quick(void)
 {
@@ -512,8 +513,8 @@ static void test_hard_cases_converge_or_report(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_cone_from_point_source),
-        cmocka_unit_test(test_half_cone_against_closed_edge),
+        scene_long_test(test_cone_from_point_source),        /* 51 s */
+        scene_long_test(test_half_cone_against_closed_edge), /* 19 s */
         cmocka_unit_test(test_grid_convergence_of_the_cone),
         cmocka_unit_test(test_square_table_open_edges),
         cmocka_unit_test(test_disk_table_open_edge),
