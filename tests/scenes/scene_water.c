@@ -1,9 +1,16 @@
 /* scene_water.c - the shipped water scenes, run through build/repose with
- * each method and checked against their exact answers (MATH.md section 2):
- * the bowl's level against the inverse of the discrete volume, the two
- * reservoirs' spill time and final levels, the plane's flux, flat lakes,
- * mass balance, and a long run ending on the priority-flood surface.
- * The exact answers are computed here from the DEM itself, never stored. */
+ * each method and checked against their exact answers (MATH.md section 2)
+ * after every step, from series.h5: the bowl's level against the inverse
+ * of the discrete volume and its flatness, the two reservoirs' state (A
+ * filling, then spilling over the sill into B, then one lake), the
+ * plane's flux, the step's mass balance; and a long run ending on the
+ * priority-flood surface.  The exact answers are computed here from the
+ * DEM itself, never stored.
+ *
+ * Each step is judged on its own: direct must be right at every step; alg
+ * must be right at every step its log does not report as not converged
+ * (a reported step may be wrong: it said so).  A step that is wrong and
+ * not reported fails the test, whatever the other steps did. */
 #include <hdf5.h>
 #include <setjmp.h>
 #include <stddef.h>

@@ -4,8 +4,9 @@
  * checkpoint of another job, another method, or another size is refused
  * with RP_ERR_INPUT naming what differs, and so are a missing file, junk,
  * a truncated file, an empty one, and one whose bytes were changed after
- * it was written (a flipped bit of the surface or of a meta field); writing is whole or not at all (no
- * .partial left behind; a failed write keeps the previous checkpoint). */
+ * it was written (a flipped bit of the surface or of a meta field);
+ * writing is whole or not at all (no .partial left behind; a failed write
+ * keeps the previous checkpoint). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
