@@ -18,8 +18,9 @@
 #   --scenes-only  no unit tests (make valgrind)
 #   --long         make check-long: REPOSE_LONG=1, and only the scene
 #                  binaries and scripts that hold long cases (their sources
-#                  call scene_long() or long_case); their quick cases run
-#                  again with them.  Logs in $BUILD/test-logs/long/.
+#                  name scene_long_test, SCENE_LONG_CASE or long_case);
+#                  their quick cases run again with them.  Logs in
+#                  $BUILD/test-logs/long/.  Running no program fails.
 # VALGRIND=1 runs repose under valgrind in the scene binaries and scripts.
 BUILD=${BUILD:-build}
 export BUILD
@@ -102,7 +103,7 @@ run() {
 }
 
 # has_long FILE: the source holds long cases (make check-long runs it)
-has_long() { grep -q 'scene_long()\|SCENE_LONG_CASE\|long_case ' "$1" 2>/dev/null; }
+has_long() { grep -q 'scene_long\|SCENE_LONG_CASE\|long_case ' "$1" 2>/dev/null; }
 
 if [ $scenes_only -eq 0 ]; then
     for t in $units; do run "$(basename "$t")" cmocka "$t"; done
@@ -118,6 +119,10 @@ for t in tests/scenes/*.sh; do
     [ $long -eq 1 ] && ! has_long "$t" && continue
     run "$(basename "$t" .sh)" script sh "$t"
 done
+if [ $long -eq 1 ] && [ $((pass + fail + skip)) -eq 0 ]; then
+    echo "FAIL no program holds a long case (scene_long / SCENE_LONG_CASE / long_case)"
+    fail=1
+fi
 [ -n "$failed" ] && echo "failed:$failed"
 echo "logs: $LOGS/"
 echo "$pass passed, $fail failed, $skip skipped"

@@ -171,7 +171,7 @@ static inline void free_raster(raster *r)
 /* A number in summary.json by a dotted path ("volumes.in_m3"); NAN if absent. */
 static inline double summary_num(const char *dir, const char *dotted)
 {
-    char path[1024], key[256];
+    char path[1100], key[256];
     snprintf(path, sizeof path, "%s/summary.json", dir);
     json_object *root = json_object_from_file(path), *o = root;
     if (!root)
