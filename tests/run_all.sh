@@ -46,6 +46,12 @@ fi
 mkdir -p "$LOGS" || exit 1
 rm -f "$LOGS"/*.log
 
+# A program that hangs is killed after REPOSE_TEST_TIMEOUT seconds (default
+# 30 min; the longest, test_sand_run under ASan, took 6 min) and fails.
+LIMIT=${REPOSE_TEST_TIMEOUT:-1800}
+TIMEOUT=
+command -v timeout >/dev/null 2>&1 && TIMEOUT="timeout $LIMIT"
+
 pass=0; fail=0; skip=0; failed=""
 now() { date +%s.%N; }
 
@@ -53,7 +59,7 @@ now() { date +%s.%N; }
 counts() {
     if [ "$2" = cmocka ]; then
         set -- $(awk '
-            /^1\.\.[0-9]+$/ { split($0, a, ".."); plan += a[2] }
+            /^1\.\.[0-9]+$/ { plan += substr($0, 4) }
             /^ok [0-9]+ - / { p++ }
             /^not ok [0-9]+ # SKIP/ { s++; next }
             /^ok [0-9]+ # SKIP/ { s++; next }
@@ -72,8 +78,9 @@ run() {
     name=$1; kind=$2; shift 2
     log="$LOGS/$name.log"
     t0=$(now)
-    "$@" >"$log" 2>&1 </dev/null
+    $TIMEOUT "$@" >"$log" 2>&1 </dev/null
     rc=$?
+    [ -n "$TIMEOUT" ] && [ $rc -eq 124 ] && echo "run_all.sh: killed after $LIMIT s" >>"$log"
     secs=$(awk -v a="$t0" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }')
     counts "$log" "$kind"
     note=""
