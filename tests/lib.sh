@@ -29,7 +29,8 @@
 #   pass NAME        a one-line case that passed ("ok   NAME")
 #   fail NAME        a one-line case that failed ("FAIL NAME")
 #   skip_case WHY    the open case (or a new one) is skipped, not passed:
-#                    it could not run here (say why)
+#                    it could not run here (say why); one that already
+#                    failed stays failed
 #   long_case NAME   open case NAME when long cases run (REPOSE_LONG=1, make
 #                    check-long) and return 0; otherwise count it skipped
 #                    and return 1:  if long_case "x"; then ...; fi
@@ -116,7 +117,9 @@ bad() {
 pass() { _lib_pass=$((_lib_pass + 1)); echo "ok   $*"; }
 fail() { _lib_fail=$((_lib_fail + 1)); echo "FAIL $*"; }
 skip_case() {
-    if [ -n "$_lib_case" ] && [ "$_lib_case_bad" -ne 0 ]; then _lib_close; fi
+    if [ -n "$_lib_case" ] && [ "$_lib_case_bad" -ne 0 ]; then
+        _lib_close; return # it failed before it found it could not go on
+    fi
     _lib_case=
     _lib_skip=$((_lib_skip + 1))
     echo "skip $*"
