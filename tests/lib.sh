@@ -25,7 +25,8 @@
 #   begin NAME       open a case; it passes unless `bad` is called before
 #                    the next `begin` (or `finish`), which closes it
 #   bad MSG          print "FAIL: MSG"; the open case fails (outside a case,
-#                    MSG is a failed case of its own)
+#                    MSG is a failed case of its own); $fail is 1 from then
+#                    on (tests that check "[ $fail -eq 0 ] && pass ...")
 #   pass NAME        a one-line case that passed ("ok   NAME")
 #   fail NAME        a one-line case that failed ("FAIL NAME")
 #   skip_case WHY    the open case (or a new one) is skipped, not passed:
@@ -95,6 +96,7 @@ s = json.load(open(sys.argv[1]))
 sys.exit(0 if eval(sys.argv[2]) else 1)' "$1" "$2"
 }
 
+fail=0
 _lib_pass=0
 _lib_fail=0
 _lib_skip=0
@@ -112,6 +114,7 @@ _lib_close() {
 begin() { _lib_close; _lib_case=$*; _lib_case_bad=0; }
 bad() {
     echo "FAIL: $*"
+    fail=1
     if [ -n "$_lib_case" ]; then _lib_case_bad=1; else _lib_fail=$((_lib_fail + 1)); fi
 }
 pass() { _lib_pass=$((_lib_pass + 1)); echo "ok   $*"; }

@@ -8,7 +8,8 @@
 # "not ok N - name" or "not ok N # SKIP name" per case.  A script ends with
 # "cases: N passed, N failed, N skipped" (lib.sh's finish).  A program that
 # exits non-zero without a failed case, or dies before its TAP plan is
-# done, counts one failed case more; one that reports no case fails.
+# done, counts one failed case more; a binary that reports no case fails;
+# a script that passes without lib.sh's line is one case (said so).
 #
 # Every program's output, passing or not, is kept in $BUILD/test-logs/NAME.log
 # (the figures the README quotes are there); one line per program gives its
@@ -98,7 +99,9 @@ run() {
     elif [ $rc -ne 0 ]; then
         note="$note; exit $rc"
     fi
-    if [ $((p + f + s)) -eq 0 ]; then
+    if [ $((p + f + s)) -eq 0 ] && [ "$kind" = script ] && [ $rc -eq 0 ]; then
+        p=1; note="; one case: the script does not count its cases (tests/lib.sh)"
+    elif [ $((p + f + s)) -eq 0 ]; then
         f=1; note="$note; reported no case"
     fi
     pass=$((pass + p)); fail=$((fail + f)); skip=$((skip + s))

@@ -4,11 +4,8 @@
 # page renders with every verb and exit code; the completion loads in
 # bash; `make uninstall` takes exactly what install put there.
 set -u
-BUILD=${BUILD:-build}
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
+. "$(dirname "$0")/../lib.sh"
+scratch install
 make -s --no-print-directory install BUILD="$BUILD" DESTDIR="$T/root" PREFIX=/opt/repose \
     >"$T/install.log" 2>&1 || { cat "$T/install.log"; echo "FAIL: make install"; exit 1; }
 P=$T/root/opt/repose
@@ -55,4 +52,4 @@ make -s --no-print-directory uninstall BUILD="$BUILD" DESTDIR="$T/root" PREFIX=/
 left=$(find "$T/root" -type f | wc -l)
 [ "$left" -eq 0 ] || bad "make uninstall left $left files: $(find "$T/root" -type f)"
 [ $fail -eq 0 ] && echo "test_install: installed into DESTDIR, ran, uninstalled"
-exit $fail
+finish

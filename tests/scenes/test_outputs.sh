@@ -16,18 +16,15 @@
 # Needs gdal-bin and Debian's python3-xarray and python3-netcdf4 (skips
 # with exit 77 without them).
 set -u
-BUILD=${BUILD:-build}
+. "$(dirname "$0")/../lib.sh"
 PY=/usr/bin/python3
 for t in gdalinfo gdal_translate gdallocationinfo; do
     command -v $t >/dev/null 2>&1 || { echo "skip: $t (gdal-bin) not installed"; exit 77; }
 done
 $PY -c 'import xarray, netCDF4' 2>/dev/null ||
     { echo "skip: python3-xarray and python3-netcdf4 (Debian) not installed"; exit 77; }
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
-ok() { echo "ok   $*"; }
+scratch outputs
+ok() { pass "$*"; }
 rp() { "$BUILD/repose" "$@"; }
 
 # A 7 x 5 pit with two nodata cells (NW corner and one in the east), 10 m
@@ -222,4 +219,4 @@ grep -q '"warning: --set solver.r1=20: solver.r1 = 20 is outside the paper' "$T/
 [ $fail -eq 0 ] && ok "summary.json: UTC times, host, commit, EPSG 32633, cell counts, largest lakes, log notes"
 
 [ $fail -eq 0 ] && echo "test_outputs: all passed"
-exit $fail
+finish

@@ -14,15 +14,12 @@
 #   - Sand with a hyetograph balances in = stored + out; sand with losses
 #     and bad CSV files are refused with located messages.
 set -u
-BUILD=${BUILD:-build}
+. "$(dirname "$0")/../lib.sh"
 PY=/usr/bin/python3
 command -v gdalinfo >/dev/null 2>&1 || { echo "skip: gdal-bin not installed"; exit 77; }
 [ -x "$PY" ] || { echo "skip: no /usr/bin/python3"; exit 77; }
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-fail=0
-bad() { echo "FAIL: $*"; fail=1; }
-ok() { echo "ok   $*"; }
+scratch storms
+ok() { pass "$*"; }
 D=$(pwd)/data
 job() { # job NAME INTENSITY INTERP LOSSES METHOD [MATERIAL]
     cat >"$T/$1.yaml" <<EOF
@@ -232,4 +229,4 @@ job badpt '[[0, 1], [1h]]' step "$NOLOSS" direct
 [ $fail -eq 0 ] && ok "refused: losses on sand, CSV without <time>, times going back, negative rates, a bad point"
 
 [ $fail -eq 0 ] && echo "test_storms: all passed"
-exit $fail
+finish

@@ -477,7 +477,7 @@ static void test_cf_attributes(void **state)
                           "PARAMETER[\"false_northing\",0],UNIT[\"metre\",1],"
                           "AUTHORITY[\"EPSG\",\"32633\"]]";
     char path[512];
-    snprintf(path, sizeof path, "%s/cf.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/cf.h5", tu_dir);
     rp_series *s = NULL;
     rp_error err = {0};
     rp_series_opts o = {.ref = &ref, .start_utc = "2024-06-01T12:00:00Z", .with_flux = 1,
@@ -555,7 +555,7 @@ static void test_without_flux(void **state)
     rp_georef ref;
     make_ref(&ref);
     char path[512];
-    snprintf(path, sizeof path, "%s/noflux.h5", tmpdir);
+    snprintf(path, sizeof path, "%s/noflux.h5", tu_dir);
     rp_series *s = NULL;
     rp_error err = {0};
     rp_series_opts o = {.ref = &ref, .with_flux = 0, .water = 0, .fill = NAN};

@@ -286,7 +286,7 @@ static void test_audit_fields(void **state)
     s.log_lines = log;
     s.n_log_lines = 2;
     char path[512];
-    snprintf(path, sizeof path, "%s/audit.json", tmpdir);
+    snprintf(path, sizeof path, "%s/audit.json", tu_dir);
     rp_error err = {0};
     assert_int_equal(rp_summary_write(path, &job, &s, &err), RP_OK);
     json_object *o = json_object_from_file(path);
