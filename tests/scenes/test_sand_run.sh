@@ -11,6 +11,7 @@ set -u
 scratch sand-run
 "$BUILD/mkdem" flat-table "$T/table.tif" 16 || exit 1
 "$BUILD/mkdem" platform "$T/platform.tif" 24 || exit 1
+begin "table, platform and obstacle runs: formulation, outputs, mass, non-convergence reported"
 
 # A disk source on a flat table with open edges: reduced.
 cat >"$T/table.yaml" <<'Y'
@@ -101,22 +102,26 @@ echo "obstacle run: $(grep -c 'step [0-9]/3' "$T/obs.log") steps logged"
 # SIGTERM stops a sand run at a step's end with a checkpoint (exit 10);
 # --resume carries the warm start (q, p, nu, multipliers) and ends on the
 # uninterrupted run's pile exactly.
-sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-obs/out-ref/' "$T/obs.yaml" >"$T/ref.yaml"
-sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
-rp run "$T/ref.yaml" --quiet || bad "reference sand run"
-"$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!
-sleep 3
-kill -TERM $pid; wait $pid; rc=$?
-if [ $rc -eq 10 ]; then
-    [ -f "$T/out-int/.repose-partial/checkpoint.h5" ] || bad "no checkpoint after SIGTERM"
-    rp run "$T/int.yaml" --quiet --resume || bad "sand resume"
-    d=$("$BUILD/rasterdiff" "$T/out-int/depth.tif" "$T/out-ref/depth.tif")
-    [ "$d" = "0 0" ] && echo "resume: the pile equals the uninterrupted run's (max, rms diff: $d)" \
-        || bad "resumed sand run differs: $d"
-    for q in 000 001 002; do [ -s "$T/out-int/quicklook_$q.png" ] || bad "resumed run lacks quicklook_$q"; done
-elif [ $rc -eq 0 ]; then
-    echo "skip resume check: the run finished before the signal"
-else
-    bad "SIGTERM on a sand run: exit $rc"
+# A long case (about 32 s: the reference run and the interrupted and
+# resumed one): make check-long runs it.
+if long_case "SIGTERM and --resume end on the uninterrupted run's pile"; then
+    sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-obs/out-ref/' "$T/obs.yaml" >"$T/ref.yaml"
+    sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
+    rp run "$T/ref.yaml" --quiet || bad "reference sand run"
+    "$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!
+    sleep 3
+    kill -TERM $pid; wait $pid; rc=$?
+    if [ $rc -eq 10 ]; then
+        [ -f "$T/out-int/.repose-partial/checkpoint.h5" ] || bad "no checkpoint after SIGTERM"
+        rp run "$T/int.yaml" --quiet --resume || bad "sand resume"
+        d=$("$BUILD/rasterdiff" "$T/out-int/depth.tif" "$T/out-ref/depth.tif")
+        [ "$d" = "0 0" ] && echo "resume: the pile equals the uninterrupted run's (max, rms diff: $d)" \
+            || bad "resumed sand run differs: $d"
+        for q in 000 001 002; do [ -s "$T/out-int/quicklook_$q.png" ] || bad "resumed run lacks quicklook_$q"; done
+    elif [ $rc -eq 0 ]; then
+        echo "skip resume check: the run finished before the signal"
+    else
+        bad "SIGTERM on a sand run: exit $rc"
+    fi
 fi
 finish
