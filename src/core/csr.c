@@ -51,9 +51,16 @@ rp_status rp_csr_end_row(rp_csr *m, rp_error *err)
     size_t r = m->rows_done;
     if (r >= m->n)
         return rp_fail(err, RP_ERR_INTERNAL, "sparse pattern: more than %zu rows", m->n);
-    rp_status st = rp_csr_push(m, r, err); /* the diagonal, always */
-    if (st)
-        return st;
+    /* the diagonal, when the row does not hold it already: a pattern of
+     * exactly cap entries fits (csr.h) */
+    int has_diag = 0;
+    for (size_t p = m->rowptr[r]; p < m->nnz && !has_diag; p++)
+        has_diag = m->col[p] == r;
+    if (!has_diag) {
+        rp_status st = rp_csr_push(m, r, err);
+        if (st)
+            return st;
+    }
     size_t b = m->rowptr[r], e = m->nnz;
     qsort(m->col + b, e - b, sizeof *m->col, cmp_size);
     size_t w = b;
