@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define N_META 12
 static const char *meta_names[N_META] = {
@@ -67,16 +68,25 @@ static char *get_str(hid_t obj, const char *name)
     return s;
 }
 
+/* A vector with a Fletcher-32 checksum on its chunks, so that a flipped
+ * bit is an error on reading, not a state no run computed.  (An empty
+ * vector has no chunk to check.) */
 static int put_vec(hid_t f, const char *name, const double *v, size_t n)
 {
-    hsize_t dim = n;
-    hid_t sp = H5Screate_simple(1, &dim, NULL), d = -1;
+    hsize_t dim = n, chunk = n < ((size_t)1 << 20) ? n : ((size_t)1 << 20);
+    hid_t sp = H5Screate_simple(1, &dim, NULL), d = -1, dcpl = H5Pcreate(H5P_DATASET_CREATE);
     int rc = -1;
-    if (sp >= 0 && (d = H5Dcreate2(f, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT,
-                                   H5P_DEFAULT)) >= 0 &&
+    if (dcpl >= 0 && n > 0 &&
+        (H5Pset_chunk(dcpl, 1, &chunk) < 0 || H5Pset_fletcher32(dcpl) < 0)) {
+        H5Pclose(dcpl);
+        dcpl = -1;
+    }
+    if (sp >= 0 && dcpl >= 0 &&
+        (d = H5Dcreate2(f, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, dcpl, H5P_DEFAULT)) >= 0 &&
         (n == 0 || H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0))
         rc = 0;
     if (d >= 0 && H5Dclose(d) < 0) rc = -1;
+    if (dcpl >= 0) H5Pclose(dcpl);
     if (sp >= 0) H5Sclose(sp);
     return rc;
 }
@@ -88,10 +98,10 @@ static int get_vec(hid_t f, const char *name, double *v, size_t n)
         return -1;
     hid_t sp = H5Dget_space(d);
     hsize_t dim = 0;
-    int rc = -1;
-    if (sp >= 0 && H5Sget_simple_extent_dims(sp, &dim, NULL) == 1 && dim == n &&
-        (n == 0 || H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0))
-        rc = 0;
+    int rc = -1; /* -1: another size; -2: the data do not read back (checksum) */
+    if (sp >= 0 && H5Sget_simple_extent_dims(sp, &dim, NULL) == 1 && dim == n)
+        rc = n == 0 || H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0 ? 0
+                                                                                         : -2;
     if (sp >= 0) H5Sclose(sp);
     H5Dclose(d);
     return rc;
@@ -104,7 +114,16 @@ rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", path);
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
-    hid_t f = H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    /* the 1.8 file format checksums object headers, and so the attributes
+     * that hold the step, the time and the volumes */
+    hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+    if (fapl >= 0 && H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST) < 0) {
+        H5Pclose(fapl);
+        fapl = -1;
+    }
+    hid_t f = fapl >= 0 ? H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, fapl) : -1;
+    if (fapl >= 0)
+        H5Pclose(fapl);
     if (f < 0)
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write checkpoint <%s>", tmp);
     double v[N_META];
@@ -134,8 +153,12 @@ rp_status rp_checkpoint_read(const char *path, const char *job_yaml, const char 
 {
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
     hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
-    if (f < 0)
+    if (f < 0) {
+        if (access(path, F_OK) == 0)
+            return rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> cannot be read: damaged or not a "
+                           "repose checkpoint", path);
         return rp_fail(err, RP_ERR_INPUT, "no checkpoint to resume from <%s>", path);
+    }
     rp_status st = RP_OK;
     char *job = get_str(f, "job"), *meth = get_str(f, "method");
     double v[N_META];
@@ -155,7 +178,12 @@ rp_status rp_checkpoint_read(const char *path, const char *job_yaml, const char 
         if (a >= 0)
             H5Aclose(a);
     }
-    if (st == RP_OK && (get_vec(f, "h", h, n) || get_vec(f, "state", state, m)))
+    int vh = st == RP_OK ? get_vec(f, "h", h, n) : 0;
+    int vs = st == RP_OK && vh == 0 ? get_vec(f, "state", state, m) : 0;
+    if (vh == -2 || vs == -2)
+        st = rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> is damaged: its %s fails its checksum",
+                     path, vh == -2 ? "surface h" : "solver state");
+    else if (vh || vs)
         st = rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> does not fit this DEM and method", path);
     if (st == RP_OK)
         unpack(v, meta);
