@@ -10,19 +10,11 @@
 # failed; `repose batch-report` merges the shard tables; every verb takes
 # --name=VALUE and `--`.
 # POSIX sh; BUILD holds repose, mkdem and rasterdiff.  Exit 0 pass, 1 fail.
-BUILD=${BUILD:-build}
-R="$(pwd)/$BUILD/repose"
-MK="$BUILD/mkdem"
-[ -x "$R" ] && [ -x "$MK" ] || { echo "skip: build $R and $MK first"; exit 77; }
-T=$(mktemp -d /tmp/repose-batch-XXXXXX) || exit 1
-trap 'rm -rf "$T"' EXIT
-fails=0
-fail() { echo "FAIL $*"; fails=$((fails + 1)); }
-wait_for() { # SECONDS CONDITION...: poll every 0.05 s
-    n=$(awk -v s="$1" 'BEGIN { print int(s * 20) }'); shift
-    while [ "$n" -gt 0 ]; do "$@" && return 0; sleep 0.05; n=$((n - 1)); done
-    return 1
-}
+. "$(dirname "$0")/../lib.sh"
+R="$ROOT/$BUILD/repose"
+case $BUILD in /*) R="$BUILD/repose" ;; esac
+[ -x "$R" ] && [ -x "$MK" ] || skip_all "build $R and $MK first"
+scratch batch
 now() { date +%s.%N; }
 col() { grep "^\"$2\"," "$1" | cut -d, -f4; } # TABLE TILE: its status
 
@@ -48,7 +40,7 @@ took=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')
     && [ "$(col "$T/out/batch.csv" t1)" = interrupted ] && [ "$(col "$T/out/batch.csv" t2)" = interrupted ] \
     && [ "$(col "$T/out/batch.csv" t4)" = "not run" ] \
     && [ -f "$T/out/t1/.repose-partial/checkpoint.h5" ] \
-    && echo "ok   SIGTERM to the batch: passed on, exit 10 after $took s; running tiles interrupted, queued not run" \
+    && pass "SIGTERM to the batch: passed on, exit 10 after $took s; running tiles interrupted, queued not run" \
     || { fail "SIGTERM to the batch: exit $rc after $took s"; cat "$T/err" "$T/out/batch.csv"; }
 
 # Finish one tile by hand, so that the resume meets every kind of tile.
@@ -61,17 +53,17 @@ for k in 1 2 3 4; do
 done
 [ $rc -eq 0 ] && [ $ok -eq 1 ] && [ "$(col "$T/out/batch.csv" t4)" = skipped ] \
     && [ "$(col "$T/out/batch.csv" t1)" = ok ] \
-    && echo "ok   --resume: t1, t2 resumed, t3 run, t4 (complete) skipped; all equal the uninterrupted batch" \
+    && pass "--resume: t1, t2 resumed, t3 run, t4 (complete) skipped; all equal the uninterrupted batch" \
     || { fail "--resume: exit $rc"; cat "$T/err" "$T/out/batch.csv"; }
 
 # --skip-done: nothing to do; then a tile whose DEM content changed runs.
 "$R" run "$T/b.yaml" --quiet --skip-done 2>"$T/err"; rc=$?
 n=$(grep -c ',skipped,0,' "$T/out/batch.csv")
-[ $rc -eq 0 ] && [ "$n" -eq 4 ] && echo "ok   --skip-done: 4 tiles skipped" || { fail "--skip-done: exit $rc, $n skipped"; cat "$T/out/batch.csv"; }
+[ $rc -eq 0 ] && [ "$n" -eq 4 ] && pass "--skip-done: 4 tiles skipped" || { fail "--skip-done: exit $rc, $n skipped"; cat "$T/out/batch.csv"; }
 "$MK" bowl "$T/tiles/t3.tif" 30 >/dev/null
 "$R" run "$T/b.yaml" --quiet --skip-done 2>"$T/err"; rc=$?
 [ $rc -eq 0 ] && [ "$(col "$T/out/batch.csv" t3)" = ok ] && [ "$(col "$T/out/batch.csv" t1)" = skipped ] \
-    && echo "ok   --skip-done: the tile with a new DEM runs, the others are skipped" \
+    && pass "--skip-done: the tile with a new DEM runs, the others are skipped" \
     || { fail "--skip-done after a change: exit $rc"; cat "$T/out/batch.csv"; }
 
 # --only-failed: a broken tile fails; fixed, only it runs again and the
@@ -83,7 +75,7 @@ printf 'not a raster\n' > "$T/tiles/t5.tif"
 before=$(grep '^"t1",' "$T/out/batch.csv")
 "$R" run "$T/b.yaml" --quiet --only-failed 2>"$T/err"; rc=$?
 [ $rc -eq 0 ] && [ "$(col "$T/out/batch.csv" t5)" = ok ] && [ "$(grep '^"t1",' "$T/out/batch.csv")" = "$before" ] \
-    && echo "ok   --only-failed: t5 rerun and ok, the other rows kept as they were" \
+    && pass "--only-failed: t5 rerun and ok, the other rows kept as they were" \
     || { fail "--only-failed: exit $rc"; cat "$T/err" "$T/out/batch.csv"; }
 
 # Two batches on one folder: the second exits 8 naming the first.  A tile
@@ -93,13 +85,13 @@ wait_for 30 grep -q "pid $p" "$T/two/.repose.lock" 2>/dev/null
 "$R" run "$T/b.yaml" --quiet --set output.dir=two 2>"$T/err"; rc=$?
 kill -TERM $p; wait $p 2>/dev/null
 [ $rc -eq 8 ] && grep -q "in use by another repose run (pid $p" "$T/err" \
-    && echo "ok   a second batch on the same folder: exit 8 naming pid $p" || { fail "second batch: exit $rc"; cat "$T/err"; }
+    && pass "a second batch on the same folder: exit 8 naming pid $p" || { fail "second batch: exit $rc"; cat "$T/err"; }
 "$R" run "$T/b.yaml" --quiet --set 'dem=tiles/t1.tif' --set output.dir=three/t1 --set time.end=400h 2>/dev/null & p=$!
 wait_for 30 grep -q "pid $p" "$T/three/t1/.repose.lock" 2>/dev/null
 "$R" run "$T/b.yaml" --quiet --set output.dir=three 2>"$T/err"; rc=$?
 kill -TERM $p; wait $p 2>/dev/null
 [ $rc -eq 0 ] && [ "$(col "$T/three/batch.csv" t1)" = busy ] && [ "$(col "$T/three/batch.csv" t2)" = ok ] \
-    && echo "ok   a tile another run holds is busy (exit 8 in its row), the batch goes on and exits 0" \
+    && pass "a tile another run holds is busy (exit 8 in its row), the batch goes on and exits 0" \
     || { fail "busy tile: exit $rc"; cat "$T/err" "$T/three/batch.csv"; }
 
 # batch-report: three shards, one table.
@@ -108,11 +100,10 @@ for i in 1 2 3; do "$R" run "$T/b.yaml" --quiet --shard=$i/3 --set=output.dir=sh
 "$R" batch-report -- "$T/shards" 2>"$T/err"; rc=$?
 n=$(grep -c '^"t' "$T/shards/batch.csv")
 [ $rc -eq 0 ] && [ "$n" -eq 5 ] && grep -q '"tiles_total": 5' "$T/shards/batch.json" \
-    && echo "ok   batch-report: 3 shard tables merged into one batch.csv of 5 tiles (--shard=I/N, --set=K=V, --)" \
+    && pass "batch-report: 3 shard tables merged into one batch.csv of 5 tiles (--shard=I/N, --set=K=V, --)" \
     || { fail "batch-report: exit $rc, $n rows"; cat "$T/err" "$T/shards/batch.csv"; }
 "$R" batch-report "$T/tiles" 2>"$T/err"; rc=$?
-[ $rc -eq 5 ] && grep -q "no shard table" "$T/err" && echo "ok   batch-report of a folder without tables: exit 5" \
+[ $rc -eq 5 ] && grep -q "no shard table" "$T/err" && pass "batch-report of a folder without tables: exit 5" \
     || { fail "batch-report without tables: exit $rc"; cat "$T/err"; }
 
-echo "$fails failures"
-[ $fails -eq 0 ]
+finish

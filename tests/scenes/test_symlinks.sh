@@ -11,15 +11,12 @@
 # removes the earlier run's rasters, and only those; summary.json lists
 # every file with its size and SHA-256, which sha256sum confirms.
 # POSIX sh; BUILD holds repose and mkdem.  Exit 0 pass, 1 fail, 77 skip.
-BUILD=${BUILD:-build}
-R="$(pwd)/$BUILD/repose"
-MK="$BUILD/mkdem"
-[ -x "$R" ] && [ -x "$MK" ] || { echo "skip: build $R and $MK first"; exit 77; }
-command -v sha256sum >/dev/null 2>&1 || { echo "skip: sha256sum not installed"; exit 77; }
-T=$(mktemp -d /tmp/repose-links-XXXXXX) || exit 1
-trap 'rm -rf "$T"' EXIT
-fails=0
-fail() { echo "FAIL $*"; fails=$((fails + 1)); }
+. "$(dirname "$0")/../lib.sh"
+R="$ROOT/$BUILD/repose"
+case $BUILD in /*) R="$BUILD/repose" ;; esac
+[ -x "$R" ] && [ -x "$MK" ] || skip_all "build $R and $MK first"
+need sha256sum
+scratch links
 
 mkdir -p "$T/victims/dir"
 printf 'victim file\n' > "$T/victims/file.txt"
@@ -45,10 +42,10 @@ run_case() {
     intact "$1"
     if [ "$2" -eq 0 ]; then
         [ $rc -eq 0 ] && grep -q '"exit_code": 0' "$T/out/summary.json" && [ ! -L "$T/out/$1" ] \
-            && echo "ok   link at $1: a correct run, the link replaced, the victim intact" \
+            && pass "link at $1: a correct run, the link replaced, the victim intact" \
             || { fail "link at $1: exit $rc"; cat "$T/err"; }
     else
-        [ $rc -eq 6 ] && echo "ok   link at $1: exit 6, victim intact: $(sed 's/^[0-9TZ:-]* repose: //' "$T/err" | head -n 1)" \
+        [ $rc -eq 6 ] && pass "link at $1: exit 6, victim intact: $(sed 's/^[0-9TZ:-]* repose: //' "$T/err" | head -n 1)" \
             || { fail "link at $1: exit $rc, expected 6"; cat "$T/err"; }
     fi
 }
@@ -74,7 +71,7 @@ done
 ln -s "$T/victims/dir" "$T/out/.repose-partial/sub"
 "$R" run "$T/job.yaml" --quiet --resume 2>"$T/err"; rc=$?
 intact "links inside the staging folder, --resume"
-[ $rc -eq 0 ] && echo "ok   links inside the staging folder (--resume): a run from the start, victims intact" \
+[ $rc -eq 0 ] && pass "links inside the staging folder (--resume): a run from the start, victims intact" \
     || { fail "links inside the staging folder: exit $rc"; cat "$T/err"; }
 # a folder where an output goes: refused before anything moves
 rm -rf "$T/out"; "$R" run "$T/job.yaml" --quiet || fail "plain run"
@@ -82,7 +79,7 @@ old=$(cksum < "$T/out/depth.tif")
 rm -f "$T/out/lakes.tif" && mkdir "$T/out/lakes.tif"
 "$R" run "$T/job.yaml" --quiet --set time.end=3h 2>"$T/err"; rc=$?
 [ $rc -eq 6 ] && grep -q "nothing was moved" "$T/err" && [ "$(cksum < "$T/out/depth.tif")" = "$old" ] \
-    && echo "ok   a folder at an output name: exit 6 before any output moved" \
+    && pass "a folder at an output name: exit 6 before any output moved" \
     || { fail "a folder at lakes.tif: exit $rc"; cat "$T/err"; }
 
 # summary.json lists every file with its size and SHA-256
@@ -97,7 +94,7 @@ for f in "$T"/out/*; do
 done
 listed=$(tr -d '\n ' < "$T/out/summary.json" | grep -o '"sha256":"[0-9a-f]\{64\}"' | wc -l)
 [ $n -ge 5 ] && [ "$listed" -eq $n ] \
-    && echo "ok   summary.json lists the $n files of the folder with size and SHA-256 (sha256sum agrees)" \
+    && pass "summary.json lists the $n files of the folder with size and SHA-256 (sha256sum agrees)" \
     || fail "the folder holds $n files, summary.json lists $listed"
 
 # a rerun in another format removes the earlier rasters it can prove it
@@ -107,7 +104,7 @@ printf 'edited\n' >> "$T/out/flux.tif"
 "$R" run "$T/job.yaml" --quiet --set output.format=AAIGrid || fail "AAIGrid rerun"
 [ ! -e "$T/out/depth.tif" ] && [ ! -e "$T/out/lakes.tif" ] && [ -f "$T/out/depth.asc" ] \
     && [ -f "$T/out/notes.txt" ] && [ -f "$T/out/flux.tif" ] \
-    && echo "ok   rerun as AAIGrid: the earlier .tif set removed, the user's file and an edited one kept" \
+    && pass "rerun as AAIGrid: the earlier .tif set removed, the user's file and an edited one kept" \
     || { fail "rerun in another format"; ls "$T/out"; }
 
 # a batch: links at its tables, its lock, and a tile folder
@@ -128,12 +125,12 @@ ln -s "$T/victims/dir" "$T/bout/t2"
 intact "batch"
 [ $rc -eq 11 ] && [ ! -L "$T/bout/batch.csv" ] && grep -q '^"t1",.*,ok,0,' "$T/bout/batch.csv" \
     && grep -q '^"t2",.*,failed,6,.*symbolic link' "$T/bout/batch.csv" \
-    && echo "ok   batch: links at its tables replaced, a linked tile folder refused (failed,6), victims intact" \
+    && pass "batch: links at its tables replaced, a linked tile folder refused (failed,6), victims intact" \
     || { fail "batch with planted links: exit $rc"; cat "$T/err" "$T/bout/batch.csv"; }
 rm -f "$T/bout/.repose.lock"; ln -s "$T/victims/file.txt" "$T/bout/.repose.lock"
 "$R" run "$T/batch.yaml" --quiet 2>"$T/err"; rc=$?
 intact "batch lock"
-[ $rc -eq 6 ] && echo "ok   batch: a link at its lock: exit 6, victim intact" || { fail "batch lock link: exit $rc"; cat "$T/err"; }
+[ $rc -eq 6 ] && pass "batch: a link at its lock: exit 6, victim intact" || { fail "batch lock link: exit $rc"; cat "$T/err"; }
 
 # repose fill: the same folder rules
 for name in .repose-partial .repose.lock surface.tif summary.json; do
@@ -143,9 +140,8 @@ for name in .repose-partial .repose.lock surface.tif summary.json; do
                   *) ln -s "$T/victims/file.txt" "$T/fout/$name"; want=0 ;; esac
     "$R" fill "$T/bowl.tif" "$T/fout" >/dev/null 2>"$T/err"; rc=$?
     intact "fill, link at $name"
-    [ $rc -eq $want ] && echo "ok   fill, link at $name: exit $rc, victims intact" \
+    [ $rc -eq $want ] && pass "fill, link at $name: exit $rc, victims intact" \
         || { fail "fill, link at $name: exit $rc, expected $want"; cat "$T/err"; }
 done
 
-echo "$fails failures"
-[ $fails -eq 0 ]
+finish
