@@ -31,9 +31,10 @@ EOF
 
 # SIGTERM to the parent of a --jobs 2 batch: both running tiles stop with
 # a checkpoint, the queued ones are not run; exit 10 within 2 s.
-"$R" run "$T/b.yaml" --quiet --jobs=2 2>"$T/err" & p=$!
-wait_for 30 test -f "$T/out/t1/.repose-partial/series.h5"
-wait_for 30 test -f "$T/out/t2/.repose-partial/series.h5"
+"$R" run "$T/b.yaml" --quiet --jobs=2 --log "$T/b.log" 2>"$T/err" & p=$!
+# both tiles inside their time loops (each has logged a step)
+wait_for 60 grep -q "t1: step 1/" "$T/b.log"
+wait_for 60 grep -q "t2: step 1/" "$T/b.log"
 t0=$(now); kill -TERM $p; wait $p; rc=$?; t1=$(now)
 took=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')
 [ $rc -eq 10 ] && awk -v t="$took" 'BEGIN { exit !(t < 2) }' \
