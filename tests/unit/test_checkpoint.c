@@ -77,7 +77,9 @@ static void write_sample(const char *path)
     double h[NH], s[NS];
     rp_error err;
     sample_arrays(h, s);
-    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "alg", h, NH, s, NS, &err), RP_OK);
+    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "alg", "repose run job.yaml --resume", h,
+                                         NH, s, NS, &err),
+                     RP_OK);
 }
 
 static void test_round_trip_is_exact(void **state)
@@ -123,7 +125,8 @@ static void test_empty_state_and_rewrite(void **state)
     rp_error err;
     sample_arrays(h, s);
     h[0] = 55.5;
-    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "direct", h, NH, NULL, 0, &err), RP_OK);
+    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "direct", NULL, h, NH, NULL, 0, &err),
+                     RP_OK);
     double hb[NH];
     assert_int_equal(rp_checkpoint_read(path, JOB, "direct", &back, hb, NH, NULL, 0, &err), RP_OK);
     assert_int_equal(back.step, 7);
@@ -260,15 +263,16 @@ static void test_failed_write_keeps_the_previous(void **state)
     rp_error err;
     sample_arrays(h, s);
     err.msg[0] = 0;
-    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "alg", h, NH, s, NS, &err),
+    assert_int_equal(rp_checkpoint_write(path, &m, JOB, "alg", "repose run job.yaml --resume", h,
+                                         NH, s, NS, &err),
                      RP_ERR_OUTPUT);
     assert_non_null(strstr(err.msg, "keep.h5"));
     rp_checkpoint_meta back;
     assert_int_equal(rp_checkpoint_read(path, JOB, "alg", &back, h, NH, s, NS, &err), RP_OK);
     assert_int_equal(back.step, sample_meta().step);
     /* a folder that does not exist */
-    assert_int_equal(rp_checkpoint_write(tu_path("no/such/dir/c.h5"), &m, JOB, "alg", h, NH, s,
-                                         NS, &err),
+    assert_int_equal(rp_checkpoint_write(tu_path("no/such/dir/c.h5"), &m, JOB, "alg", NULL, h, NH,
+                                         s, NS, &err),
                      RP_ERR_OUTPUT);
     assert_non_null(strstr(err.msg, "c.h5"));
 }
