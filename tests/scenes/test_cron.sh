@@ -141,8 +141,11 @@ fi
 # Periodic checkpoints: checkpoint_every 1s; a SIGKILL after a few of them
 # loses at most that much, and --resume ends where the reference ended.
 "$R" run "$T/slow.yaml" --quiet --set output.dir=per --set output.checkpoint_every=1s & p=$!
+# Killed as soon as the first periodic checkpoint is there: the whole run
+# takes only a few seconds on a fast machine, so no extra delay.
 wait_for 30 test -f "$T/per/.repose-partial/checkpoint.h5"
-sleep 1.2; kill -KILL $p; wait $p 2>/dev/null
+kill -KILL $p 2>/dev/null || fail "periodic checkpoint: the run ended before the SIGKILL"
+wait $p 2>/dev/null
 "$R" run "$T/slow.yaml" --set output.dir=per --set output.checkpoint_every=1s --resume \
     2>"$T/errp"; rc=$?
 d=$("$BUILD/rasterdiff" "$T/per/depth.tif" "$T/ref/depth.tif")
