@@ -31,15 +31,20 @@ void rp_pq_clear(rp_pq *q)
 
 int rp_pq_push(rp_pq *q, double key, uint32_t cell)
 {
+    return rp_pq_push_order(q, key, q->counter++, cell);
+}
+
+int rp_pq_push_order(rp_pq *q, double key, uint32_t order, uint32_t cell)
+{
     if (q->n == q->cap) {
-        size_t cap = q->cap ? 2 * q->cap : 256;
+        size_t cap = q->cap ? 2 * q->cap : 8;
         rp_pq_item *it = realloc(q->items, cap * sizeof *it);
         if (!it)
             return -1;
         q->items = it;
         q->cap = cap;
     }
-    rp_pq_item x = {key, q->counter++, cell};
+    rp_pq_item x = {key, order, cell};
     size_t k = q->n++;
     while (k > 0) {
         size_t p = (k - 1) / 2;
@@ -50,6 +55,23 @@ int rp_pq_push(rp_pq *q, double key, uint32_t cell)
     }
     q->items[k] = x;
     return 0;
+}
+
+int rp_pq_absorb(rp_pq *q, rp_pq *other, int (*keep)(void *ctx, uint32_t cell), void *ctx)
+{
+    if (other->n > q->n) { /* pour the smaller into the larger */
+        rp_pq t = *q;
+        *q = *other;
+        *other = t;
+    }
+    int bad = 0;
+    for (size_t a = 0; a < other->n && !bad; a++) {
+        rp_pq_item it = other->items[a];
+        if (!keep || keep(ctx, it.cell))
+            bad = rp_pq_push_order(q, it.key, it.order, it.cell);
+    }
+    rp_pq_free(other);
+    return bad ? -1 : 0;
 }
 
 rp_pq_item rp_pq_pop(rp_pq *q)

@@ -40,16 +40,30 @@
  *     rim cell (pq.h: ties by insertion order) raises the level, until
  *     the volume is used up, or a rim cell lower than the level is found
  *     (the sill is passed: the rest spills there, into the lowest such
- *     cell, after the whole flat at that level has joined), or an OUTLET
- *     is reached (the rest leaves);
+ *     cell), or an OUTLET is reached (the rest leaves);
+ *   - a flooded region is a lake of the step (see "lakes and floods"): it
+ *     keeps its rim and its state, so water reaching it later rises from
+ *     where it stopped or passes over its sill, and a lake that rises to
+ *     another's level absorbs it (union-find, rims melded) instead of
+ *     flooding it again: every cell is taken once per step;
  *   - regions at exactly the same height (lakes, DEM flats) join a flood
- *     at no cost, which is how lakes merge and flats drain.
+ *     at no cost, which is how lakes merge and flats drain.  Where cells
+ *     of one height compete (two ways out at one height, on integer DEMs),
+ *     the one found first in the step goes first, whichever lake found it
+ *     (one count of rim pushes for the whole step).  Before the lakes were
+ *     kept, each flood had its own count, so on such DEMs a step can
+ *     differ from the old order by which basin a tied sill feeds (on
+ *     taudem_MED_01_01, 50 mm on 8 neighbours, lake IoU against
+ *     Fill-Spill-Merge went from 0.982 to 0.992); without ties the depths
+ *     are those of before, and a long storm ends on the fill exactly.
  * The flux of a step is needed only for outputs; rp_direct_flux derives it
  * from mass conservation over the final surface (see there).
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
- * 4, flood stamps 4, flags 1; with the flux, face volumes 16 and lake
- * balances 8.  Flood members and sinks are grown as needed.
+ * 4, lake numbers 4, flags 1; with the flux, face volumes 16 and lake
+ * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
+ * and the rims (16 bytes an item).  h is written only when the step is
+ * complete, so an interrupted step leaves it as it was.
  */
 #include "repose/solve/direct.h"
 
@@ -63,8 +77,7 @@
 enum {
     F_QUEUED = 1,  /* in the routing heap */
     F_SINK = 2,    /* in the sink list */
-    F_FLOODED = 4, /* a member of some flood in this step (bal valid) */
-    F_MEMBER = 8,  /* a member of the flood in progress */
+    F_FLOODED = 4, /* a member of a lake of this step (bal valid; mark: its lake) */
     F_SEEN = 16    /* rp_direct_flux: placed in a region */
 };
 
@@ -82,8 +95,11 @@ struct rp_direct {
     double *excess;     /* m^3 waiting to move, per cell; 0 between steps */
     uint32_t *order;    /* ACTIVE cells by h0, highest first, ties by index */
     size_t n_order;
-    uint32_t *mark;     /* flood visit stamps; the region map in rp_direct_flux */
-    uint32_t epoch;
+    uint32_t *mark;     /* in a step: a member's lake, else the lake whose rim holds the
+                           cell (or NO_LAKE); the region map in rp_direct_flux */
+    struct lake *lakes; /* the lakes of the step in progress */
+    size_t n_lakes, cap_lakes;
+    uint32_t rim_count; /* rim pushes so far in the step (ties: first found first) */
     uint8_t *flags;
     uint32_t *members;  /* the flood in progress; the region in rp_direct_flux */
     size_t cap_members;
@@ -117,6 +133,40 @@ static int cancelled(const rp_direct *w)
 static rp_status interrupted(rp_error *err)
 {
     return rp_fail(err, RP_ERR_INTERRUPTED, "direct step interrupted");
+}
+
+#define NO_LAKE UINT32_MAX
+
+typedef struct lake {
+    uint32_t parent;         /* union-find; itself when a root */
+    uint32_t n;              /* members */
+    uint32_t sp_from, sp_to; /* spilling: the member at the sill and the cell beyond */
+    int8_t sp_dir;           /* direction from sp_from to sp_to; -1: not spilling */
+    double href, level, sum, e;
+    rp_pq rim;
+} lake;
+
+static void drop_lakes(rp_direct *w);
+
+static rp_status goto_oom(rp_error *err)
+{
+    return rp_fail(err, RP_ERR_INTERNAL, "out of memory flooding a lake");
+}
+
+static uint32_t lake_root(rp_direct *w, uint32_t a)
+{
+    lake *L = w->lakes;
+    while (L[a].parent != a) {
+        L[a].parent = L[L[a].parent].parent; /* path halving */
+        a = L[a].parent;
+    }
+    return a;
+}
+
+/* The surface at cell c now: the level of its lake, or h. */
+static inline double lake_height(rp_direct *w, const double *h, uint32_t c)
+{
+    return (w->flags[c] & F_FLOODED) ? w->lakes[lake_root(w, w->mark[c])].level : h[c];
 }
 
 /* ---- the stencil ---- */
@@ -199,20 +249,22 @@ static inline void record(rp_direct *w, uint32_t k, int s, double v)
  * height) they share equally.  Steepest keeps the one of largest drop per
  * distance (the first among equals) with weight 1.  Returns the number of
  * receivers. */
-static int receivers(const rp_direct *w, const double *h, uint32_t k, nbr nb[8],
+static int receivers(rp_direct *w, const double *h, uint32_t k, nbr nb[8],
                      double wgt[8], double *wsum)
 {
     const rp_domain *d = w->d;
     nbr all[8];
     int n = neighbours(w, k, all), m = 0;
-    double s = 0.0, hk = h[k];
+    double s = 0.0, hk = lake_height(w, h, k), hn[8];
     for (int a = 0; a < n; a++) {
         uint32_t o = all[a].nb;
-        int lower = d->type[o] == RP_CELL_OUTLET ? h[o] <= hk : h[o] < hk;
+        double ho = lake_height(w, h, o);
+        int lower = d->type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
         if (!lower)
             continue;
         nb[m] = all[a];
-        wgt[m] = (hk - h[o]) * w->wfac[all[a].s];
+        hn[m] = ho;
+        wgt[m] = (hk - ho) * w->wfac[all[a].s];
         s += wgt[m];
         m++;
     }
@@ -220,7 +272,7 @@ static int receivers(const rp_direct *w, const double *h, uint32_t k, nbr nb[8],
         int best = 0;
         double bs = -1.0;
         for (int a = 0; a < m; a++) {
-            double slope = (hk - h[nb[a].nb]) / w->dist[nb[a].s];
+            double slope = (hk - hn[a]) / w->dist[nb[a].s];
             if (slope > bs) {
                 bs = slope;
                 best = a;
@@ -375,6 +427,8 @@ void rp_direct_free(rp_direct *w)
     free(w->pdir);
     rp_pq_free(&w->pq);
     rp_pq_free(&w->heap);
+    drop_lakes(w);
+    free(w->lakes);
     free(w);
 }
 
@@ -412,7 +466,7 @@ static int queue_for_routing(rp_direct *w, const double *h, uint32_t c)
     if (w->flags[c] & F_QUEUED)
         return 0;
     w->flags[c] |= F_QUEUED;
-    return rp_pq_push(&w->heap, -h[c], c);
+    return rp_pq_push(&w->heap, -lake_height(w, h, c), c);
 }
 
 /* Pass the excess of cell c to its receivers, or list c as a sink when it
@@ -564,47 +618,77 @@ static rp_status route_first(rp_direct *w, const double *h, double *out_m3, rp_e
     return RP_OK;
 }
 
-/* ---- floods ---- */
+/* ---- lakes and floods ----
+ *
+ * A lake of the step is a set of cells flooded to one level; lakes merge
+ * (union-find over lake numbers, with the smaller rim heap poured into
+ * the larger) when one rises to the level of another, so a merged lake
+ * goes on from the rims of both instead of being flooded again.  Member
+ * cells keep their height of the start of the step in h until the end of
+ * the step; their level is the lake's (lake_height).  Per lake:
+ *   e      water held, m^3 (all that entered it, less what it spilled);
+ *   cost   (n (H - href) - sum) A: what raising every member from its
+ *          height at the start of the step to H takes, so that a lake at
+ *          rest has level href + (e / A + sum) / n;
+ *   rim    the cells found beside it and not taken yet, lowest first
+ *          (pq.h; a key can be below the cell's height now, when the cell
+ *          has since joined a lake that rose: it is put back at its
+ *          height when it comes up; heights only rise within a step);
+ *   spill  where its water goes on once it stands at a sill. */
 
-typedef struct {
-    double e;          /* the whole volume of the flood, m^3 */
-    double href, level;
-    double sum;        /* over members of (h - href) */
-    size_t n;          /* members */
-    size_t head, tail; /* the queue of cells found at the level (w->fifo) */
-} flood_state;
-
-/* Make c a member: the water waiting on it joins the flood. */
-static int join(rp_direct *w, const double *h, uint32_t c, flood_state *F)
+/* Every rim push of a step takes the next number of one count, so that
+ * ties (cells of one height) go by which was found first in the step,
+ * whichever lake found it and whatever merged since. */
+static int rim_push(rp_direct *w, rp_pq *rim, double key, uint32_t c)
 {
-    if (grow(&w->members, &w->cap_members, F->n + 1))
-        return -1;
-    w->members[F->n++] = c;
-    uint8_t fl = w->flags[c];
-    if (w->bal && !(fl & F_FLOODED))
+    return rp_pq_push_order(rim, key, w->rim_count++, c);
+}
+
+/* Is c a member of lake P (a root)? */
+static inline int member_of(rp_direct *w, uint32_t c, uint32_t P)
+{
+    return (w->flags[c] & F_FLOODED) && lake_root(w, w->mark[c]) == P;
+}
+
+static double lake_cost(const lake *L, double H, double area)
+{
+    return ((double)L->n * (H - L->href) - L->sum) * area;
+}
+
+/* A new lake seeded at cell s (not yet a member); its number, or NO_LAKE
+ * when out of memory. */
+static uint32_t new_lake(rp_direct *w, const double *h, uint32_t s)
+{
+    if (w->n_lakes == w->cap_lakes) {
+        size_t c = w->cap_lakes ? 2 * w->cap_lakes : 1024;
+        lake *b = realloc(w->lakes, c * sizeof *b);
+        if (!b)
+            return NO_LAKE;
+        w->lakes = b;
+        w->cap_lakes = c;
+    }
+    uint32_t P = (uint32_t)w->n_lakes++;
+    lake *L = &w->lakes[P];
+    *L = (lake){.parent = P, .sp_dir = -1, .href = h[s], .level = h[s]};
+    rp_pq_init(&L->rim);
+    return P;
+}
+
+/* Make c a member of lake P: the water waiting on it joins the lake. */
+static void join(rp_direct *w, const double *h, uint32_t c, lake *L, uint32_t P)
+{
+    w->mark[c] = P;
+    w->flags[c] |= F_FLOODED;
+    if (w->bal)
         w->bal[c] = 0.0;
-    w->flags[c] = fl | F_MEMBER | F_FLOODED;
-    F->sum += h[c] - F->href;
+    L->n++;
+    L->sum += h[c] - L->href;
     double x = w->excess[c];
     if (x > 0.0) {
-        F->e += x;
+        L->e += x;
         if (w->bal)
             w->bal[c] += x;
         w->excess[c] = 0.0;
-    }
-    return 0;
-}
-
-/* Raise the members to `level`, charging each rise to its balance. */
-static void settle(rp_direct *w, double *h, const flood_state *F, double level)
-{
-    const double area = w->d->g.dx * w->d->g.dy;
-    for (size_t a = 0; a < F->n; a++) {
-        uint32_t m = w->members[a];
-        if (w->bal)
-            w->bal[m] -= (level - h[m]) * area;
-        h[m] = level;
-        w->flags[m] &= (uint8_t)~F_MEMBER;
     }
 }
 
@@ -623,14 +707,31 @@ static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, d
     return queue_for_routing(w, h, o);
 }
 
-/* The member of the flood beside cell c (the first in stencil order) and
+/* Lake P stands at its level over a sill (member p, direction s, cell o
+ * beyond): what it holds above that level goes on to o. */
+static int spill_over(rp_direct *w, const double *h, uint32_t P, uint32_t p, int s, uint32_t o,
+                      double *out_m3)
+{
+    lake *L = &w->lakes[P];
+    const double area = w->d->g.dx * w->d->g.dy;
+    double v = L->e - lake_cost(L, L->level, area);
+    L->sp_from = p;
+    L->sp_to = o;
+    L->sp_dir = (int8_t)s;
+    if (!(v > 0.0)) /* round-off of a merge: nothing above the sill */
+        return 0;
+    L->e -= v;
+    return spill(w, h, p, s, o, v, out_m3);
+}
+
+/* The member of lake P beside cell c (the first in stencil order) and
  * the direction from it to c; returns 0 when there is none. */
-static int member_beside(const rp_direct *w, uint32_t c, uint32_t *p, int *s)
+static int member_beside(rp_direct *w, uint32_t c, uint32_t P, uint32_t *p, int *s)
 {
     nbr nb[8];
     int m = neighbours(w, c, nb);
     for (int t = 0; t < m; t++)
-        if (w->flags[nb[t].nb] & F_MEMBER) {
+        if (member_of(w, nb[t].nb, P)) {
             *p = nb[t].nb;
             *s = RP_RMG_OPP[nb[t].s];
             return 1;
@@ -638,112 +739,261 @@ static int member_beside(const rp_direct *w, uint32_t c, uint32_t *p, int *s)
     return 0;
 }
 
-/* Flood from sink s with the excess it holds (see the header comment).
- * The cells are taken in the order of one priority queue of the rim (pq.h:
- * lowest first, ties by insertion), as Barnes et al.'s Priority-Flood
- * would: a rim cell lower than the level is a way out and is taken next
- * (the lowest of those the member just taken has found); cells found at
- * exactly the level go through a FIFO instead of the heap, which gives the
- * same order (they were inserted after every queued cell of that key) at
- * no heap cost, so a lake is joined in linear time.  Cells of the flood
- * are set to the final level.  The volume that passes the sill is put on
- * the cell beyond it (queued for routing) or, at an OUTLET, added to
- * *out_m3.  What enters, rises and leaves is recorded per cell (bal) and
- * per face (vol_f*) for rp_direct_flux. */
-static rp_status flood(rp_direct *w, double *h, uint32_t s, double *out_m3, rp_error *err)
+/* Cells found at exactly the level wait in w->fifo[head..tail) (the order
+ * one heap would give them, without its cost); when a flood stops, the
+ * ones left join the rim at the level. */
+typedef struct {
+    size_t head, tail;
+} flood_queue;
+
+static int fifo_push(rp_direct *w, flood_queue *F, uint32_t c)
 {
-    const rp_domain *d = w->d;
-    const uint8_t *type = d->type;
-    const double area = d->g.dx * d->g.dy;
-    if (!(w->excess[s] > 0.0))
-        return RP_OK;
-    if (++w->epoch == 0) {
-        memset(w->mark, 0, rp_ncells(&d->g) * sizeof *w->mark);
-        w->epoch = 1;
+    if (grow(&w->fifo, &w->cap_fifo, F->tail + 1))
+        return -1;
+    w->fifo[F->tail++] = c;
+    return 0;
+}
+
+static int flood_stop(rp_direct *w, lake *L, flood_queue *F)
+{
+    for (; F->head < F->tail; F->head++)
+        if (rim_push(w, &L->rim, L->level, w->fifo[F->head]))
+            return -1;
+    return 0;
+}
+
+typedef struct {
+    rp_direct *w;
+    uint32_t P;
+} keep_ctx;
+
+static int not_member(void *ctx, uint32_t c)
+{
+    keep_ctx *k = ctx;
+    return !member_of(k->w, c, k->P);
+}
+
+/* Lake Q (a root at P's level) joins lake P: counts, water, rims (Q's
+ * items as if found after P's, members of P left out).  When Q was
+ * spilling, the cell beyond its sill waits in the queue, as the flood
+ * of a flat would reach it.  Returns -1 when out of memory. */
+static int merge(rp_direct *w, uint32_t P, uint32_t Q, flood_queue *F)
+{
+    lake *LP = &w->lakes[P], *LQ = &w->lakes[Q];
+    LP->sum += LQ->sum + (double)LQ->n * (LQ->href - LP->href);
+    LP->n += LQ->n;
+    LP->e += LQ->e;
+    LQ->parent = P;
+    keep_ctx k = {w, P};
+    if (rp_pq_absorb(&LP->rim, &LQ->rim, not_member, &k))
+        return -1;
+    if (LQ->sp_dir < 0 || member_of(w, LQ->sp_to, P))
+        return 0;
+    return fifo_push(w, F, LQ->sp_to);
+}
+
+/* Cell c (at P's level) joins lake P and its neighbours are found: a way
+ * out lower than the level makes P spill (the lowest found from c;
+ * returns 1); cells at the level wait in the queue, higher ones go to the
+ * rim.  Returns -1 when out of memory. */
+static int take(rp_direct *w, const double *h, uint32_t P, uint32_t c, flood_queue *F,
+                double *out_m3)
+{
+    lake *L = &w->lakes[P];
+    join(w, h, c, L, P);
+    nbr nb[8];
+    int m = neighbours(w, c, nb);
+    uint32_t wo = UINT32_MAX;
+    int wo_dir = 0;
+    double wo_h = 0.0;
+    for (int t = 0; t < m; t++) {
+        uint32_t o = nb[t].nb;
+        double ho;
+        if (w->flags[o] & F_FLOODED) {
+            uint32_t Q = lake_root(w, w->mark[o]);
+            if (Q == P)
+                continue;
+            ho = w->lakes[Q].level;
+        } else {
+            if (w->mark[o] != NO_LAKE && lake_root(w, w->mark[o]) == P)
+                continue; /* already found */
+            w->mark[o] = P;
+            ho = h[o];
+        }
+        if (ho < L->level) { /* a way out: the lowest goes first, the others to the rim */
+            uint32_t x = o;
+            double hx = ho;
+            if (wo == UINT32_MAX || ho < wo_h) {
+                x = wo;
+                hx = wo_h;
+                wo = o;
+                wo_dir = nb[t].s;
+                wo_h = ho;
+            }
+            if (x != UINT32_MAX && rim_push(w, &L->rim, hx, x))
+                return -1;
+        } else if (ho == L->level) {
+            if (fifo_push(w, F, o))
+                return -1;
+        } else if (rim_push(w, &L->rim, ho, o)) {
+            return -1;
+        }
     }
-    rp_pq_clear(&w->pq);
-    /* cost(H) = (n (H - href) - sum) A is what raising every member from
-     * its height to H takes; it is compared with e as a whole. */
-    flood_state F = {0.0, h[s], h[s], 0.0, 0, 0, 0};
-    w->mark[s] = w->epoch;
-    uint32_t c = s;
+    if (wo == UINT32_MAX)
+        return 0;
+    return spill_over(w, h, P, c, wo_dir, wo, out_m3) ? -1 : 1;
+}
+
+/* Lake P, which has just taken in water (or, with c != NO_LAKE, is new
+ * and starts from its seed c), rises: the queue of cells at the level
+ * first (rim cells of that key ahead of it: they were found earlier),
+ * then the lowest rim cell, until its water is used up (it rests below
+ * the rim), it stands over a sill (the rest spills there, into the
+ * lowest cell the member just taken found), or it reaches an OUTLET (the
+ * rest leaves).  A lake already spilling passes its new water on. */
+static rp_status flood(rp_direct *w, const double *h, uint32_t P, uint32_t c, double *out_m3,
+                       rp_error *err)
+{
+    const uint8_t *type = w->d->type;
+    const double area = w->d->g.dx * w->d->g.dy;
+    lake *L = &w->lakes[P];
+    flood_queue F = {0, 0};
+    int r = 0;
+    if (c == NO_LAKE && L->sp_dir >= 0) {
+        uint32_t o = L->sp_to;
+        if (type[o] == RP_CELL_OUTLET || lake_height(w, h, o) < L->level)
+            return spill_over(w, h, P, L->sp_from, L->sp_dir, o, out_m3) ? goto_oom(err) : RP_OK;
+        L->sp_dir = -1; /* what was beyond the sill has risen to the level */
+        if (!member_of(w, o, P) && fifo_push(w, &F, o))
+            return goto_oom(err);
+    }
     for (unsigned tick = 1;; tick++) {
         if (tick % CHECK_EVERY == 0 && cancelled(w))
             return interrupted(err);
-        /* c is taken: it joins, and its neighbours are found */
-        if (join(w, h, c, &F))
-            goto oom;
-        nbr nb[8];
-        int m = neighbours(w, c, nb);
-        uint32_t wo = UINT32_MAX;
-        int wo_dir = 0;
-        for (int t = 0; t < m; t++) {
-            uint32_t o = nb[t].nb;
-            if (w->mark[o] == w->epoch)
-                continue;
-            w->mark[o] = w->epoch;
-            double ho = h[o];
-            if (ho < F.level) { /* a way out: the lowest found from c goes first */
-                if (wo == UINT32_MAX || ho < h[wo]) {
-                    wo = o;
-                    wo_dir = nb[t].s;
-                }
-            } else if (ho == F.level) {
-                if (grow(&w->fifo, &w->cap_fifo, F.tail + 1))
-                    goto oom;
-                w->fifo[F.tail++] = o;
-            } else if (rp_pq_push(&w->pq, ho, o)) {
-                goto oom;
+        if (c != NO_LAKE) {
+            if (w->flags[c] & F_FLOODED) {
+                uint32_t Q = lake_root(w, w->mark[c]);
+                r = Q == P ? 0 : merge(w, P, Q, &F);
+            } else {
+                r = take(w, h, P, c, &F, out_m3);
             }
+            L = &w->lakes[P];
+            if (r < 0)
+                return goto_oom(err);
+            if (r > 0)
+                return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
+            c = NO_LAKE;
         }
-        if (wo != UINT32_MAX) {
-            double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
-            settle(w, h, &F, F.level);
-            if (spill(w, h, c, wo_dir, wo, F.e - cost, out_m3))
-                goto oom;
-            return RP_OK;
-        }
-        /* the next cell: queued ones of this key first (inserted earlier),
-         * then those found at the level, then the rim */
-        int from_pq = !rp_pq_empty(&w->pq) && w->pq.items[0].key == F.level;
-        if (!from_pq && F.head < F.tail) {
+        /* the next cell: rim cells of the level's key first, then the
+         * queue, then the rim */
+        rp_pq *rim = &L->rim;
+        if ((rp_pq_empty(rim) || rim->items[0].key > L->level) && F.head < F.tail) {
             c = w->fifo[F.head++];
-            if (type[c] == RP_CELL_OUTLET) { /* an outlet at the level: leave there */
-                double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
+            if (member_of(w, c, P)) {
+                c = NO_LAKE;
+                continue;
+            }
+            /* an outlet at the level, or below it the cell beyond the sill
+             * of a lake that joined: leave there */
+            if (type[c] == RP_CELL_OUTLET || lake_height(w, h, c) < L->level) {
                 uint32_t p;
                 int dir;
-                int found = member_beside(w, c, &p, &dir);
-                settle(w, h, &F, F.level);
-                if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
-                    goto oom;
-                return RP_OK;
+                if (member_beside(w, c, P, &p, &dir) && spill_over(w, h, P, p, dir, c, out_m3))
+                    return goto_oom(err);
+                return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
             }
             continue;
         }
-        if (rp_pq_empty(&w->pq)) { /* no way out: a closed domain fills as one lake */
-            settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
+        if (rp_pq_empty(rim)) { /* no way out: a closed domain fills as one lake */
+            L->level = L->href + (L->e / area + L->sum) / (double)L->n;
             return RP_OK;
         }
-        c = rp_pq_pop(&w->pq).cell;
-        double hc = h[c];
-        double cost = ((double)F.n * (hc - F.href) - F.sum) * area;
-        if (cost >= F.e) {
-            settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
-            return RP_OK;
+        rp_pq_item top = rim->items[0];
+        if (member_of(w, top.cell, P)) {
+            rp_pq_pop(rim);
+            continue;
         }
-        if (type[c] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
+        double hc = lake_height(w, h, top.cell);
+        if (hc > top.key) { /* it joined a lake that has risen since */
+            rp_pq_pop(rim);
+            if (rim_push(w, rim, hc, top.cell))
+                return goto_oom(err);
+            continue;
+        }
+        if (lake_cost(L, hc, area) >= L->e) {
+            L->level = L->href + (L->e / area + L->sum) / (double)L->n;
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
+        }
+        rp_pq_pop(rim);
+        if (hc < L->level) { /* a way out found earlier (merge() or take()) */
             uint32_t p;
             int dir;
-            int found = member_beside(w, c, &p, &dir);
-            settle(w, h, &F, hc);
-            if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
-                goto oom;
-            return RP_OK;
+            if (member_beside(w, top.cell, P, &p, &dir) &&
+                spill_over(w, h, P, p, dir, top.cell, out_m3))
+                return goto_oom(err);
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
         }
-        F.level = hc;
+        L->level = hc;
+        if (type[top.cell] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
+            uint32_t p;
+            int dir;
+            if (member_beside(w, top.cell, P, &p, &dir) &&
+                spill_over(w, h, P, p, dir, top.cell, out_m3))
+                return goto_oom(err);
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
+        }
+        c = top.cell;
     }
-oom:
-    return rp_fail(err, RP_ERR_INTERNAL, "out of memory flooding a lake");
+}
+
+/* A sink of the round: a cell with water and no lower neighbour seeds a
+ * new lake; a member of a lake hands its water to its lake, which rises
+ * or passes it on. */
+static rp_status flood_sink(rp_direct *w, const double *h, uint32_t s, double *out_m3,
+                            rp_error *err)
+{
+    double x = w->excess[s];
+    if (!(x > 0.0))
+        return RP_OK;
+    if (w->flags[s] & F_FLOODED) {
+        uint32_t P = lake_root(w, w->mark[s]);
+        w->excess[s] = 0.0;
+        w->lakes[P].e += x;
+        if (w->bal)
+            w->bal[s] += x;
+        return flood(w, h, P, NO_LAKE, out_m3, err);
+    }
+    uint32_t P = new_lake(w, h, s);
+    if (P == NO_LAKE)
+        return goto_oom(err);
+    w->mark[s] = P;
+    return flood(w, h, P, s, out_m3, err);
+}
+
+/* Let the lakes of the step go (an interrupted step leaves some). */
+static void drop_lakes(rp_direct *w)
+{
+    for (size_t a = 0; a < w->n_lakes; a++)
+        rp_pq_free(&w->lakes[a].rim);
+    w->n_lakes = 0;
+}
+
+/* The end of the step: every member takes its lake's level, its rise
+ * charged to its balance; the lakes are let go. */
+static void settle_lakes(rp_direct *w, double *h)
+{
+    const double area = w->d->g.dx * w->d->g.dy;
+    const size_t n = rp_ncells(&w->d->g);
+    if (w->n_lakes > 0)
+        for (size_t k = 0; k < n; k++) {
+            if (!(w->flags[k] & F_FLOODED))
+                continue;
+            double lev = w->lakes[lake_root(w, w->mark[k])].level;
+            if (w->bal)
+                w->bal[k] -= (lev - h[k]) * area;
+            h[k] = lev;
+        }
+    drop_lakes(w);
 }
 
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
@@ -758,10 +1008,13 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
     w->last_h = h;
     w->n_sinks = 0;
     rp_pq_clear(&w->heap);
+    drop_lakes(w); /* none, unless the last step was interrupted */
+    w->rim_count = 0;
     if (w->vol_fx) {
         memset(w->vol_fx, 0, rp_nfx(&d->g) * sizeof *w->vol_fx);
         memset(w->vol_fy, 0, rp_nfy(&d->g) * sizeof *w->vol_fy);
     }
+    memset(w->mark, 0xff, n * sizeof *w->mark); /* NO_LAKE */
     for (size_t k = 0; k < n; k++) {
         w->flags[k] = 0;
         double v = input_m3[k];
@@ -790,13 +1043,14 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
         for (size_t a = 0; a < ns; a++) {
             uint32_t s = w->sinks[a];
             w->flags[s] &= (uint8_t)~F_SINK;
-            if ((st = flood(w, h, s, out_m3, err)) != RP_OK)
+            if ((st = flood_sink(w, h, s, out_m3, err)) != RP_OK)
                 return st;
         }
         w->n_sinks = 0;
         if ((st = route(w, h, out_m3, err)) != RP_OK)
             return st;
     }
+    settle_lakes(w, h);
     return RP_OK;
 }
 
@@ -995,8 +1249,6 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     }
     for (size_t k = 0; k < n; k++)
         w->flags[k] &= (uint8_t)~F_SEEN;
-    memset(w->mark, 0, n * sizeof *w->mark);
-    w->epoch = 0;
     free(w->phi); /* scratch of the largest lake: not kept between snapshots */
     free(w->pdir);
     w->phi = NULL;

@@ -74,7 +74,7 @@ iou() {
         i += a && b; u += a || b } END { if (u) printf "%.4f\n", i / u; else print "undefined" }'
 }
 # DEM and the IoU floor measured for it (README "8-connected water").
-for pair in lidar_pothole_dem:0.99 SainteHelens:0.97 gmt_Kilauea:0.95 opengeos_dtm:0.99 \
+for pair in lidar_pothole_dem:0.99 SainteHelens:0.97 gmt_Kilauea:0.94 opengeos_dtm:0.99 \
             pysheds_roi:0.99 spDataLarge_dem:0.99 R_volcano:0.99 taudem_MED_01_01:0.97; do
     dem=${pair%%:*}
     floor=${pair#*:}

@@ -535,6 +535,92 @@ static void test_eight_long_storm_is_fill(void **state)
     rp_domain_free(&d);
 }
 
+static double ties_fn(int i, int j, int nx, int ny)
+{
+    return floor(4.0 * noise_fn(i, j, nx, ny)); /* integer heights: many sills tie */
+}
+
+/* Water at rest: no wet cell (h > h0) has an open neighbour lower than
+ * it (else it would still run on); every lake, under the stencil, flat. */
+static void assert_at_rest(const rp_domain *d, int conn, const double *h)
+{
+    const rp_grid *g = &d->g;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (d->type[k] != RP_CELL_ACTIVE)
+                continue;
+            assert_true(h[k] >= d->h0[k]);
+            if (!(h[k] > d->h0[k]))
+                continue;
+            for (int dj = -1; dj <= 1; dj++)
+                for (int di = -1; di <= 1; di++) {
+                    int a = i + di, b = j + dj;
+                    if ((di == 0 && dj == 0) || a < 0 || b < 0 || a >= g->nx || b >= g->ny ||
+                        (conn == 4 && di && dj))
+                        continue;
+                    size_t o = rp_idx(g, a, b);
+                    if (d->type[o] == RP_CELL_WALL)
+                        continue;
+                    if (!di || !dj) { /* a face: open? */
+                        int open = di ? d->open_fx[rp_fx(g, di > 0 ? i + 1 : i, j)]
+                                      : d->open_fy[rp_fy(g, i, dj > 0 ? j + 1 : j)];
+                        if (!open)
+                            continue;
+                    }
+                    assert_true(h[o] >= h[k]);
+                }
+        }
+}
+
+/* Integer heights, where ways out tie and lakes merge at shared sills, on
+ * 4 and 8 neighbours: many small steps keep the water at rest and
+ * conserved after every step; a long storm then ends exactly on the fill
+ * of the same stencil. */
+static void test_ties_at_rest_and_long_storm(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 61, 43, 1.0, 1.0, ties_fn, 1);
+    size_t n = rp_ncells(&d.g);
+    double *h = malloc(n * sizeof *h), *in = malloc(n * sizeof *in), *fill = malloc(n * sizeof *fill);
+    rp_error err;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w;
+        assert_int_equal(rp_direct_create(&w, &d, &o, &err), RP_OK);
+        memcpy(h, d.h0, n * sizeof *h);
+        double total = 0.0, left = 0.0, out;
+        for (int s = 0; s < 12; s++) {
+            for (size_t k = 0; k < n; k++) {
+                in[k] = d.type[k] == RP_CELL_WALL ? 0.0 : (0.05 + 0.02 * (s % 3)) * d.g.dx * d.g.dy;
+                total += in[k];
+            }
+            assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+            left += out;
+            assert_true(fabs(stored(&d, h) + left - total) <= 1e-11 * total);
+            assert_at_rest(&d, conn, h);
+        }
+        rp_direct_free(w);
+        run_long_storm(&d, conn, RP_ROUTE_PROPORTIONAL, h);
+        assert_int_equal(rp_fill_water(&d, conn, fill, &err), RP_OK);
+        size_t wet = 0;
+        for (size_t k = 0; k < n; k++)
+            if (d.type[k] == RP_CELL_ACTIVE) {
+                assert_true(h[k] == fill[k]);
+                wet += h[k] > d.h0[k];
+            }
+        assert_true(wet > 100);
+        assert_at_rest(&d, conn, h);
+    }
+    free(h);
+    free(in);
+    free(fill);
+    rp_domain_free(&d);
+}
+
 static double tilted_fn(int i, int j, int nx, int ny)
 {
     (void)ny;
@@ -626,6 +712,7 @@ int main(void)
         cmocka_unit_test(test_big_lake_flux),
         cmocka_unit_test(test_corner_drain),
         cmocka_unit_test(test_eight_long_storm_is_fill),
+        cmocka_unit_test(test_ties_at_rest_and_long_storm),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
     };

@@ -33,6 +33,15 @@ void rp_pq_clear(rp_pq *q);
 int rp_pq_push(rp_pq *q, double key, uint32_t cell);
 /* Pops the smallest key (earliest pushed among equals); q must be non-empty. */
 rp_pq_item rp_pq_pop(rp_pq *q);
+/* Push with a given tie-break order instead of the counter: heaps that
+ * share one count of pushes (direct.c's lake rims) can then be melded and
+ * still break ties by what was pushed first. */
+int rp_pq_push_order(rp_pq *q, double key, uint32_t order, uint32_t cell);
+/* q takes the items of `other` for which keep(ctx, cell) is non-zero
+ * (keep NULL: all), each with its own order (the smaller heap is poured
+ * into the larger); `other` is left empty and freed.  Returns -1 when
+ * memory runs out (items are then lost). */
+int rp_pq_absorb(rp_pq *q, rp_pq *other, int (*keep)(void *ctx, uint32_t cell), void *ctx);
 static inline int rp_pq_empty(const rp_pq *q) { return q->n == 0; }
 
 #endif

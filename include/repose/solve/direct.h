@@ -65,7 +65,8 @@ void rp_direct_free(rp_direct *w);
  * Invariants on return: h >= h0; h = h0 on OUTLET cells; every lake (a
  * connected region, under the stencil, where h > h0) is flat; sum (h -
  * h_start) dx dy = sum input - *out_m3 to round-off.  RP_ERR_INTERRUPTED
- * when the cancel flag was set: h is then unspecified (keep a copy). */
+ * when the cancel flag was set: h is then as it was (the step writes it
+ * only once complete), so a caller needs no copy to go back. */
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err);
 
