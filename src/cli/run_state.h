@@ -63,8 +63,11 @@ typedef struct {
     lake_stats ls;
     int snapshot;            /* the step just done writes a snapshot */
     /* work arrays */
-    double *h, *h_prev, *w, *e, *qx, *qy, *depth; /* e: potential loss rate */
-    float *f1, *f2, *f3;
+    double *h, *w;
+    double *h_prev;          /* NULL for a method that steps in place (desc.in_place) */
+    double *e;               /* potential loss rate; NULL without losses */
+    double *qx, *qy;         /* the faces' flux; NULL without it (output.flux: false) */
+    float *f1, *f2, *f3;     /* f2, f3 only with the flux */
     int32_t *labels;
     int flux_fresh;          /* qx, qy hold the last step's flux */
     double ql_top;           /* the quicklooks' colour ramp top so far, m */

@@ -194,6 +194,8 @@ static rp_status open_inputs(run_state *r, rp_error *err)
         rp_error_prefix(err, "DEM <%s>", r->dem);
         return st;
     }
+    free(r->dem_v); /* the domain holds its own copy (h0) */
+    r->dem_v = NULL;
     if (job->solver.connectivity == 8)
         rp_domain_outlets_8(&r->dom, r->valid); /* corner cells drain into nodata too */
     if ((st = lay_sources(r, err)) || (st = open_reference(r, err)))
@@ -231,23 +233,32 @@ static rp_status choose_method(run_state *r, rp_error *err)
     return RP_OK;
 }
 
+/* The work arrays, only those the run needs: the copy of h a step starts
+ * from only for a method that cannot leave h as it was when interrupted;
+ * the loss rates only with losses; the flux and its float buffers only
+ * with the flux (output.flux).  Depth is never kept: it is h - h0. */
 static rp_status alloc_work(run_state *r, rp_error *err)
 {
     const rp_grid *g = &r->dom.g;
     size_t n = rp_ncells(g);
+    const int flux = run_series_flux(r);
     r->h = malloc(n * sizeof *r->h);
-    r->h_prev = malloc(n * sizeof *r->h_prev);
     r->w = malloc(n * sizeof *r->w);
-    r->e = malloc(n * sizeof *r->e);
-    r->depth = malloc(n * sizeof *r->depth);
-    r->qx = calloc(rp_nfx(g), sizeof *r->qx);
-    r->qy = calloc(rp_nfy(g), sizeof *r->qy);
     r->f1 = malloc(n * sizeof *r->f1);
-    r->f2 = malloc(n * sizeof *r->f2);
-    r->f3 = malloc(n * sizeof *r->f3);
     r->labels = calloc(n, sizeof *r->labels);
-    if (!r->h || !r->h_prev || !r->w || !r->e || !r->depth || !r->qx || !r->qy || !r->f1 || !r->f2 ||
-        !r->f3 || !r->labels)
+    int ok = r->h && r->w && r->f1 && r->labels;
+    if (ok && !r->desc.in_place)
+        ok = (r->h_prev = malloc(n * sizeof *r->h_prev)) != NULL;
+    if (ok && r->loss.n)
+        ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
+    if (ok && flux) {
+        r->qx = calloc(rp_nfx(g), sizeof *r->qx);
+        r->qy = calloc(rp_nfy(g), sizeof *r->qy);
+        r->f2 = malloc(n * sizeof *r->f2);
+        r->f3 = malloc(n * sizeof *r->f3);
+        ok = r->qx && r->qy && r->f2 && r->f3;
+    }
+    if (!ok)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d grid", g->nx, g->ny);
     memcpy(r->h, r->dom.h0, n * sizeof *r->h);
     return RP_OK;
@@ -257,9 +268,7 @@ static rp_status make_stepper(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     const rp_solver_opts *so = &job->solver;
-    rp_status st = alloc_work(r, err);
-    if (st != RP_OK)
-        return st;
+    rp_status st;
     rp_step_params p = {.gamma = job->material == RP_MATERIAL_SAND
                                      ? tan(job->repose_angle_deg * M_PI / 180.0)
                                      : 0.0,
@@ -274,6 +283,8 @@ static rp_status make_stepper(run_state *r, rp_error *err)
         return st;
     }
     r->method->describe(r->self, &r->desc);
+    if ((st = alloc_work(r, err)))
+        return st;
     if (r->desc.note[0])
         tell(r, "note: %s", r->desc.note);
     r->n_state = r->method->state_size(r->self);
@@ -330,13 +341,11 @@ static rp_status lakes_of(run_state *r, rp_error *err)
 {
     const rp_domain *d = &r->dom;
     size_t n = rp_ncells(&d->g);
-    for (size_t k = 0; k < n; k++)
-        r->depth[k] = d->type[k] == RP_CELL_ACTIVE ? r->h[k] - d->h0[k] : 0.0;
     if (r->job->material == RP_MATERIAL_SAND) /* a pile has no lakes */
         return RP_OK;
     int nl = 0;
-    rp_status st = rp_label_lakes(d, r->depth, r->job->lake_threshold_m,
-                                  r->job->solver.connectivity, r->labels, &nl, err);
+    rp_status st = rp_label_lakes_surface(d, r->h, r->job->lake_threshold_m,
+                                          r->job->solver.connectivity, r->labels, &nl, err);
     if (st != RP_OK)
         return st;
     r->ls.count = nl;
@@ -345,7 +354,7 @@ static rp_status lakes_of(run_state *r, rp_error *err)
     for (size_t k = 0; k < n; k++)
         if (r->labels[k] > 0) {
             r->ls.area += a;
-            r->ls.volume += r->depth[k] * a;
+            r->ls.volume += (r->h[k] - d->h0[k]) * a;
         }
     return RP_OK;
 }
@@ -415,17 +424,20 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     for (size_t c = 0; c < n; c++)
         if (d->type[c] != RP_CELL_WALL)
             vin += r->w[c] * dt * area;
-    memcpy(r->h_prev, r->h, n * sizeof *r->h);
+    if (r->h_prev)
+        memcpy(r->h_prev, r->h, n * sizeof *r->h);
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
-    rp_status st = r->method->step(r->self, dt, r->h_prev, r->w, r->h, &rep, err);
+    rp_status st = r->method->step(r->self, dt, r->h_prev ? r->h_prev : r->h, r->w, r->h, &rep,
+                                   err);
     if (st == RP_ERR_NUMERIC || rep.nonfinite)
         return rp_fail(err, RP_ERR_NUMERIC,
                        "step %ld (t = %g s): NaN or Inf at iteration %d; no output written (%s)", k,
                        t1, rep.nonfinite_iteration, err->msg);
-    if (st == RP_ERR_INTERRUPTED) {
-        memcpy(r->h, r->h_prev, n * sizeof *r->h); /* the step in progress is abandoned */
+    if (st == RP_ERR_INTERRUPTED) { /* the step in progress is abandoned */
+        if (r->h_prev)
+            memcpy(r->h, r->h_prev, n * sizeof *r->h);
         return st;
     }
     if (st != RP_OK)
@@ -478,8 +490,10 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
     rp_status st = flux ? run_flux(r, err) : RP_OK;
     if (st != RP_OK)
         return st;
+    const rp_domain *d = &r->dom;
     for (size_t c = 0; c < n; c++)
-        r->f1[c] = r->valid[c] ? (float)r->depth[c] : fill;
+        r->f1[c] = !r->valid[c] ? fill
+                   : d->type[c] == RP_CELL_ACTIVE ? (float)(r->h[c] - d->h0[c]) : 0.0f;
     if (flux) {
         run_cell_flux(g, r->qx, r->qy, r->f2, r->f3, NULL);
         for (size_t c = 0; c < n; c++)
@@ -547,10 +561,14 @@ static rp_status compare_final(run_state *r, char **json, rp_error *err)
     rp_compare_report rep;
     rp_compare_opts co = {.threshold_m = r->job->lake_threshold_m,
                           .connectivity = r->job->solver.connectivity};
+    double *depth = malloc(n * sizeof *depth); /* at the end: the run's scratch is gone */
+    if (!depth)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory comparing the depth");
     for (size_t c = 0; c < n; c++)
-        r->depth[c] = r->valid[c] ? r->h[c] - r->dom.h0[c] : NAN;
-    rp_status st = rp_compare_input_from_arrays("this run's depth", &r->ref, r->depth, r->valid,
+        depth[c] = r->valid[c] ? r->h[c] - r->dom.h0[c] : NAN;
+    rp_status st = rp_compare_input_from_arrays("this run's depth", &r->ref, depth, r->valid,
                                                 &cand, err);
+    free(depth);
     if (st != RP_OK)
         return st;
     st = rp_compare_inputs(&r->cmp_ref, &cand, 0, &co, &rep, err);
@@ -768,7 +786,7 @@ static void run_state_free(run_state *r, int keep_stage)
     for (size_t k = 0; k < r->n_notes; k++)
         free(r->notes[k]);
     free(r->notes);
-    void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy, r->depth,
+    void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy,
                       r->state, r->f1, r->f2, r->f3, r->labels, r->yaml};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);

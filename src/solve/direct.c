@@ -999,6 +999,12 @@ static void settle_lakes(rp_direct *w, double *h)
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err)
 {
+    return rp_direct_step_scaled(w, h, input_m3, 1.0, out_m3, err);
+}
+
+rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
+                                double *out_m3, rp_error *err)
+{
     const rp_domain *d = w->d;
     size_t n = rp_ncells(&d->g);
     rp_status st = RP_OK;
@@ -1017,7 +1023,7 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
     memset(w->mark, 0xff, n * sizeof *w->mark); /* NO_LAKE */
     for (size_t k = 0; k < n; k++) {
         w->flags[k] = 0;
-        double v = input_m3[k];
+        double v = input[k] * scale;
         w->excess[k] = 0.0;
         if (!(v > 0.0) || d->type[k] == RP_CELL_WALL)
             continue;

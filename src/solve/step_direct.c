@@ -11,7 +11,6 @@
 typedef struct {
     rp_direct *w;
     const rp_domain *d;
-    double *input_m3; /* per cell, this step */
     double dt_s;      /* of the last step, for its flux */
 } step_direct;
 
@@ -21,7 +20,6 @@ static void direct_free(void *self)
     if (!s)
         return;
     rp_direct_free(s->w);
-    free(s->input_m3);
     free(s);
 }
 
@@ -33,10 +31,8 @@ static rp_status direct_create(void **self, const rp_domain *d, const rp_step_pa
         return rp_fail(err, RP_ERR_INPUT, "direct: is the water step (gamma = 0), not gamma = %g",
                        p->gamma);
     step_direct *s = calloc(1, sizeof *s);
-    if (!s || !(s->input_m3 = malloc(rp_ncells(&d->g) * sizeof *s->input_m3))) {
-        free(s);
+    if (!s)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the direct step");
-    }
     s->d = d;
     rp_direct_opts o;
     rp_direct_opts_default(&o);
@@ -60,13 +56,12 @@ static rp_status direct_step(void *self, double dt_s, const double *h_prev, cons
     const rp_domain *d = s->d;
     size_t n = rp_ncells(&d->g);
     double area = d->g.dx * d->g.dy;
-    for (size_t k = 0; k < n; k++)
-        s->input_m3[k] = d->type[k] == RP_CELL_WALL ? 0.0 : w[k] * dt_s * area;
     if (h != h_prev)
         memcpy(h, h_prev, n * sizeof *h);
     memset(rep, 0, sizeof *rep);
     s->dt_s = dt_s;
-    rp_status st = rp_direct_step(s->w, h, s->input_m3, &rep->volume_out_m3, err);
+    /* the volume on cell k is w[k] dt dx dy (direct ignores WALL cells) */
+    rp_status st = rp_direct_step_scaled(s->w, h, w, dt_s * area, &rep->volume_out_m3, err);
     rep->converged = st == RP_OK;
     return st;
 }
@@ -106,6 +101,7 @@ static void direct_describe(const void *self, rp_step_description *dd)
     (void)self;
     memset(dd, 0, sizeof *dd);
     dd->method = "direct";
+    dd->in_place = 1; /* direct.h: an interrupted step leaves h as it was */
     strcpy(dd->formulation,
            "water: fill and spill (the exact step), no friction variables, no iteration");
 }

@@ -70,6 +70,11 @@ void rp_direct_free(rp_direct *w);
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err);
 
+/* The same with the volume on cell k given as input[k] * scale (a rate
+ * times dt dx dy), so that a caller needs no array of volumes. */
+rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
+                                double *out_m3, rp_error *err);
+
 /* How the lake flux of the last rp_direct_flux was solved. */
 typedef struct {
     size_t regions;        /* flooded regions (one level, connected) of 2 cells or more */

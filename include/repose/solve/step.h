@@ -92,6 +92,8 @@ typedef struct {
     long steep_cells;           /* sand: ACTIVE cells with support steeper than gamma */
     double max_support_slope;   /* sand: the steepest support slope */
     char note[512];             /* a note: line for the log, or "" */
+    int in_place;               /* 1: step() may be given h_prev == h, and leaves h as
+                                   it was when interrupted (the recipe keeps no copy) */
 } rp_step_description;
 
 typedef struct {
