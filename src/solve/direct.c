@@ -31,9 +31,10 @@
  *     corner one;
  *   - dry land is routed in one pass over its cells sorted by height,
  *     highest first (sorted once, at create: a cell gives only to lower
- *     cells, which come later); what the pass cannot settle (water leaving
- *     a lake over its edge, water spilled over a sill) goes through a
- *     binary heap, highest first, as every later round does;
+ *     cells, which come later); in later rounds (water spilled over a
+ *     sill) the dry cells it reaches are queued by their place in that
+ *     order (a bit each, scanned forward), and only lake cells go through
+ *     a binary heap;
  *   - a cell without a lower neighbour is a sink; a sink floods: the flat
  *     around it (cells at exactly its level, joined at no cost) is taken
  *     whole, with the water waiting on it, breadth first; then the lowest
@@ -60,7 +61,8 @@
  * from mass conservation over the final surface (see there).
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
- * 4, lake numbers 4, flags 1; with the flux, face volumes 16 and lake
+ * and each cell's place in it 8, lake numbers 4, flags 1, the queue of dry
+ * cells to route 1/8; with the flux, face volumes 16 and lake
  * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
  * and the rims (16 bytes an item).  h is written only when the step is
  * complete, so an interrupted step leaves it as it was.
@@ -95,6 +97,9 @@ struct rp_direct {
     double *excess;     /* m^3 waiting to move, per cell; 0 between steps */
     uint32_t *order;    /* ACTIVE cells by h0, highest first, ties by index */
     size_t n_order;
+    uint32_t *rank;     /* a cell's place in order (UINT32_MAX: not ACTIVE) */
+    uint64_t *pending;  /* dry cells queued for routing, by rank (a bit each) */
+    uint32_t pending_lo; /* no bit below this rank */
     uint32_t *mark;     /* in a step: a member's lake, else the lake whose rim holds the
                            cell (or NO_LAKE); the region map in rp_direct_flux */
     struct lake *lakes; /* the lakes of the step in progress */
@@ -354,6 +359,14 @@ static int sort_by_height(rp_direct *w)
         memcpy(w->order, src, m * sizeof *w->order);
     free(tmp);
     free(count);
+    w->rank = malloc((n ? n : 1) * sizeof *w->rank);
+    w->pending = calloc((m + 63) / 64 + 1, sizeof *w->pending);
+    if (!w->rank || !w->pending)
+        return -1;
+    memset(w->rank, 0xff, n * sizeof *w->rank);
+    for (size_t a = 0; a < m; a++)
+        w->rank[w->order[a]] = (uint32_t)a;
+    w->pending_lo = (uint32_t)m;
     return 0;
 }
 
@@ -415,6 +428,8 @@ void rp_direct_free(rp_direct *w)
         return;
     free(w->excess);
     free(w->order);
+    free(w->rank);
+    free(w->pending);
     free(w->mark);
     free(w->flags);
     free(w->members);
@@ -460,13 +475,36 @@ static int add_sink(rp_direct *w, uint32_t c)
     return 0;
 }
 
-/* Put cell c in the routing heap (highest first) unless it is there. */
+/* Queue cell c for routing (highest first) unless it is queued: a dry
+ * cell by its place in the height order (a bit), any other (a lake cell)
+ * in the routing heap. */
 static int queue_for_routing(rp_direct *w, const double *h, uint32_t c)
 {
     if (w->flags[c] & F_QUEUED)
         return 0;
     w->flags[c] |= F_QUEUED;
+    uint32_t r = w->rank[c];
+    if (r != UINT32_MAX && !(w->flags[c] & F_FLOODED) && h[c] == w->d->h0[c]) {
+        w->pending[r >> 6] |= 1ull << (r & 63);
+        if (r < w->pending_lo)
+            w->pending_lo = r;
+        return 0;
+    }
     return rp_pq_push(&w->heap, -lake_height(w, h, c), c);
+}
+
+/* The queued dry cell highest in the height order, or UINT32_MAX. */
+static uint32_t next_pending(rp_direct *w)
+{
+    size_t nw = (w->n_order + 63) >> 6;
+    for (size_t b = w->pending_lo >> 6; b < nw; b++)
+        if (w->pending[b]) {
+            uint32_t r = (uint32_t)(b << 6) + (uint32_t)__builtin_ctzll(w->pending[b]);
+            w->pending_lo = r;
+            return r;
+        }
+    w->pending_lo = (uint32_t)w->n_order;
+    return UINT32_MAX;
 }
 
 /* Pass the excess of cell c to its receivers, or list c as a sink when it
@@ -505,10 +543,19 @@ static rp_status route(rp_direct *w, const double *h, double *out_m3, rp_error *
 {
     rp_pq *hp = &w->heap;
     unsigned tick = 0;
-    while (!rp_pq_empty(hp)) {
+    for (;;) {
         if (++tick % CHECK_EVERY == 0 && cancelled(w))
             return interrupted(err);
-        uint32_t c = rp_pq_pop(hp).cell;
+        uint32_t r = next_pending(w), c;
+        if (r == UINT32_MAX && rp_pq_empty(hp))
+            break;
+        if (r != UINT32_MAX &&
+            (rp_pq_empty(hp) || h[w->order[r]] >= -hp->items[0].key)) { /* the dry cell */
+            c = w->order[r];
+            w->pending[r >> 6] &= ~(1ull << (r & 63));
+        } else {
+            c = rp_pq_pop(hp).cell;
+        }
         w->flags[c] &= (uint8_t)~F_QUEUED;
         if (!(w->excess[c] > 0.0))
             continue;
@@ -1014,6 +1061,8 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->last_h = h;
     w->n_sinks = 0;
     rp_pq_clear(&w->heap);
+    memset(w->pending, 0, (w->n_order + 63) / 64 * sizeof *w->pending);
+    w->pending_lo = (uint32_t)w->n_order;
     drop_lakes(w); /* none, unless the last step was interrupted */
     w->rim_count = 0;
     if (w->vol_fx) {
