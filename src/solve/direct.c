@@ -61,8 +61,8 @@
  * from mass conservation over the final surface (see there).
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
- * and each cell's place in it 8, lake numbers 4, flags 1, the queue of dry
- * cells to route 1/8; with the flux, face volumes 16 and lake
+ * and each cell's place in it 8, lake numbers 4, flags 1, open directions
+ * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16 and lake
  * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
  * and the rims (16 bytes an item).  h is written only when the step is
  * complete, so an interrupted step leaves it as it was.
@@ -98,6 +98,7 @@ struct rp_direct {
     uint32_t *order;    /* ACTIVE cells by h0, highest first, ties by index */
     size_t n_order;
     uint32_t *rank;     /* a cell's place in order (UINT32_MAX: not ACTIVE) */
+    uint8_t *nbmask;    /* bit s: the neighbour in direction s is open (neighbours_slow) */
     uint64_t *pending;  /* dry cells queued for routing, by rank (a bit each) */
     uint32_t pending_lo; /* no bit below this rank */
     uint32_t *mark;     /* in a step: a member's lake, else the lake whose rim holds the
@@ -115,7 +116,8 @@ struct rp_direct {
     rp_pq pq, heap;
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
-    double *vol_fx, *vol_fy; /* m^3 through each face, positive east/north */
+    double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
+                              east/north (a face by the cell west or south of it) */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
@@ -184,7 +186,7 @@ typedef struct {
 /* The open neighbours of cell k: face neighbours across open faces
  * (grid.h), and on the 8-stencil corner neighbours that are not WALL,
  * where the corner is not shut by two WALLs. */
-static int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
+static int neighbours_slow(const rp_direct *w, uint32_t k, nbr out[8])
 {
     const rp_domain *d = w->d;
     const rp_grid *g = &d->g;
@@ -211,6 +213,20 @@ static int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
         if (d->type[rp_idx(g, a, j)] == RP_CELL_WALL && d->type[rp_idx(g, i, b)] == RP_CELL_WALL)
             continue;
         out[n++] = (nbr){o, s};
+    }
+    return n;
+}
+
+/* The same from the mask made at create (no division, no face lookups),
+ * in the same order. */
+static inline int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
+{
+    unsigned m = w->nbmask[k];
+    int n = 0;
+    while (m) {
+        int s = __builtin_ctz(m);
+        m &= m - 1;
+        out[n++] = (nbr){(uint32_t)((ptrdiff_t)k + w->off[s]), s};
     }
     return n;
 }
@@ -244,8 +260,26 @@ static void add_transfer(const rp_domain *d, double *ax, double *ay, double sx, 
 /* Record volume v (m^3) moving from cell k in direction s. */
 static inline void record(rp_direct *w, uint32_t k, int s, double v)
 {
-    if (w->vol_fx)
-        add_transfer(w->d, w->vol_fx, w->vol_fy, 1.0, 1.0, k, s, v);
+    double *e = w->vol_e, *no = w->vol_n;
+    if (!e)
+        return;
+    const ptrdiff_t nx = w->d->g.nx;
+    switch (s) {
+    case 0: e[k] += v; return;
+    case 1: e[k - 1] -= v; return;
+    case 2: no[k] += v; return;
+    case 3: no[k - nx] -= v; return;
+    }
+    /* a corner: half along each L-shaped path (add_transfer) */
+    const int di = RP_RMG_DI[s], dj = RP_RMG_DJ[s];
+    const uint8_t *type = w->d->type;
+    const ptrdiff_t kx = (ptrdiff_t)k + di, ky = (ptrdiff_t)k + dj * nx;
+    int wall1 = type[kx] == RP_CELL_WALL, wall2 = type[ky] == RP_CELL_WALL;
+    double v1 = wall1 ? 0.0 : wall2 ? v : 0.5 * v, v2 = v - v1;
+    e[di > 0 ? (ptrdiff_t)k : (ptrdiff_t)k - 1] += di * v1;  /* x, then y */
+    no[dj > 0 ? kx : kx - nx] += dj * v1;
+    no[dj > 0 ? (ptrdiff_t)k : (ptrdiff_t)k - nx] += dj * v2; /* y, then x */
+    e[di > 0 ? ky : ky - 1] += di * v2;
 }
 
 /* Receivers of cell k on surface h: lower open neighbours, and OUTLET
@@ -405,12 +439,21 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
     w->excess = calloc(n ? n : 1, sizeof *w->excess);
     w->mark = calloc(n ? n : 1, sizeof *w->mark);
     w->flags = calloc(n ? n : 1, 1);
-    int ok = w->excess && w->mark && w->flags && sort_by_height(w) == 0;
+    w->nbmask = malloc(n ? n : 1);
+    int ok = w->excess && w->mark && w->flags && w->nbmask && sort_by_height(w) == 0;
+    for (size_t k = 0; ok && k < n; k++) {
+        nbr nb[8];
+        int m = neighbours_slow(w, (uint32_t)k, nb);
+        uint8_t bits = 0;
+        for (int t = 0; t < m; t++)
+            bits |= (uint8_t)(1u << nb[t].s);
+        w->nbmask[k] = bits;
+    }
     if (ok && o->flux) {
-        w->vol_fx = calloc(rp_nfx(&d->g), sizeof *w->vol_fx);
-        w->vol_fy = calloc(rp_nfy(&d->g), sizeof *w->vol_fy);
+        w->vol_e = calloc(n ? n : 1, sizeof *w->vol_e);
+        w->vol_n = calloc(n ? n : 1, sizeof *w->vol_n);
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
-        ok = w->vol_fx && w->vol_fy && w->bal;
+        ok = w->vol_e && w->vol_n && w->bal;
     }
     rp_pq_init(&w->pq);
     rp_pq_init(&w->heap);
@@ -435,8 +478,9 @@ void rp_direct_free(rp_direct *w)
     free(w->members);
     free(w->sinks);
     free(w->fifo);
-    free(w->vol_fx);
-    free(w->vol_fy);
+    free(w->vol_e);
+    free(w->vol_n);
+    free(w->nbmask);
     free(w->bal);
     free(w->phi);
     free(w->pdir);
@@ -1065,9 +1109,9 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->pending_lo = (uint32_t)w->n_order;
     drop_lakes(w); /* none, unless the last step was interrupted */
     w->rim_count = 0;
-    if (w->vol_fx) {
-        memset(w->vol_fx, 0, rp_nfx(&d->g) * sizeof *w->vol_fx);
-        memset(w->vol_fy, 0, rp_nfy(&d->g) * sizeof *w->vol_fy);
+    if (w->vol_e) {
+        memset(w->vol_e, 0, n * sizeof *w->vol_e);
+        memset(w->vol_n, 0, n * sizeof *w->vol_n);
     }
     memset(w->mark, 0xff, n * sizeof *w->mark); /* NO_LAKE */
     for (size_t k = 0; k < n; k++) {
@@ -1273,20 +1317,22 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     memset(&rep, 0, sizeof rep);
     if (rep_out)
         *rep_out = rep;
-    if (!w->vol_fx)
+    if (!w->vol_e)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the solver was made without the flux");
     if (!w->last_h)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: no step yet");
     const double *h = w->last_h;
+    /* the face volumes, by the cell west or south of each face; the
+     * domain's edge faces carry nothing */
+    memset(qx, 0, rp_nfx(g) * sizeof *qx);
+    memset(qy, 0, rp_nfy(g) * sizeof *qy);
     for (int j = 0; j < g->ny; j++)
-        for (int i = 0; i <= g->nx; i++) {
-            size_t f = rp_fx(g, i, j);
-            qx[f] = w->vol_fx[f] / (g->dy * dt_s);
-        }
-    for (int j = 0; j <= g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
-            size_t f = rp_fy(g, i, j);
-            qy[f] = w->vol_fy[f] / (g->dx * dt_s);
+            size_t k = rp_idx(g, i, j);
+            if (i + 1 < g->nx)
+                qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
+            if (j + 1 < g->ny)
+                qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
         }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
