@@ -75,10 +75,13 @@ static const struct {
  * variable (its nc4hdf.c): this text, then the length as "%10d". */
 #define DIM_WITHOUT_VARIABLE "This is a netCDF dimension but not a netCDF variable."
 
-/* Chunks of a field are whole time slices (1, ny, nx), so that one
- * snapshot is one compressed write, unless a slice exceeds this; then a
- * chunk is a band of whole rows.  HDF5 refuses chunks of 4 GB or more. */
-#define MAX_CHUNK_BYTES ((size_t)64 << 20)
+/* Chunks of a field are bands of whole rows of one time slice (1, rows,
+ * nx), of at most this many bytes (one row when a row is larger): the
+ * compression buffers of a write then stay at a band, not a slice (whole
+ * 1024^2 slices as one chunk cost 5 MB more peak memory, bench/water_scale.sh,
+ * for a file 0.1 % smaller), and a reader of part of a slice decompresses
+ * only the bands it needs.  HDF5 refuses chunks of 4 GB or more. */
+#define MAX_CHUNK_BYTES ((size_t)1 << 20)
 /* Chunk length of the 1-D unlimited variables (time, step, ...). */
 #define CHUNK_1D 512
 
