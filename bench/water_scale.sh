@@ -16,7 +16,11 @@
 #   N57E011   24 h of 10 mm/h in 1 h steps, a snapshot each hour (goal: under
 #             a minute), when ../shared/data is there;
 #   memory    peak resident bytes per cell of the 24-step runs (goal: at most
-#             100).
+#             100), whole and above what the process takes on its own (a run
+#             on 8^2 cells: libraries and fonts, ~70 MiB, i.e. 67 bytes per
+#             cell of a 1024^2 grid).
+# No quicklooks except in the row that says so (their PNG drawing is the
+# outputs' cost, not the step's).
 # Synthetic DEMs are generated (cached in $BUILD/bench).  Not a test: it prints.
 set -u
 BUILD=${BUILD:-build}
@@ -38,9 +42,9 @@ dem() { # kind n: the cached DEM's path
     [ -f "$f" ] || { "$MK" "$1" "$2" "$f.part" && mv "$f.part" "$f"; } || exit 1
     echo "$f"
 }
-job() { # file dem rate_mm_per_h end step every flux rasters
-    printf 'dem: %s\nsources:\n  - shape: uniform\n    rate_mm_per_h: %s\ntime: {end: %s, step: %s, output_every: %s}\nsolver: {method: direct}\noutput: {dir: %s, flux: %s, rasters: %s}\n' \
-        "$2" "$3" "$4" "$5" "$6" "$1.out" "$7" "$8" > "$1"
+job() { # file dem rate_mm_per_h end step every flux rasters [quicklooks]
+    printf 'dem: %s\nsources:\n  - shape: uniform\n    rate_mm_per_h: %s\ntime: {end: %s, step: %s, output_every: %s}\nsolver: {method: direct}\noutput: {dir: %s, flux: %s, rasters: %s, quicklooks: %s}\n' \
+        "$2" "$3" "$4" "$5" "$6" "$1.out" "$7" "$8" "${9:-false}" > "$1"
 }
 timed() { # label command...: one run, "cpu wall rss_kb" appended to $T/label
     l=$1
@@ -58,18 +62,35 @@ row() { # task label ratio-against goal note
 }
 printf '%-34s %8s %8s %8s %9s  %s\n' task "cpu (s)" "wall (s)" "MiB" ratio goal
 
-# lake: a step with a snapshot against repose fill
+# the process's own memory (libraries, fonts): a run on a 7 x 7 DEM with
+# quicklooks, subtracted from the peaks below for the bytes per cell
+job "$T/tiny.yaml" "$(dem lake 8)" 10 1h 1h 1h true "[depth, flux]" true
+timed tiny "$R" run "$T/tiny.yaml" --quiet
+rm -rf "$T/tiny.yaml.out"
+BASE_KB=$(median tiny 3)
+echo "    the process alone (a run on 8^2 cells): $((BASE_KB / 1024)) MiB"
+bpc() { # kb cells: bytes per cell above the process alone
+    awk -v k="$1" -v b="$BASE_KB" -v n="$2" 'BEGIN { printf "%.0f", (k - b) * 1024 / n }'
+}
+
+# lake: a step with a snapshot (series.h5 fields and the four rasters;
+# no quicklooks, whose PNG drawing is timed in its own row) against repose fill
 L=$(dem lake 1200)
 job "$T/lake.yaml" "$L" 2000 1h 1h 1h true "[depth, surface, flux, lakes]"
+job "$T/lakeq.yaml" "$L" 2000 1h 1h 1h true "[depth, surface, flux, lakes]" true
 for r in $(seq "$RUNS"); do
     timed fill "$R" fill "$L" "$T/fo"
     rm -rf "$T/fo" "$T/lake.yaml.out"
     timed lake "$R" run "$T/lake.yaml" --quiet
     rm -rf "$T/lake.yaml.out"
+    timed lakeq "$R" run "$T/lakeq.yaml" --quiet
+    rm -rf "$T/lakeq.yaml.out"
 done
 ratio=$(awk -v a="$(median lake 1)" -v b="$(median fill 1)" 'BEGIN { printf "%.2f", a / b }')
+ratioq=$(awk -v a="$(median lakeq 1)" -v b="$(median fill 1)" 'BEGIN { printf "%.2f", a / b }')
 row "repose fill, lake 1200^2" fill "" ""
 row "one step + snapshot, lake 1200^2" lake "${ratio}x" "at most 5x fill"
+row "  the same with quicklooks" lakeq "${ratioq}x" "(two PNG pictures more)"
 
 # steps: 24 steps against one, the same water; and fsm: one step to rest
 for n in $SIZES; do
@@ -87,8 +108,9 @@ for n in $SIZES; do
         ratio=$(awk -v a="$(median day 1)" -v b="$(median one 1)" 'BEGIN { printf "%.2f", a / b }')
         row "1 step of 50 mm, $kind ${n}^2" one "" ""
         row "24 steps of it, $kind ${n}^2" day "${ratio}x" "at most 4x one step"
-        bpc=$(awk -v k="$(median day 3)" -v n="$n" 'BEGIN { printf "%.0f", k * 1024 / (n * n) }')
-        echo "    peak memory of the 24 steps: $bpc bytes per cell (goal: at most 100)"
+        whole=$(awk -v k="$(median day 3)" -v n="$n" 'BEGIN { printf "%.0f", k * 1024 / (n * n) }')
+        echo "    peak memory of the 24 steps: $(bpc "$(median day 3)" $((n * n))) bytes per cell above the process alone, $whole with it (goal: at most 100)"
+        echo "    one step of 0.5 m without the flux: $(bpc "$(median rest 3)" $((n * n))) bytes per cell above the process alone"
         # docs/PEERS.md, Fill-Spill-Merge compute seconds at 1024^2 and 4096^2
         case "$kind:$n" in
         nested:1024) fsm=0.61 ;; fractal:1024) fsm=1.21 ;;
