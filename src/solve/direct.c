@@ -31,25 +31,41 @@
  *     corner one;
  *   - dry land is routed in one pass over its cells sorted by height,
  *     highest first (sorted once, at create: a cell gives only to lower
- *     cells, which come later); what the pass cannot settle (water leaving
- *     a lake over its edge, water spilled over a sill) goes through a
- *     binary heap, highest first, as every later round does;
+ *     cells, which come later); in later rounds (water spilled over a
+ *     sill) the dry cells it reaches are queued by their place in that
+ *     order (a bit each, scanned forward), and only lake cells go through
+ *     a binary heap;
  *   - a cell without a lower neighbour is a sink; a sink floods: the flat
  *     around it (cells at exactly its level, joined at no cost) is taken
  *     whole, with the water waiting on it, breadth first; then the lowest
  *     rim cell (pq.h: ties by insertion order) raises the level, until
  *     the volume is used up, or a rim cell lower than the level is found
  *     (the sill is passed: the rest spills there, into the lowest such
- *     cell, after the whole flat at that level has joined), or an OUTLET
- *     is reached (the rest leaves);
+ *     cell), or an OUTLET is reached (the rest leaves);
+ *   - a flooded region is a lake of the step (see "lakes and floods"): it
+ *     keeps its rim and its state, so water reaching it later rises from
+ *     where it stopped or passes over its sill, and a lake that rises to
+ *     another's level absorbs it (union-find, rims melded) instead of
+ *     flooding it again: every cell is taken once per step;
  *   - regions at exactly the same height (lakes, DEM flats) join a flood
- *     at no cost, which is how lakes merge and flats drain.
+ *     at no cost, which is how lakes merge and flats drain.  Where cells
+ *     of one height compete (two ways out at one height, on integer DEMs),
+ *     the one found first in the step goes first, whichever lake found it
+ *     (one count of rim pushes for the whole step).  Before the lakes were
+ *     kept, each flood had its own count, so on such DEMs a step can
+ *     differ from the old order by which basin a tied sill feeds (on
+ *     taudem_MED_01_01, 50 mm on 8 neighbours, lake IoU against
+ *     Fill-Spill-Merge went from 0.982 to 0.992); without ties the depths
+ *     are those of before, and a long storm ends on the fill exactly.
  * The flux of a step is needed only for outputs; rp_direct_flux derives it
  * from mass conservation over the final surface (see there).
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
- * 4, flood stamps 4, flags 1; with the flux, face volumes 16 and lake
- * balances 8.  Flood members and sinks are grown as needed.
+ * and each cell's place in it 8, lake numbers 4, flags 1, open directions
+ * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16 and lake
+ * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
+ * and the rims (16 bytes an item).  h is written only when the step is
+ * complete, so an interrupted step leaves it as it was.
  */
 #include "repose/solve/direct.h"
 
@@ -63,14 +79,19 @@
 enum {
     F_QUEUED = 1,  /* in the routing heap */
     F_SINK = 2,    /* in the sink list */
-    F_FLOODED = 4, /* a member of some flood in this step (bal valid) */
-    F_MEMBER = 8,  /* a member of the flood in progress */
+    F_FLOODED = 4, /* a member of a lake of this step (bal valid; mark: its lake) */
     F_SEEN = 16    /* rp_direct_flux: placed in a region */
 };
 
 /* Cancel checks: every CHECK_EVERY cells of a long loop (65536 cells take
  * well under a millisecond). */
 #define CHECK_EVERY 65536u
+
+/* A queue of cells (a flood's cells found at its level), owning its array. */
+typedef struct {
+    uint32_t *a;
+    uint32_t head, tail, cap;
+} flood_queue;
 
 struct rp_direct {
     const rp_domain *d;
@@ -82,19 +103,29 @@ struct rp_direct {
     double *excess;     /* m^3 waiting to move, per cell; 0 between steps */
     uint32_t *order;    /* ACTIVE cells by h0, highest first, ties by index */
     size_t n_order;
-    uint32_t *mark;     /* flood visit stamps; the region map in rp_direct_flux */
-    uint32_t epoch;
+    uint32_t *rank;     /* a cell's place in order (UINT32_MAX: not ACTIVE) */
+    uint8_t *nbmask;    /* bit s: the neighbour in direction s is open (neighbours_slow) */
+    uint64_t *pending;  /* dry cells queued for routing, by rank (a bit each) */
+    uint32_t pending_lo; /* no bit below this rank */
+    uint32_t *mark;     /* in a step: a member's lake, else the lake whose rim holds the
+                           cell (or NO_LAKE); the region map in rp_direct_flux */
+    struct lake *lakes; /* the lakes of the step in progress */
+    size_t n_lakes, cap_lakes;
+    uint32_t rim_count; /* rim pushes so far in the step (ties: first found first) */
     uint8_t *flags;
     uint32_t *members;  /* the flood in progress; the region in rp_direct_flux */
     size_t cap_members;
     uint32_t *sinks;
     size_t n_sinks, cap_sinks;
-    uint32_t *fifo;     /* a flood's cells found at its level */
-    size_t cap_fifo;
+    flood_queue fifo;   /* a spare array for a flood's queue */
     rp_pq pq, heap;
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
-    double *vol_fx, *vol_fy; /* m^3 through each face, positive east/north */
+    double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
+                              east/north (a face by the cell west or south of it);
+                              the caller's flux arrays when given (opts.face_x, face_y) */
+    int own_faces;      /* vol_e, vol_n are direct's own */
+    int faces_laid;     /* they hold the flux of the step on the faces (lay_faces) */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
@@ -107,6 +138,7 @@ void rp_direct_opts_default(rp_direct_opts *o)
     o->routing = RP_ROUTE_PROPORTIONAL;
     o->flux = 1;
     o->cancel = NULL;
+    o->face_x = o->face_y = NULL;
 }
 
 static int cancelled(const rp_direct *w)
@@ -119,6 +151,43 @@ static rp_status interrupted(rp_error *err)
     return rp_fail(err, RP_ERR_INTERRUPTED, "direct step interrupted");
 }
 
+#define NO_LAKE UINT32_MAX
+
+typedef struct lake {
+    uint32_t parent;         /* union-find; itself when a root */
+    uint32_t n;              /* members */
+    uint32_t sp_from, sp_to; /* spilling: the member at the sill and the cell beyond */
+    int8_t sp_dir;           /* direction from sp_from to sp_to; -1: not spilling */
+    double href, level, sum, e;
+    rp_pq rim;
+    flood_queue q;           /* cells found at the level and not taken yet (a flood's
+                                queue, kept when it stopped over a sill) */
+} lake;
+
+static void drop_lakes(rp_direct *w);
+static void queue_free(flood_queue *F);
+
+static rp_status goto_oom(rp_error *err)
+{
+    return rp_fail(err, RP_ERR_INTERNAL, "out of memory flooding a lake");
+}
+
+static uint32_t lake_root(rp_direct *w, uint32_t a)
+{
+    lake *L = w->lakes;
+    while (L[a].parent != a) {
+        L[a].parent = L[L[a].parent].parent; /* path halving */
+        a = L[a].parent;
+    }
+    return a;
+}
+
+/* The surface at cell c now: the level of its lake, or h. */
+static inline double lake_height(rp_direct *w, const double *h, uint32_t c)
+{
+    return (w->flags[c] & F_FLOODED) ? w->lakes[lake_root(w, w->mark[c])].level : h[c];
+}
+
 /* ---- the stencil ---- */
 
 typedef struct {
@@ -129,7 +198,7 @@ typedef struct {
 /* The open neighbours of cell k: face neighbours across open faces
  * (grid.h), and on the 8-stencil corner neighbours that are not WALL,
  * where the corner is not shut by two WALLs. */
-static int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
+static int neighbours_slow(const rp_direct *w, uint32_t k, nbr out[8])
 {
     const rp_domain *d = w->d;
     const rp_grid *g = &d->g;
@@ -156,6 +225,20 @@ static int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
         if (d->type[rp_idx(g, a, j)] == RP_CELL_WALL && d->type[rp_idx(g, i, b)] == RP_CELL_WALL)
             continue;
         out[n++] = (nbr){o, s};
+    }
+    return n;
+}
+
+/* The same from the mask made at create (no division, no face lookups),
+ * in the same order. */
+static inline int neighbours(const rp_direct *w, uint32_t k, nbr out[8])
+{
+    unsigned m = w->nbmask[k];
+    int n = 0;
+    while (m) {
+        int s = __builtin_ctz(m);
+        m &= m - 1;
+        out[n++] = (nbr){(uint32_t)((ptrdiff_t)k + w->off[s]), s};
     }
     return n;
 }
@@ -189,8 +272,26 @@ static void add_transfer(const rp_domain *d, double *ax, double *ay, double sx, 
 /* Record volume v (m^3) moving from cell k in direction s. */
 static inline void record(rp_direct *w, uint32_t k, int s, double v)
 {
-    if (w->vol_fx)
-        add_transfer(w->d, w->vol_fx, w->vol_fy, 1.0, 1.0, k, s, v);
+    double *e = w->vol_e, *no = w->vol_n;
+    if (!e)
+        return;
+    const ptrdiff_t nx = w->d->g.nx;
+    switch (s) {
+    case 0: e[k] += v; return;
+    case 1: e[k - 1] -= v; return;
+    case 2: no[k] += v; return;
+    case 3: no[k - nx] -= v; return;
+    }
+    /* a corner: half along each L-shaped path (add_transfer) */
+    const int di = RP_RMG_DI[s], dj = RP_RMG_DJ[s];
+    const uint8_t *type = w->d->type;
+    const ptrdiff_t kx = (ptrdiff_t)k + di, ky = (ptrdiff_t)k + dj * nx;
+    int wall1 = type[kx] == RP_CELL_WALL, wall2 = type[ky] == RP_CELL_WALL;
+    double v1 = wall1 ? 0.0 : wall2 ? v : 0.5 * v, v2 = v - v1;
+    e[di > 0 ? (ptrdiff_t)k : (ptrdiff_t)k - 1] += di * v1;  /* x, then y */
+    no[dj > 0 ? kx : kx - nx] += dj * v1;
+    no[dj > 0 ? (ptrdiff_t)k : (ptrdiff_t)k - nx] += dj * v2; /* y, then x */
+    e[di > 0 ? ky : ky - 1] += di * v2;
 }
 
 /* Receivers of cell k on surface h: lower open neighbours, and OUTLET
@@ -199,20 +300,22 @@ static inline void record(rp_direct *w, uint32_t k, int s, double v)
  * height) they share equally.  Steepest keeps the one of largest drop per
  * distance (the first among equals) with weight 1.  Returns the number of
  * receivers. */
-static int receivers(const rp_direct *w, const double *h, uint32_t k, nbr nb[8],
+static int receivers(rp_direct *w, const double *h, uint32_t k, nbr nb[8],
                      double wgt[8], double *wsum)
 {
     const rp_domain *d = w->d;
     nbr all[8];
     int n = neighbours(w, k, all), m = 0;
-    double s = 0.0, hk = h[k];
+    double s = 0.0, hk = lake_height(w, h, k), hn[8];
     for (int a = 0; a < n; a++) {
         uint32_t o = all[a].nb;
-        int lower = d->type[o] == RP_CELL_OUTLET ? h[o] <= hk : h[o] < hk;
+        double ho = lake_height(w, h, o);
+        int lower = d->type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
         if (!lower)
             continue;
         nb[m] = all[a];
-        wgt[m] = (hk - h[o]) * w->wfac[all[a].s];
+        hn[m] = ho;
+        wgt[m] = (hk - ho) * w->wfac[all[a].s];
         s += wgt[m];
         m++;
     }
@@ -220,7 +323,7 @@ static int receivers(const rp_direct *w, const double *h, uint32_t k, nbr nb[8],
         int best = 0;
         double bs = -1.0;
         for (int a = 0; a < m; a++) {
-            double slope = (hk - h[nb[a].nb]) / w->dist[nb[a].s];
+            double slope = (hk - hn[a]) / w->dist[nb[a].s];
             if (slope > bs) {
                 bs = slope;
                 best = a;
@@ -302,6 +405,14 @@ static int sort_by_height(rp_direct *w)
         memcpy(w->order, src, m * sizeof *w->order);
     free(tmp);
     free(count);
+    w->rank = malloc((n ? n : 1) * sizeof *w->rank);
+    w->pending = calloc((m + 63) / 64 + 1, sizeof *w->pending);
+    if (!w->rank || !w->pending)
+        return -1;
+    memset(w->rank, 0xff, n * sizeof *w->rank);
+    for (size_t a = 0; a < m; a++)
+        w->rank[w->order[a]] = (uint32_t)a;
+    w->pending_lo = (uint32_t)m;
     return 0;
 }
 
@@ -340,12 +451,22 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
     w->excess = calloc(n ? n : 1, sizeof *w->excess);
     w->mark = calloc(n ? n : 1, sizeof *w->mark);
     w->flags = calloc(n ? n : 1, 1);
-    int ok = w->excess && w->mark && w->flags && sort_by_height(w) == 0;
+    w->nbmask = malloc(n ? n : 1);
+    int ok = w->excess && w->mark && w->flags && w->nbmask && sort_by_height(w) == 0;
+    for (size_t k = 0; ok && k < n; k++) {
+        nbr nb[8];
+        int m = neighbours_slow(w, (uint32_t)k, nb);
+        uint8_t bits = 0;
+        for (int t = 0; t < m; t++)
+            bits |= (uint8_t)(1u << nb[t].s);
+        w->nbmask[k] = bits;
+    }
     if (ok && o->flux) {
-        w->vol_fx = calloc(rp_nfx(&d->g), sizeof *w->vol_fx);
-        w->vol_fy = calloc(rp_nfy(&d->g), sizeof *w->vol_fy);
+        w->own_faces = !(o->face_x && o->face_y);
+        w->vol_e = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_e) : o->face_x;
+        w->vol_n = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_n) : o->face_y;
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
-        ok = w->vol_fx && w->vol_fy && w->bal;
+        ok = w->vol_e && w->vol_n && w->bal;
     }
     rp_pq_init(&w->pq);
     rp_pq_init(&w->heap);
@@ -363,18 +484,25 @@ void rp_direct_free(rp_direct *w)
         return;
     free(w->excess);
     free(w->order);
+    free(w->rank);
+    free(w->pending);
     free(w->mark);
     free(w->flags);
     free(w->members);
     free(w->sinks);
-    free(w->fifo);
-    free(w->vol_fx);
-    free(w->vol_fy);
+    queue_free(&w->fifo);
+    if (w->own_faces) {
+        free(w->vol_e);
+        free(w->vol_n);
+    }
+    free(w->nbmask);
     free(w->bal);
     free(w->phi);
     free(w->pdir);
     rp_pq_free(&w->pq);
     rp_pq_free(&w->heap);
+    drop_lakes(w);
+    free(w->lakes);
     free(w);
 }
 
@@ -406,13 +534,36 @@ static int add_sink(rp_direct *w, uint32_t c)
     return 0;
 }
 
-/* Put cell c in the routing heap (highest first) unless it is there. */
+/* Queue cell c for routing (highest first) unless it is queued: a dry
+ * cell by its place in the height order (a bit), any other (a lake cell)
+ * in the routing heap. */
 static int queue_for_routing(rp_direct *w, const double *h, uint32_t c)
 {
     if (w->flags[c] & F_QUEUED)
         return 0;
     w->flags[c] |= F_QUEUED;
-    return rp_pq_push(&w->heap, -h[c], c);
+    uint32_t r = w->rank[c];
+    if (r != UINT32_MAX && !(w->flags[c] & F_FLOODED) && h[c] == w->d->h0[c]) {
+        w->pending[r >> 6] |= 1ull << (r & 63);
+        if (r < w->pending_lo)
+            w->pending_lo = r;
+        return 0;
+    }
+    return rp_pq_push(&w->heap, -lake_height(w, h, c), c);
+}
+
+/* The queued dry cell highest in the height order, or UINT32_MAX. */
+static uint32_t next_pending(rp_direct *w)
+{
+    size_t nw = (w->n_order + 63) >> 6;
+    for (size_t b = w->pending_lo >> 6; b < nw; b++)
+        if (w->pending[b]) {
+            uint32_t r = (uint32_t)(b << 6) + (uint32_t)__builtin_ctzll(w->pending[b]);
+            w->pending_lo = r;
+            return r;
+        }
+    w->pending_lo = (uint32_t)w->n_order;
+    return UINT32_MAX;
 }
 
 /* Pass the excess of cell c to its receivers, or list c as a sink when it
@@ -451,10 +602,19 @@ static rp_status route(rp_direct *w, const double *h, double *out_m3, rp_error *
 {
     rp_pq *hp = &w->heap;
     unsigned tick = 0;
-    while (!rp_pq_empty(hp)) {
+    for (;;) {
         if (++tick % CHECK_EVERY == 0 && cancelled(w))
             return interrupted(err);
-        uint32_t c = rp_pq_pop(hp).cell;
+        uint32_t r = next_pending(w), c;
+        if (r == UINT32_MAX && rp_pq_empty(hp))
+            break;
+        if (r != UINT32_MAX &&
+            (rp_pq_empty(hp) || h[w->order[r]] >= -hp->items[0].key)) { /* the dry cell */
+            c = w->order[r];
+            w->pending[r >> 6] &= ~(1ull << (r & 63));
+        } else {
+            c = rp_pq_pop(hp).cell;
+        }
         w->flags[c] &= (uint8_t)~F_QUEUED;
         if (!(w->excess[c] > 0.0))
             continue;
@@ -564,47 +724,77 @@ static rp_status route_first(rp_direct *w, const double *h, double *out_m3, rp_e
     return RP_OK;
 }
 
-/* ---- floods ---- */
+/* ---- lakes and floods ----
+ *
+ * A lake of the step is a set of cells flooded to one level; lakes merge
+ * (union-find over lake numbers, with the smaller rim heap poured into
+ * the larger) when one rises to the level of another, so a merged lake
+ * goes on from the rims of both instead of being flooded again.  Member
+ * cells keep their height of the start of the step in h until the end of
+ * the step; their level is the lake's (lake_height).  Per lake:
+ *   e      water held, m^3 (all that entered it, less what it spilled);
+ *   cost   (n (H - href) - sum) A: what raising every member from its
+ *          height at the start of the step to H takes, so that a lake at
+ *          rest has level href + (e / A + sum) / n;
+ *   rim    the cells found beside it and not taken yet, lowest first
+ *          (pq.h; a key can be below the cell's height now, when the cell
+ *          has since joined a lake that rose: it is put back at its
+ *          height when it comes up; heights only rise within a step);
+ *   spill  where its water goes on once it stands at a sill. */
 
-typedef struct {
-    double e;          /* the whole volume of the flood, m^3 */
-    double href, level;
-    double sum;        /* over members of (h - href) */
-    size_t n;          /* members */
-    size_t head, tail; /* the queue of cells found at the level (w->fifo) */
-} flood_state;
-
-/* Make c a member: the water waiting on it joins the flood. */
-static int join(rp_direct *w, const double *h, uint32_t c, flood_state *F)
+/* Every rim push of a step takes the next number of one count, so that
+ * ties (cells of one height) go by which was found first in the step,
+ * whichever lake found it and whatever merged since. */
+static int rim_push(rp_direct *w, rp_pq *rim, double key, uint32_t c)
 {
-    if (grow(&w->members, &w->cap_members, F->n + 1))
-        return -1;
-    w->members[F->n++] = c;
-    uint8_t fl = w->flags[c];
-    if (w->bal && !(fl & F_FLOODED))
+    return rp_pq_push_order(rim, key, w->rim_count++, c);
+}
+
+/* Is c a member of lake P (a root)? */
+static inline int member_of(rp_direct *w, uint32_t c, uint32_t P)
+{
+    return (w->flags[c] & F_FLOODED) && lake_root(w, w->mark[c]) == P;
+}
+
+static double lake_cost(const lake *L, double H, double area)
+{
+    return ((double)L->n * (H - L->href) - L->sum) * area;
+}
+
+/* A new lake seeded at cell s (not yet a member); its number, or NO_LAKE
+ * when out of memory. */
+static uint32_t new_lake(rp_direct *w, const double *h, uint32_t s)
+{
+    if (w->n_lakes == w->cap_lakes) {
+        size_t c = w->cap_lakes ? 2 * w->cap_lakes : 1024;
+        lake *b = realloc(w->lakes, c * sizeof *b);
+        if (!b)
+            return NO_LAKE;
+        w->lakes = b;
+        w->cap_lakes = c;
+    }
+    uint32_t P = (uint32_t)w->n_lakes++;
+    lake *L = &w->lakes[P];
+    *L = (lake){.parent = P, .sp_dir = -1, .href = h[s], .level = h[s]};
+    rp_pq_init(&L->rim);
+    return P;
+}
+
+/* Make c a member of lake P: the water waiting on it joins the lake. */
+static void join(rp_direct *w, const double *h, uint32_t c, lake *L, uint32_t P)
+{
+    w->mark[c] = P;
+    w->flags[c] |= F_FLOODED;
+    if (w->bal)
         w->bal[c] = 0.0;
-    w->flags[c] = fl | F_MEMBER | F_FLOODED;
-    F->sum += h[c] - F->href;
+    L->n++;
+    L->sum += h[c] - L->href;
     double x = w->excess[c];
     if (x > 0.0) {
-        F->e += x;
+        L->e += x;
         if (w->bal)
             w->bal[c] += x;
         w->excess[c] = 0.0;
-    }
-    return 0;
-}
-
-/* Raise the members to `level`, charging each rise to its balance. */
-static void settle(rp_direct *w, double *h, const flood_state *F, double level)
-{
-    const double area = w->d->g.dx * w->d->g.dy;
-    for (size_t a = 0; a < F->n; a++) {
-        uint32_t m = w->members[a];
-        if (w->bal)
-            w->bal[m] -= (level - h[m]) * area;
-        h[m] = level;
-        w->flags[m] &= (uint8_t)~F_MEMBER;
     }
 }
 
@@ -623,14 +813,31 @@ static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, d
     return queue_for_routing(w, h, o);
 }
 
-/* The member of the flood beside cell c (the first in stencil order) and
+/* Lake P stands at its level over a sill (member p, direction s, cell o
+ * beyond): what it holds above that level goes on to o. */
+static int spill_over(rp_direct *w, const double *h, uint32_t P, uint32_t p, int s, uint32_t o,
+                      double *out_m3)
+{
+    lake *L = &w->lakes[P];
+    const double area = w->d->g.dx * w->d->g.dy;
+    double v = L->e - lake_cost(L, L->level, area);
+    L->sp_from = p;
+    L->sp_to = o;
+    L->sp_dir = (int8_t)s;
+    if (!(v > 0.0)) /* round-off of a merge: nothing above the sill */
+        return 0;
+    L->e -= v;
+    return spill(w, h, p, s, o, v, out_m3);
+}
+
+/* The member of lake P beside cell c (the first in stencil order) and
  * the direction from it to c; returns 0 when there is none. */
-static int member_beside(const rp_direct *w, uint32_t c, uint32_t *p, int *s)
+static int member_beside(rp_direct *w, uint32_t c, uint32_t P, uint32_t *p, int *s)
 {
     nbr nb[8];
     int m = neighbours(w, c, nb);
     for (int t = 0; t < m; t++)
-        if (w->flags[nb[t].nb] & F_MEMBER) {
+        if (member_of(w, nb[t].nb, P)) {
             *p = nb[t].nb;
             *s = RP_RMG_OPP[nb[t].s];
             return 1;
@@ -638,116 +845,325 @@ static int member_beside(const rp_direct *w, uint32_t c, uint32_t *p, int *s)
     return 0;
 }
 
-/* Flood from sink s with the excess it holds (see the header comment).
- * The cells are taken in the order of one priority queue of the rim (pq.h:
- * lowest first, ties by insertion), as Barnes et al.'s Priority-Flood
- * would: a rim cell lower than the level is a way out and is taken next
- * (the lowest of those the member just taken has found); cells found at
- * exactly the level go through a FIFO instead of the heap, which gives the
- * same order (they were inserted after every queued cell of that key) at
- * no heap cost, so a lake is joined in linear time.  Cells of the flood
- * are set to the final level.  The volume that passes the sill is put on
- * the cell beyond it (queued for routing) or, at an OUTLET, added to
- * *out_m3.  What enters, rises and leaves is recorded per cell (bal) and
- * per face (vol_f*) for rp_direct_flux. */
-static rp_status flood(rp_direct *w, double *h, uint32_t s, double *out_m3, rp_error *err)
+/* Cells found at exactly the level wait in a queue (the order one heap
+ * would give them, without its cost); a lake that stops with some left
+ * keeps them (its queue's array, handed over whole) for its next flood. */
+static int fifo_push(rp_direct *w, flood_queue *F, uint32_t c)
 {
-    const rp_domain *d = w->d;
-    const uint8_t *type = d->type;
-    const double area = d->g.dx * d->g.dy;
-    if (!(w->excess[s] > 0.0))
-        return RP_OK;
-    if (++w->epoch == 0) {
-        memset(w->mark, 0, rp_ncells(&d->g) * sizeof *w->mark);
-        w->epoch = 1;
+    (void)w;
+    if (F->tail == F->cap) {
+        uint32_t cap = F->cap ? 2 * F->cap : 1024;
+        uint32_t *b = realloc(F->a, (size_t)cap * sizeof *b);
+        if (!b)
+            return -1;
+        F->a = b;
+        F->cap = cap;
     }
-    rp_pq_clear(&w->pq);
-    /* cost(H) = (n (H - href) - sum) A is what raising every member from
-     * its height to H takes; it is compared with e as a whole. */
-    flood_state F = {0.0, h[s], h[s], 0.0, 0, 0, 0};
-    w->mark[s] = w->epoch;
-    uint32_t c = s;
+    F->a[F->tail++] = c;
+    return 0;
+}
+
+static void queue_free(flood_queue *F)
+{
+    free(F->a);
+    *F = (flood_queue){NULL, 0, 0, 0};
+}
+
+typedef struct {
+    rp_direct *w;
+    uint32_t P;
+} keep_ctx;
+
+static int not_member(void *ctx, uint32_t c)
+{
+    keep_ctx *k = ctx;
+    return !member_of(k->w, c, k->P);
+}
+
+/* Lake Q (a root at P's level) joins lake P: counts, water, rims (Q's
+ * items as if found after P's, members of P left out).  When Q was
+ * spilling, the cell beyond its sill waits in the queue, as the flood
+ * of a flat would reach it.  Returns -1 when out of memory. */
+static int merge(rp_direct *w, uint32_t P, uint32_t Q, flood_queue *F)
+{
+    lake *LP = &w->lakes[P], *LQ = &w->lakes[Q];
+    LP->sum += LQ->sum + (double)LQ->n * (LQ->href - LP->href);
+    LP->n += LQ->n;
+    LP->e += LQ->e;
+    LQ->parent = P;
+    keep_ctx k = {w, P};
+    if (rp_pq_absorb(&LP->rim, &LQ->rim, not_member, &k))
+        return -1;
+    /* Q's queue after P's: the shorter is moved (P's to the rim at the
+     * level, which comes before the queue, when Q's is the longer) */
+    if (LQ->q.tail - LQ->q.head > F->tail - F->head) {
+        for (; F->head < F->tail; F->head++)
+            if (rim_push(w, &LP->rim, LP->level, F->a[F->head]))
+                return -1;
+        queue_free(F);
+        *F = LQ->q;
+        LQ->q = (flood_queue){NULL, 0, 0, 0};
+    } else {
+        for (uint32_t a = LQ->q.head; a < LQ->q.tail; a++)
+            if (fifo_push(w, F, LQ->q.a[a]))
+                return -1;
+        queue_free(&LQ->q);
+    }
+    if (LQ->sp_dir < 0 || member_of(w, LQ->sp_to, P))
+        return 0;
+    return fifo_push(w, F, LQ->sp_to);
+}
+
+/* Cell c (at P's level) joins lake P and its neighbours are found: a way
+ * out lower than the level makes P spill (the lowest found from c;
+ * returns 1); cells at the level wait in the queue, higher ones go to the
+ * rim.  Returns -1 when out of memory. */
+static int take(rp_direct *w, const double *h, uint32_t P, uint32_t c, flood_queue *F,
+                double *out_m3)
+{
+    lake *L = &w->lakes[P];
+    join(w, h, c, L, P);
+    nbr nb[8];
+    int m = neighbours(w, c, nb);
+    uint32_t wo = UINT32_MAX;
+    int wo_dir = 0;
+    double wo_h = 0.0;
+    for (int t = 0; t < m; t++) {
+        uint32_t o = nb[t].nb;
+        double ho;
+        if (w->flags[o] & F_FLOODED) {
+            uint32_t Q = lake_root(w, w->mark[o]);
+            if (Q == P)
+                continue;
+            ho = w->lakes[Q].level;
+        } else {
+            if (w->mark[o] != NO_LAKE && lake_root(w, w->mark[o]) == P)
+                continue; /* already found */
+            w->mark[o] = P;
+            ho = h[o];
+        }
+        if (ho < L->level) { /* a way out: the lowest goes first, the others to the rim */
+            uint32_t x = o;
+            double hx = ho;
+            if (wo == UINT32_MAX || ho < wo_h) {
+                x = wo;
+                hx = wo_h;
+                wo = o;
+                wo_dir = nb[t].s;
+                wo_h = ho;
+            }
+            if (x != UINT32_MAX && rim_push(w, &L->rim, hx, x))
+                return -1;
+        } else if (ho == L->level) {
+            if (fifo_push(w, F, o))
+                return -1;
+        } else if (rim_push(w, &L->rim, ho, o)) {
+            return -1;
+        }
+    }
+    if (wo == UINT32_MAX)
+        return 0;
+    return spill_over(w, h, P, c, wo_dir, wo, out_m3) ? -1 : 1;
+}
+
+/* Lake P, which has just taken in water (or, with c != NO_LAKE, is new
+ * and starts from its seed c), rises: the queue of cells at the level
+ * first (rim cells of that key ahead of it: they were found earlier),
+ * then the lowest rim cell, until its water is used up (it rests below
+ * the rim), it stands over a sill (the rest spills there, into the
+ * lowest cell the member just taken found), or it reaches an OUTLET (the
+ * rest leaves).  A lake already spilling passes its new water on. */
+static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c,
+                           flood_queue *Fq, double *out_m3, rp_error *err)
+{
+#define F (*Fq)
+    const uint8_t *type = w->d->type;
+    const double area = w->d->g.dx * w->d->g.dy;
+    lake *L = &w->lakes[P];
+    int r = 0;
+    if (c == NO_LAKE && L->sp_dir >= 0) {
+        uint32_t o = L->sp_to;
+        L->sp_dir = -1; /* what was beyond the sill has risen to the level */
+        if (!member_of(w, o, P) && fifo_push(w, &F, o))
+            return goto_oom(err);
+    }
     for (unsigned tick = 1;; tick++) {
         if (tick % CHECK_EVERY == 0 && cancelled(w))
             return interrupted(err);
-        /* c is taken: it joins, and its neighbours are found */
-        if (join(w, h, c, &F))
-            goto oom;
-        nbr nb[8];
-        int m = neighbours(w, c, nb);
-        uint32_t wo = UINT32_MAX;
-        int wo_dir = 0;
-        for (int t = 0; t < m; t++) {
-            uint32_t o = nb[t].nb;
-            if (w->mark[o] == w->epoch)
-                continue;
-            w->mark[o] = w->epoch;
-            double ho = h[o];
-            if (ho < F.level) { /* a way out: the lowest found from c goes first */
-                if (wo == UINT32_MAX || ho < h[wo]) {
-                    wo = o;
-                    wo_dir = nb[t].s;
-                }
-            } else if (ho == F.level) {
-                if (grow(&w->fifo, &w->cap_fifo, F.tail + 1))
-                    goto oom;
-                w->fifo[F.tail++] = o;
-            } else if (rp_pq_push(&w->pq, ho, o)) {
-                goto oom;
+        if (c != NO_LAKE) {
+            if (w->flags[c] & F_FLOODED) {
+                uint32_t Q = lake_root(w, w->mark[c]);
+                r = Q == P ? 0 : merge(w, P, Q, &F);
+            } else {
+                r = take(w, h, P, c, &F, out_m3);
             }
+            L = &w->lakes[P];
+            if (r < 0)
+                return goto_oom(err);
+            if (r > 0)
+                return RP_OK;
+            c = NO_LAKE;
         }
-        if (wo != UINT32_MAX) {
-            double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
-            settle(w, h, &F, F.level);
-            if (spill(w, h, c, wo_dir, wo, F.e - cost, out_m3))
-                goto oom;
-            return RP_OK;
-        }
-        /* the next cell: queued ones of this key first (inserted earlier),
-         * then those found at the level, then the rim */
-        int from_pq = !rp_pq_empty(&w->pq) && w->pq.items[0].key == F.level;
-        if (!from_pq && F.head < F.tail) {
-            c = w->fifo[F.head++];
-            if (type[c] == RP_CELL_OUTLET) { /* an outlet at the level: leave there */
-                double cost = ((double)F.n * (F.level - F.href) - F.sum) * area;
+        /* the next cell: rim cells of the level's key first, then the
+         * queue, then the rim */
+        rp_pq *rim = &L->rim;
+        if ((rp_pq_empty(rim) || rim->items[0].key > L->level) && F.head < F.tail) {
+            c = F.a[F.head++];
+            if (member_of(w, c, P)) {
+                c = NO_LAKE;
+                continue;
+            }
+            /* an outlet at the level, or below it the cell beyond the sill
+             * of a lake that joined: leave there */
+            double hq = lake_height(w, h, c);
+            if (hq > L->level) { /* joined a lake that rose since it was queued */
+                if (rim_push(w, &L->rim, hq, c))
+                    return goto_oom(err);
+                c = NO_LAKE;
+                continue;
+            }
+            if (type[c] == RP_CELL_OUTLET || hq < L->level) {
                 uint32_t p;
                 int dir;
-                int found = member_beside(w, c, &p, &dir);
-                settle(w, h, &F, F.level);
-                if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
-                    goto oom;
+                if (member_beside(w, c, P, &p, &dir) && spill_over(w, h, P, p, dir, c, out_m3))
+                    return goto_oom(err);
                 return RP_OK;
             }
             continue;
         }
-        if (rp_pq_empty(&w->pq)) { /* no way out: a closed domain fills as one lake */
-            settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
+        if (rp_pq_empty(rim)) { /* no way out: a closed domain fills as one lake */
+            L->level = L->href + (L->e / area + L->sum) / (double)L->n;
             return RP_OK;
         }
-        c = rp_pq_pop(&w->pq).cell;
-        double hc = h[c];
-        double cost = ((double)F.n * (hc - F.href) - F.sum) * area;
-        if (cost >= F.e) {
-            settle(w, h, &F, F.href + (F.e / area + F.sum) / (double)F.n);
+        rp_pq_item top = rim->items[0];
+        if (member_of(w, top.cell, P)) {
+            rp_pq_pop(rim);
+            continue;
+        }
+        double hc = lake_height(w, h, top.cell);
+        if (hc > top.key) { /* it joined a lake that has risen since */
+            rp_pq_pop(rim);
+            if (rim_push(w, rim, hc, top.cell))
+                return goto_oom(err);
+            continue;
+        }
+        if (lake_cost(L, hc, area) >= L->e) {
+            L->level = L->href + (L->e / area + L->sum) / (double)L->n;
             return RP_OK;
         }
-        if (type[c] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
+        rp_pq_pop(rim);
+        if (hc < L->level) { /* a way out found earlier (merge() or take()) */
             uint32_t p;
             int dir;
-            int found = member_beside(w, c, &p, &dir);
-            settle(w, h, &F, hc);
-            if (found && spill(w, h, p, dir, c, F.e - cost, out_m3))
-                goto oom;
+            if (member_beside(w, top.cell, P, &p, &dir) &&
+                spill_over(w, h, P, p, dir, top.cell, out_m3))
+                return goto_oom(err);
             return RP_OK;
         }
-        F.level = hc;
+        L->level = hc;
+        if (type[top.cell] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
+            uint32_t p;
+            int dir;
+            if (member_beside(w, top.cell, P, &p, &dir) &&
+                spill_over(w, h, P, p, dir, top.cell, out_m3))
+                return goto_oom(err);
+            return RP_OK;
+        }
+        c = top.cell;
     }
-oom:
-    return rp_fail(err, RP_ERR_INTERNAL, "out of memory flooding a lake");
+}
+
+#undef F
+
+static rp_status flood(rp_direct *w, const double *h, uint32_t P, uint32_t c, double *out_m3,
+                       rp_error *err)
+{
+    lake *L = &w->lakes[P];
+    if (c == NO_LAKE && L->sp_dir >= 0) { /* spilling: pass the water on */
+        uint32_t o = L->sp_to;
+        if (w->d->type[o] == RP_CELL_OUTLET || lake_height(w, h, o) < L->level)
+            return spill_over(w, h, P, L->sp_from, L->sp_dir, o, out_m3) ? goto_oom(err) : RP_OK;
+    }
+    flood_queue F = L->q; /* what it kept, or the spare array */
+    L->q = (flood_queue){NULL, 0, 0, 0};
+    if (!F.a) {
+        F = w->fifo;
+        w->fifo = (flood_queue){NULL, 0, 0, 0};
+    }
+    rp_status st = flood_run(w, h, P, c, &F, out_m3, err);
+    L = &w->lakes[P];
+    if (F.head < F.tail) { /* left at the level: the lake keeps them */
+        L->q = F;
+    } else {
+        F.head = F.tail = 0;
+        if (!w->fifo.a)
+            w->fifo = F;
+        else
+            queue_free(&F);
+    }
+    return st;
+}
+
+/* A sink of the round: a cell with water and no lower neighbour seeds a
+ * new lake; a member of a lake hands its water to its lake, which rises
+ * or passes it on. */
+static rp_status flood_sink(rp_direct *w, const double *h, uint32_t s, double *out_m3,
+                            rp_error *err)
+{
+    double x = w->excess[s];
+    if (!(x > 0.0))
+        return RP_OK;
+    if (w->flags[s] & F_FLOODED) {
+        uint32_t P = lake_root(w, w->mark[s]);
+        w->excess[s] = 0.0;
+        w->lakes[P].e += x;
+        if (w->bal)
+            w->bal[s] += x;
+        return flood(w, h, P, NO_LAKE, out_m3, err);
+    }
+    uint32_t P = new_lake(w, h, s);
+    if (P == NO_LAKE)
+        return goto_oom(err);
+    w->mark[s] = P;
+    return flood(w, h, P, s, out_m3, err);
+}
+
+/* Let the lakes of the step go (an interrupted step leaves some). */
+static void drop_lakes(rp_direct *w)
+{
+    for (size_t a = 0; a < w->n_lakes; a++) {
+        rp_pq_free(&w->lakes[a].rim);
+        queue_free(&w->lakes[a].q);
+    }
+    w->n_lakes = 0;
+}
+
+/* The end of the step: every member takes its lake's level, its rise
+ * charged to its balance; the lakes are let go. */
+static void settle_lakes(rp_direct *w, double *h)
+{
+    const double area = w->d->g.dx * w->d->g.dy;
+    const size_t n = rp_ncells(&w->d->g);
+    if (w->n_lakes > 0)
+        for (size_t k = 0; k < n; k++) {
+            if (!(w->flags[k] & F_FLOODED))
+                continue;
+            double lev = w->lakes[lake_root(w, w->mark[k])].level;
+            if (w->bal)
+                w->bal[k] -= (lev - h[k]) * area;
+            h[k] = lev;
+        }
+    drop_lakes(w);
 }
 
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err)
+{
+    return rp_direct_step_scaled(w, h, input_m3, 1.0, out_m3, err);
+}
+
+rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
+                                double *out_m3, rp_error *err)
 {
     const rp_domain *d = w->d;
     size_t n = rp_ncells(&d->g);
@@ -758,13 +1174,19 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
     w->last_h = h;
     w->n_sinks = 0;
     rp_pq_clear(&w->heap);
-    if (w->vol_fx) {
-        memset(w->vol_fx, 0, rp_nfx(&d->g) * sizeof *w->vol_fx);
-        memset(w->vol_fy, 0, rp_nfy(&d->g) * sizeof *w->vol_fy);
+    memset(w->pending, 0, (w->n_order + 63) / 64 * sizeof *w->pending);
+    w->pending_lo = (uint32_t)w->n_order;
+    drop_lakes(w); /* none, unless the last step was interrupted */
+    w->rim_count = 0;
+    w->faces_laid = 0;
+    if (w->vol_e) {
+        memset(w->vol_e, 0, n * sizeof *w->vol_e);
+        memset(w->vol_n, 0, n * sizeof *w->vol_n);
     }
+    memset(w->mark, 0xff, n * sizeof *w->mark); /* NO_LAKE */
     for (size_t k = 0; k < n; k++) {
         w->flags[k] = 0;
-        double v = input_m3[k];
+        double v = input[k] * scale;
         w->excess[k] = 0.0;
         if (!(v > 0.0) || d->type[k] == RP_CELL_WALL)
             continue;
@@ -790,13 +1212,14 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
         for (size_t a = 0; a < ns; a++) {
             uint32_t s = w->sinks[a];
             w->flags[s] &= (uint8_t)~F_SINK;
-            if ((st = flood(w, h, s, out_m3, err)) != RP_OK)
+            if ((st = flood_sink(w, h, s, out_m3, err)) != RP_OK)
                 return st;
         }
         w->n_sinks = 0;
         if ((st = route(w, h, out_m3, err)) != RP_OK)
             return st;
     }
+    settle_lakes(w, h);
     return RP_OK;
 }
 
@@ -954,6 +1377,30 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     return st;
 }
 
+/* The step's volumes, kept by cell in the caller's face arrays, laid out
+ * on the faces in place as flux (m^2/s): a face (i + 1, j) sits at k + j + 1
+ * and (i, j + 1) at k + nx, never before its cell, so a pass from the last
+ * cell back moves each value before anything overwrites it; the edge faces
+ * get 0. */
+static void lay_faces(rp_direct *w, double dt_s)
+{
+    const rp_grid *g = &w->d->g;
+    double *e = w->vol_e, *no = w->vol_n;
+    const double ax = g->dy * dt_s, ay = g->dx * dt_s;
+    for (int j = g->ny - 1; j >= 0; j--)
+        for (int i = g->nx - 1; i >= 0; i--) {
+            size_t k = rp_idx(g, i, j);
+            double ve = e[k], vn = no[k];
+            e[rp_fx(g, i + 1, j)] = i + 1 < g->nx ? ve / ax : 0.0;
+            no[rp_fy(g, i, j + 1)] = j + 1 < g->ny ? vn / ay : 0.0;
+        }
+    for (int j = 0; j < g->ny; j++)
+        e[rp_fx(g, 0, j)] = 0.0;
+    for (int i = 0; i < g->nx; i++)
+        no[rp_fy(g, i, 0)] = 0.0;
+    w->faces_laid = 1;
+}
+
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep_out, rp_error *err)
 {
@@ -964,21 +1411,31 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     memset(&rep, 0, sizeof rep);
     if (rep_out)
         *rep_out = rep;
-    if (!w->vol_fx)
+    if (!w->vol_e)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the solver was made without the flux");
     if (!w->last_h)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: no step yet");
     const double *h = w->last_h;
-    for (int j = 0; j < g->ny; j++)
-        for (int i = 0; i <= g->nx; i++) {
-            size_t f = rp_fx(g, i, j);
-            qx[f] = w->vol_fx[f] / (g->dy * dt_s);
-        }
-    for (int j = 0; j <= g->ny; j++)
-        for (int i = 0; i < g->nx; i++) {
-            size_t f = rp_fy(g, i, j);
-            qy[f] = w->vol_fy[f] / (g->dx * dt_s);
-        }
+    if (qx == w->vol_e && qy == w->vol_n) { /* the caller's arrays (opts.face_x, face_y) */
+        if (w->faces_laid)
+            return RP_OK; /* already the flux of this step */
+        lay_faces(w, dt_s);
+    } else {
+        /* the face volumes, by the cell west or south of each face; the
+         * domain's edge faces carry nothing */
+        if (w->faces_laid)
+            return rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
+        memset(qx, 0, rp_nfx(g) * sizeof *qx);
+        memset(qy, 0, rp_nfy(g) * sizeof *qy);
+        for (int j = 0; j < g->ny; j++)
+            for (int i = 0; i < g->nx; i++) {
+                size_t k = rp_idx(g, i, j);
+                if (i + 1 < g->nx)
+                    qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
+                if (j + 1 < g->ny)
+                    qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
+            }
+    }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
     rp_status st = RP_OK;
@@ -995,8 +1452,6 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     }
     for (size_t k = 0; k < n; k++)
         w->flags[k] &= (uint8_t)~F_SEEN;
-    memset(w->mark, 0, n * sizeof *w->mark);
-    w->epoch = 0;
     free(w->phi); /* scratch of the largest lake: not kept between snapshots */
     free(w->pdir);
     w->phi = NULL;

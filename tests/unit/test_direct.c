@@ -535,6 +535,150 @@ static void test_eight_long_storm_is_fill(void **state)
     rp_domain_free(&d);
 }
 
+static double ties_fn(int i, int j, int nx, int ny)
+{
+    return floor(4.0 * noise_fn(i, j, nx, ny)); /* integer heights: many sills tie */
+}
+
+/* Water at rest: no wet cell (h > h0) has an open neighbour lower than
+ * it (else it would still run on); every lake, under the stencil, flat. */
+static void assert_at_rest(const rp_domain *d, int conn, const double *h)
+{
+    const rp_grid *g = &d->g;
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (d->type[k] != RP_CELL_ACTIVE)
+                continue;
+            assert_true(h[k] >= d->h0[k]);
+            if (!(h[k] > d->h0[k]))
+                continue;
+            for (int dj = -1; dj <= 1; dj++)
+                for (int di = -1; di <= 1; di++) {
+                    int a = i + di, b = j + dj;
+                    if ((di == 0 && dj == 0) || a < 0 || b < 0 || a >= g->nx || b >= g->ny ||
+                        (conn == 4 && di && dj))
+                        continue;
+                    size_t o = rp_idx(g, a, b);
+                    if (d->type[o] == RP_CELL_WALL)
+                        continue;
+                    if (!di || !dj) { /* a face: open? */
+                        int open = di ? d->open_fx[rp_fx(g, di > 0 ? i + 1 : i, j)]
+                                      : d->open_fy[rp_fy(g, i, dj > 0 ? j + 1 : j)];
+                        if (!open)
+                            continue;
+                    }
+                    assert_true(h[o] >= h[k]);
+                }
+        }
+}
+
+/* Integer heights, where ways out tie and lakes merge at shared sills, on
+ * 4 and 8 neighbours: many small steps keep the water at rest and
+ * conserved after every step; a long storm then ends exactly on the fill
+ * of the same stencil. */
+static void test_ties_at_rest_and_long_storm(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 61, 43, 1.0, 1.0, ties_fn, 1);
+    size_t n = rp_ncells(&d.g);
+    double *h = malloc(n * sizeof *h), *in = malloc(n * sizeof *in), *fill = malloc(n * sizeof *fill);
+    rp_error err;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w;
+        assert_int_equal(rp_direct_create(&w, &d, &o, &err), RP_OK);
+        memcpy(h, d.h0, n * sizeof *h);
+        double total = 0.0, left = 0.0, out;
+        for (int s = 0; s < 12; s++) {
+            for (size_t k = 0; k < n; k++) {
+                in[k] = d.type[k] == RP_CELL_WALL ? 0.0 : (0.05 + 0.02 * (s % 3)) * d.g.dx * d.g.dy;
+                total += in[k];
+            }
+            assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
+            left += out;
+            assert_true(fabs(stored(&d, h) + left - total) <= 1e-11 * total);
+            assert_at_rest(&d, conn, h);
+        }
+        rp_direct_free(w);
+        run_long_storm(&d, conn, RP_ROUTE_PROPORTIONAL, h);
+        assert_int_equal(rp_fill_water(&d, conn, fill, &err), RP_OK);
+        size_t wet = 0;
+        for (size_t k = 0; k < n; k++)
+            if (d.type[k] == RP_CELL_ACTIVE) {
+                assert_true(h[k] == fill[k]);
+                wet += h[k] > d.h0[k];
+            }
+        assert_true(wet > 100);
+        assert_at_rest(&d, conn, h);
+    }
+    free(h);
+    free(in);
+    free(fill);
+    rp_domain_free(&d);
+}
+
+/* The flux laid out in the caller's own arrays (opts.face_x, face_y, which
+ * hold the step's moves by cell in between) equals the flux into separate
+ * arrays bit for bit, on 4 and 8 neighbours; asking again gives it again. */
+static void test_flux_in_caller_arrays(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 37, 23, 1.5, 2.5, ties_fn, 1);
+    size_t n = rp_ncells(&d.g), nfx = rp_nfx(&d.g), nfy = rp_nfy(&d.g);
+    rp_error err;
+    double *in = malloc(n * sizeof *in), *h1 = malloc(n * sizeof *h1), *h2 = malloc(n * sizeof *h2);
+    double *ax = malloc(nfx * sizeof *ax), *ay = malloc(nfy * sizeof *ay);
+    double *bx = malloc(nfx * sizeof *bx), *by = malloc(nfy * sizeof *by);
+    for (size_t k = 0; k < n; k++)
+        in[k] = 0.3 * d.g.dx * d.g.dy;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w1, *w2;
+        assert_int_equal(rp_direct_create(&w1, &d, &o, &err), RP_OK);
+        o.face_x = bx;
+        o.face_y = by;
+        assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_OK);
+        memcpy(h1, d.h0, n * sizeof *h1);
+        memcpy(h2, d.h0, n * sizeof *h2);
+        double out1, out2;
+        for (int s = 0; s < 3; s++) {
+            assert_int_equal(rp_direct_step(w1, h1, in, &out1, &err), RP_OK);
+            assert_int_equal(rp_direct_step(w2, h2, in, &out2, &err), RP_OK);
+            assert_true(out1 == out2);
+        }
+        assert_int_equal(rp_direct_flux(w1, 60.0, ax, ay, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+        for (int again = 0; again < 2; again++) {
+            size_t moving = 0;
+            for (size_t f = 0; f < nfx; f++) {
+                assert_true(ax[f] == bx[f]);
+                moving += ax[f] != 0.0;
+            }
+            for (size_t f = 0; f < nfy; f++)
+                assert_true(ay[f] == by[f]);
+            assert_true(moving > n / 4);
+            assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+        }
+        rp_direct_free(w1);
+        rp_direct_free(w2);
+    }
+    free(in);
+    free(h1);
+    free(h2);
+    free(ax);
+    free(ay);
+    free(bx);
+    free(by);
+    rp_domain_free(&d);
+}
+
 static double tilted_fn(int i, int j, int nx, int ny)
 {
     (void)ny;
@@ -626,6 +770,8 @@ int main(void)
         cmocka_unit_test(test_big_lake_flux),
         cmocka_unit_test(test_corner_drain),
         cmocka_unit_test(test_eight_long_storm_is_fill),
+        cmocka_unit_test(test_ties_at_rest_and_long_storm),
+        cmocka_unit_test(test_flux_in_caller_arrays),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
     };

@@ -45,9 +45,15 @@ typedef struct {
                                       then fails), saving 24 bytes per cell and time */
     volatile sig_atomic_t *cancel; /* non-NULL: read in every long loop; non-zero
                                       stops the step or flux with RP_ERR_INTERRUPTED */
+    double *face_x, *face_y;       /* with the flux: the caller's flux arrays (rp_nfx,
+                                      rp_nfy doubles), which then hold what each step
+                                      moved (by cell, not the face layout) until
+                                      rp_direct_flux is given these same arrays and
+                                      lays the flux out on them in place; saves direct
+                                      16 bytes a cell.  NULL: direct's own */
 } rp_direct_opts;
 
-/* 4, proportional, flux on, no cancel flag. */
+/* 4, proportional, flux on, no cancel flag, direct's own face arrays. */
 void rp_direct_opts_default(rp_direct_opts *o);
 
 /* Work space for domain d (which must outlive it); o NULL = the defaults.
@@ -65,9 +71,15 @@ void rp_direct_free(rp_direct *w);
  * Invariants on return: h >= h0; h = h0 on OUTLET cells; every lake (a
  * connected region, under the stencil, where h > h0) is flat; sum (h -
  * h_start) dx dy = sum input - *out_m3 to round-off.  RP_ERR_INTERRUPTED
- * when the cancel flag was set: h is then unspecified (keep a copy). */
+ * when the cancel flag was set: h is then as it was (the step writes it
+ * only once complete), so a caller needs no copy to go back. */
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err);
+
+/* The same with the volume on cell k given as input[k] * scale (a rate
+ * times dt dx dy), so that a caller needs no array of volumes. */
+rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
+                                double *out_m3, rp_error *err);
 
 /* How the lake flux of the last rp_direct_flux was solved. */
 typedef struct {

@@ -82,6 +82,9 @@ typedef struct {
     int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
     int routing;             /* direct: rp_direct_routing (0 = proportional) */
     int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
+    double *flux_x, *flux_y; /* direct: the arrays flux() will be given, which it may
+                                use between a step and flux() (direct.h face_x);
+                                NULL: none */
 } rp_step_params;
 
 /* What a method says of itself, for the log and summary.json. */
@@ -92,6 +95,8 @@ typedef struct {
     long steep_cells;           /* sand: ACTIVE cells with support steeper than gamma */
     double max_support_slope;   /* sand: the steepest support slope */
     char note[512];             /* a note: line for the log, or "" */
+    int in_place;               /* 1: step() may be given h_prev == h, and leaves h as
+                                   it was when interrupted (the recipe keeps no copy) */
 } rp_step_description;
 
 typedef struct {
