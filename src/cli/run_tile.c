@@ -272,6 +272,8 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     r->f1 = malloc(n * sizeof *r->f1);
     r->labels = calloc(n, sizeof *r->labels);
     int ok = r->h && r->w && r->f1 && r->labels;
+    if (ok && !r->desc.in_place)
+        ok = (r->h_prev = malloc(n * sizeof *r->h_prev)) != NULL;
     if (ok && r->loss.n)
         ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
     if (ok && flux) {
@@ -291,9 +293,7 @@ static rp_status make_stepper(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     const rp_solver_opts *so = &job->solver;
-    rp_status st = alloc_work(r, err);
-    if (st != RP_OK)
-        return st;
+    rp_status st;
     rp_step_params p = {.gamma = job->material == RP_MATERIAL_SAND
                                      ? tan(job->repose_angle_deg * M_PI / 180.0)
                                      : 0.0,
@@ -302,14 +302,14 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .max_iterations = so->max_iterations, .formulation = so->formulation,
                         .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
                         .connectivity = so->connectivity, .routing = so->routing,
-                        .no_flux = !job->flux, .flux_x = r->qx, .flux_y = r->qy};
+                        .no_flux = !job->flux};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         rp_error_prefix(err, "%s: solver", job->job_path);
         return st;
     }
     r->method->describe(r->self, &r->desc);
-    if (!r->desc.in_place && !(r->h_prev = malloc(rp_ncells(&r->dom.g) * sizeof *r->h_prev)))
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the solver's copy of h");
+    if ((st = alloc_work(r, err)))
+        return st;
     if (r->desc.note[0])
         tell(r, "note: %s", r->desc.note);
     r->n_state = r->method->state_size(r->self);

@@ -87,12 +87,6 @@ enum {
  * well under a millisecond). */
 #define CHECK_EVERY 65536u
 
-/* A queue of cells (a flood's cells found at its level), owning its array. */
-typedef struct {
-    uint32_t *a;
-    uint32_t head, tail, cap;
-} flood_queue;
-
 struct rp_direct {
     const rp_domain *d;
     rp_direct_opts o;
@@ -117,15 +111,13 @@ struct rp_direct {
     size_t cap_members;
     uint32_t *sinks;
     size_t n_sinks, cap_sinks;
-    flood_queue fifo;   /* a spare array for a flood's queue */
+    uint32_t *fifo;     /* a flood's cells found at its level */
+    size_t cap_fifo;
     rp_pq pq, heap;
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
     double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
-                              east/north (a face by the cell west or south of it);
-                              the caller's flux arrays when given (opts.face_x, face_y) */
-    int own_faces;      /* vol_e, vol_n are direct's own */
-    int faces_laid;     /* they hold the flux of the step on the faces (lay_faces) */
+                              east/north (a face by the cell west or south of it) */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
@@ -138,7 +130,6 @@ void rp_direct_opts_default(rp_direct_opts *o)
     o->routing = RP_ROUTE_PROPORTIONAL;
     o->flux = 1;
     o->cancel = NULL;
-    o->face_x = o->face_y = NULL;
 }
 
 static int cancelled(const rp_direct *w)
@@ -160,12 +151,9 @@ typedef struct lake {
     int8_t sp_dir;           /* direction from sp_from to sp_to; -1: not spilling */
     double href, level, sum, e;
     rp_pq rim;
-    flood_queue q;           /* cells found at the level and not taken yet (a flood's
-                                queue, kept when it stopped over a sill) */
 } lake;
 
 static void drop_lakes(rp_direct *w);
-static void queue_free(flood_queue *F);
 
 static rp_status goto_oom(rp_error *err)
 {
@@ -462,9 +450,8 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->nbmask[k] = bits;
     }
     if (ok && o->flux) {
-        w->own_faces = !(o->face_x && o->face_y);
-        w->vol_e = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_e) : o->face_x;
-        w->vol_n = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_n) : o->face_y;
+        w->vol_e = calloc(n ? n : 1, sizeof *w->vol_e);
+        w->vol_n = calloc(n ? n : 1, sizeof *w->vol_n);
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
         ok = w->vol_e && w->vol_n && w->bal;
     }
@@ -490,11 +477,9 @@ void rp_direct_free(rp_direct *w)
     free(w->flags);
     free(w->members);
     free(w->sinks);
-    queue_free(&w->fifo);
-    if (w->own_faces) {
-        free(w->vol_e);
-        free(w->vol_n);
-    }
+    free(w->fifo);
+    free(w->vol_e);
+    free(w->vol_n);
     free(w->nbmask);
     free(w->bal);
     free(w->phi);
@@ -845,28 +830,27 @@ static int member_beside(rp_direct *w, uint32_t c, uint32_t P, uint32_t *p, int 
     return 0;
 }
 
-/* Cells found at exactly the level wait in a queue (the order one heap
- * would give them, without its cost); a lake that stops with some left
- * keeps them (its queue's array, handed over whole) for its next flood. */
+/* Cells found at exactly the level wait in w->fifo[head..tail) (the order
+ * one heap would give them, without its cost); when a flood stops, the
+ * ones left join the rim at the level. */
+typedef struct {
+    size_t head, tail;
+} flood_queue;
+
 static int fifo_push(rp_direct *w, flood_queue *F, uint32_t c)
 {
-    (void)w;
-    if (F->tail == F->cap) {
-        uint32_t cap = F->cap ? 2 * F->cap : 1024;
-        uint32_t *b = realloc(F->a, (size_t)cap * sizeof *b);
-        if (!b)
-            return -1;
-        F->a = b;
-        F->cap = cap;
-    }
-    F->a[F->tail++] = c;
+    if (grow(&w->fifo, &w->cap_fifo, F->tail + 1))
+        return -1;
+    w->fifo[F->tail++] = c;
     return 0;
 }
 
-static void queue_free(flood_queue *F)
+static int flood_stop(rp_direct *w, lake *L, flood_queue *F)
 {
-    free(F->a);
-    *F = (flood_queue){NULL, 0, 0, 0};
+    for (; F->head < F->tail; F->head++)
+        if (rim_push(w, &L->rim, L->level, w->fifo[F->head]))
+            return -1;
+    return 0;
 }
 
 typedef struct {
@@ -894,21 +878,6 @@ static int merge(rp_direct *w, uint32_t P, uint32_t Q, flood_queue *F)
     keep_ctx k = {w, P};
     if (rp_pq_absorb(&LP->rim, &LQ->rim, not_member, &k))
         return -1;
-    /* Q's queue after P's: the shorter is moved (P's to the rim at the
-     * level, which comes before the queue, when Q's is the longer) */
-    if (LQ->q.tail - LQ->q.head > F->tail - F->head) {
-        for (; F->head < F->tail; F->head++)
-            if (rim_push(w, &LP->rim, LP->level, F->a[F->head]))
-                return -1;
-        queue_free(F);
-        *F = LQ->q;
-        LQ->q = (flood_queue){NULL, 0, 0, 0};
-    } else {
-        for (uint32_t a = LQ->q.head; a < LQ->q.tail; a++)
-            if (fifo_push(w, F, LQ->q.a[a]))
-                return -1;
-        queue_free(&LQ->q);
-    }
     if (LQ->sp_dir < 0 || member_of(w, LQ->sp_to, P))
         return 0;
     return fifo_push(w, F, LQ->sp_to);
@@ -973,16 +942,18 @@ static int take(rp_direct *w, const double *h, uint32_t P, uint32_t c, flood_que
  * the rim), it stands over a sill (the rest spills there, into the
  * lowest cell the member just taken found), or it reaches an OUTLET (the
  * rest leaves).  A lake already spilling passes its new water on. */
-static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c,
-                           flood_queue *Fq, double *out_m3, rp_error *err)
+static rp_status flood(rp_direct *w, const double *h, uint32_t P, uint32_t c, double *out_m3,
+                       rp_error *err)
 {
-#define F (*Fq)
     const uint8_t *type = w->d->type;
     const double area = w->d->g.dx * w->d->g.dy;
     lake *L = &w->lakes[P];
+    flood_queue F = {0, 0};
     int r = 0;
     if (c == NO_LAKE && L->sp_dir >= 0) {
         uint32_t o = L->sp_to;
+        if (type[o] == RP_CELL_OUTLET || lake_height(w, h, o) < L->level)
+            return spill_over(w, h, P, L->sp_from, L->sp_dir, o, out_m3) ? goto_oom(err) : RP_OK;
         L->sp_dir = -1; /* what was beyond the sill has risen to the level */
         if (!member_of(w, o, P) && fifo_push(w, &F, o))
             return goto_oom(err);
@@ -1001,33 +972,26 @@ static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c
             if (r < 0)
                 return goto_oom(err);
             if (r > 0)
-                return RP_OK;
+                return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
             c = NO_LAKE;
         }
         /* the next cell: rim cells of the level's key first, then the
          * queue, then the rim */
         rp_pq *rim = &L->rim;
         if ((rp_pq_empty(rim) || rim->items[0].key > L->level) && F.head < F.tail) {
-            c = F.a[F.head++];
+            c = w->fifo[F.head++];
             if (member_of(w, c, P)) {
                 c = NO_LAKE;
                 continue;
             }
             /* an outlet at the level, or below it the cell beyond the sill
              * of a lake that joined: leave there */
-            double hq = lake_height(w, h, c);
-            if (hq > L->level) { /* joined a lake that rose since it was queued */
-                if (rim_push(w, &L->rim, hq, c))
-                    return goto_oom(err);
-                c = NO_LAKE;
-                continue;
-            }
-            if (type[c] == RP_CELL_OUTLET || hq < L->level) {
+            if (type[c] == RP_CELL_OUTLET || lake_height(w, h, c) < L->level) {
                 uint32_t p;
                 int dir;
                 if (member_beside(w, c, P, &p, &dir) && spill_over(w, h, P, p, dir, c, out_m3))
                     return goto_oom(err);
-                return RP_OK;
+                return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
             }
             continue;
         }
@@ -1049,7 +1013,7 @@ static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c
         }
         if (lake_cost(L, hc, area) >= L->e) {
             L->level = L->href + (L->e / area + L->sum) / (double)L->n;
-            return RP_OK;
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
         }
         rp_pq_pop(rim);
         if (hc < L->level) { /* a way out found earlier (merge() or take()) */
@@ -1058,7 +1022,7 @@ static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c
             if (member_beside(w, top.cell, P, &p, &dir) &&
                 spill_over(w, h, P, p, dir, top.cell, out_m3))
                 return goto_oom(err);
-            return RP_OK;
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
         }
         L->level = hc;
         if (type[top.cell] == RP_CELL_OUTLET) { /* rise to it; the rest leaves there */
@@ -1067,41 +1031,10 @@ static rp_status flood_run(rp_direct *w, const double *h, uint32_t P, uint32_t c
             if (member_beside(w, top.cell, P, &p, &dir) &&
                 spill_over(w, h, P, p, dir, top.cell, out_m3))
                 return goto_oom(err);
-            return RP_OK;
+            return flood_stop(w, L, &F) ? goto_oom(err) : RP_OK;
         }
         c = top.cell;
     }
-}
-
-#undef F
-
-static rp_status flood(rp_direct *w, const double *h, uint32_t P, uint32_t c, double *out_m3,
-                       rp_error *err)
-{
-    lake *L = &w->lakes[P];
-    if (c == NO_LAKE && L->sp_dir >= 0) { /* spilling: pass the water on */
-        uint32_t o = L->sp_to;
-        if (w->d->type[o] == RP_CELL_OUTLET || lake_height(w, h, o) < L->level)
-            return spill_over(w, h, P, L->sp_from, L->sp_dir, o, out_m3) ? goto_oom(err) : RP_OK;
-    }
-    flood_queue F = L->q; /* what it kept, or the spare array */
-    L->q = (flood_queue){NULL, 0, 0, 0};
-    if (!F.a) {
-        F = w->fifo;
-        w->fifo = (flood_queue){NULL, 0, 0, 0};
-    }
-    rp_status st = flood_run(w, h, P, c, &F, out_m3, err);
-    L = &w->lakes[P];
-    if (F.head < F.tail) { /* left at the level: the lake keeps them */
-        L->q = F;
-    } else {
-        F.head = F.tail = 0;
-        if (!w->fifo.a)
-            w->fifo = F;
-        else
-            queue_free(&F);
-    }
-    return st;
 }
 
 /* A sink of the round: a cell with water and no lower neighbour seeds a
@@ -1131,10 +1064,8 @@ static rp_status flood_sink(rp_direct *w, const double *h, uint32_t s, double *o
 /* Let the lakes of the step go (an interrupted step leaves some). */
 static void drop_lakes(rp_direct *w)
 {
-    for (size_t a = 0; a < w->n_lakes; a++) {
+    for (size_t a = 0; a < w->n_lakes; a++)
         rp_pq_free(&w->lakes[a].rim);
-        queue_free(&w->lakes[a].q);
-    }
     w->n_lakes = 0;
 }
 
@@ -1178,7 +1109,6 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->pending_lo = (uint32_t)w->n_order;
     drop_lakes(w); /* none, unless the last step was interrupted */
     w->rim_count = 0;
-    w->faces_laid = 0;
     if (w->vol_e) {
         memset(w->vol_e, 0, n * sizeof *w->vol_e);
         memset(w->vol_n, 0, n * sizeof *w->vol_n);
@@ -1377,30 +1307,6 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     return st;
 }
 
-/* The step's volumes, kept by cell in the caller's face arrays, laid out
- * on the faces in place as flux (m^2/s): a face (i + 1, j) sits at k + j + 1
- * and (i, j + 1) at k + nx, never before its cell, so a pass from the last
- * cell back moves each value before anything overwrites it; the edge faces
- * get 0. */
-static void lay_faces(rp_direct *w, double dt_s)
-{
-    const rp_grid *g = &w->d->g;
-    double *e = w->vol_e, *no = w->vol_n;
-    const double ax = g->dy * dt_s, ay = g->dx * dt_s;
-    for (int j = g->ny - 1; j >= 0; j--)
-        for (int i = g->nx - 1; i >= 0; i--) {
-            size_t k = rp_idx(g, i, j);
-            double ve = e[k], vn = no[k];
-            e[rp_fx(g, i + 1, j)] = i + 1 < g->nx ? ve / ax : 0.0;
-            no[rp_fy(g, i, j + 1)] = j + 1 < g->ny ? vn / ay : 0.0;
-        }
-    for (int j = 0; j < g->ny; j++)
-        e[rp_fx(g, 0, j)] = 0.0;
-    for (int i = 0; i < g->nx; i++)
-        no[rp_fy(g, i, 0)] = 0.0;
-    w->faces_laid = 1;
-}
-
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep_out, rp_error *err)
 {
@@ -1416,26 +1322,18 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     if (!w->last_h)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: no step yet");
     const double *h = w->last_h;
-    if (qx == w->vol_e && qy == w->vol_n) { /* the caller's arrays (opts.face_x, face_y) */
-        if (w->faces_laid)
-            return RP_OK; /* already the flux of this step */
-        lay_faces(w, dt_s);
-    } else {
-        /* the face volumes, by the cell west or south of each face; the
-         * domain's edge faces carry nothing */
-        if (w->faces_laid)
-            return rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
-        memset(qx, 0, rp_nfx(g) * sizeof *qx);
-        memset(qy, 0, rp_nfy(g) * sizeof *qy);
-        for (int j = 0; j < g->ny; j++)
-            for (int i = 0; i < g->nx; i++) {
-                size_t k = rp_idx(g, i, j);
-                if (i + 1 < g->nx)
-                    qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
-                if (j + 1 < g->ny)
-                    qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
-            }
-    }
+    /* the face volumes, by the cell west or south of each face; the
+     * domain's edge faces carry nothing */
+    memset(qx, 0, rp_nfx(g) * sizeof *qx);
+    memset(qy, 0, rp_nfy(g) * sizeof *qy);
+    for (int j = 0; j < g->ny; j++)
+        for (int i = 0; i < g->nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            if (i + 1 < g->nx)
+                qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
+            if (j + 1 < g->ny)
+                qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
+        }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
     rp_status st = RP_OK;
