@@ -382,10 +382,13 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                             .omega = job->solver.omega, .tolerance = job->solver.tolerance,
                             .max_iterations = job->solver.max_iterations,
                             .formulation = (rp_sand_formulation)job->solver.formulation,
-                            .sand_threshold_m = job->lake_threshold_m};
+                            .flat_threshold_m = job->lake_threshold_m};
         if ((st = rp_sand_create(&r.sand, &r.dom, &p, &err))) {
-            if (st == RP_ERR_JOB)
+            /* the solver's invalid arguments are the job's solver values */
+            if (st == RP_ERR_INPUT) {
+                st = err.code = RP_ERR_JOB;
                 rp_error_prefix(&err, "%s: solver", job->job_path);
+            }
             goto fail;
         }
         rp_sand_support(r.sand, &n_steep, &max_slope);
@@ -424,7 +427,7 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                            .r4 = job->solver.r4, .theta = job->solver.theta,
                            .omega = job->solver.omega, .tolerance = job->solver.tolerance,
                            .max_iterations = job->solver.max_iterations,
-                           .lake_threshold_m = job->lake_threshold_m};
+                           .flat_threshold_m = job->lake_threshold_m};
         if ((st = rp_alg_create(&r.alg, &r.dom, &p, &err)))
             goto fail;
         r.n_state = rp_alg_state_size(r.alg);

@@ -119,6 +119,18 @@ int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, doubl
     return miss;
 }
 
+void rp_mac_push_term(size_t *idx, double *c, int *n, size_t cell, double v)
+{
+    for (int s = 0; s < *n; s++)
+        if (idx[s] == cell) {
+            c[s] += v;
+            return;
+        }
+    idx[*n] = cell;
+    c[*n] = v;
+    (*n)++;
+}
+
 double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, double dt)
 {
     const rp_grid *g = &d->g;

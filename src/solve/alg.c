@@ -171,8 +171,11 @@
  *       more iterations on the bowl.
  *     multiplier step; NaN/Inf check; criterion and residuals;
  *     stop when all pass, or at max_iterations.
- * The inner solves go through inner.h (one interface; SOR now, multigrid
- * later) with omega from the job, at most INNER_SWEEPS sweeps each.
+ * The loop is the skeleton shared with sand.c (al.c, al_internal.h); this
+ * file supplies its Lagrangian: the two assemblies, the zeta step, the
+ * multiplier step and the test of section 5.  The inner solves go through
+ * inner.h (one interface; SOR now, multigrid beside it) with omega from
+ * the job.
  *
  * 5. Stopping
  * -----------
@@ -225,48 +228,59 @@
  * faster but let converged steps tunnel; it was dropped.
  */
 #include "alg_internal.h"
-#include "repose/core/mac.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
-/* Inner (q, h, zeta) cycles per outer iteration, their tolerance relative
- * to the characteristic flux and depth, and sweeps per sub-solve.  The
- * block alternation contracts by about 2 rho1 / (1 + 2 rho1) per cycle
- * (q and h are tied by the r1 penalty), so at rho1 = 30 a column of
- * water from a point source needs tens of cycles to spread; 50 took the
- * fewest sweeps over the bowl and two-basin tests of test_alg.c (20 and
- * 200 tried). */
-enum { INNER_CYCLES = 50, INNER_SWEEPS = 50 };
-#define INNER_TOL 1e-6
+/* Inner (q, h, zeta) cycles per outer iteration.  The block alternation
+ * contracts by about 2 rho1 / (1 + 2 rho1) per cycle (q and h are tied by
+ * the r1 penalty), so at rho1 = 30 a column of water from a point source
+ * needs tens of cycles to spread; 50 took the fewest sweeps over the bowl
+ * and two-basin tests of test_alg.c (20 and 200 tried).  The cycle's
+ * tolerance and the sweeps per sub-solve are the skeleton's (al.c). */
+enum { INNER_CYCLES = 50 };
 
 #define MASS_TOL 1e-4       /* of d_c, section 5 */
 #define FLUX_TINY 1e-3      /* of d_c dx/dt: a flux the uphill residual ignores, section 5 */
 #define UPHILL_TOL 1e-2     /* section 5 */
 #define REPOSE_TOL 1e-2     /* of d_c: lakes flat to 1 % of the step depth, section 5 */
-#define DEPTH_FLOOR_M 1e-6  /* d_c when nothing falls in the step */
-#define LAKE_THRESHOLD_M 1e-3
 #define SLOPE_FLOOR 1e-3    /* S_c of a flat support, section 3 */
 
-static int is_act(const rp_alg *a, size_t k) { return a->d->type[k] == RP_CELL_ACTIVE; }
+static const rp_al_array alg_arrays[] = {
+    /* carried after q and lam, in this order (the checkpoint's state) */
+    RP_AL_ARRAY(rp_alg, zeta, RP_AL_FACES, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_alg, mu1, RP_AL_FACES, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_alg, mu2, RP_AL_CELLS, RP_AL_CARRIED),
+    /* work */
+    RP_AL_ARRAY(rp_alg, hbar, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, out, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_alg, cqx, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, cqy, RP_AL_CELLS, 0),
+    RP_AL_ARRAY(rp_alg, cgx, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, cgy, RP_AL_CELLS, 0),
+};
+
+static const rp_al_ops alg_ops; /* the Lagrangian's callbacks, at the end */
+
+static rp_alg *of(rp_al *al) { return (rp_alg *)al; }
+
+static int is_act(const rp_alg *a, size_t k) { return a->al.d->type[k] == RP_CELL_ACTIVE; }
 
 /* ---- geometry of faces ------------------------------------------------ */
 
 /* Face fa of the combined array (x-faces first): is it open, its two
  * cells L (west/south) and R (east/north), and its spacing dx or dy. */
-static int face_open(const rp_alg *a, size_t fa) { return rp_mac_face_open(a->d, fa); }
+static int face_open(const rp_alg *a, size_t fa) { return rp_mac_face_open(a->al.d, fa); }
 
 static void face_cells(const rp_alg *a, size_t fa, size_t *L, size_t *R, double *delta)
 {
-    rp_mac_face_cells(&a->d->g, fa, L, R, delta);
+    rp_mac_face_cells(&a->al.d->g, fa, L, R, delta);
 }
 
 static void cell_faces(const rp_alg *a, int i, int j, size_t fa[4], double dc[4])
 {
-    rp_mac_cell_faces(&a->d->g, i, j, fa, dc);
+    rp_mac_cell_faces(&a->al.d->g, i, j, fa, dc);
 }
 
 /* ---- creation --------------------------------------------------------- */
@@ -275,151 +289,68 @@ static void cell_faces(const rp_alg *a, int i, int j, size_t fa[4], double dc[4]
  * SLOPE_FLOOR so that a flat table still has a finite r2. */
 static double support_slope(rp_alg *a)
 {
-    rp_stencil_grad(a->d, a->d->h0, a->g, a->g + a->nfx);
+    const rp_al *al = &a->al;
+    rp_stencil_grad(al->d, al->d->h0, al->g, al->g + al->nfx);
     double s = 0.0;
     size_t n = 0;
-    for (size_t fa = 0; fa < a->nf; fa++)
+    for (size_t fa = 0; fa < al->nf; fa++)
         if (face_open(a, fa)) {
-            s += a->g[fa] * a->g[fa];
+            s += al->g[fa] * al->g[fa];
             n++;
         }
     double rms = n ? sqrt(s / (double)n) : 0.0;
     return fmax(rms, SLOPE_FLOOR);
 }
 
-static rp_status check_params(const rp_alg_params *p, rp_error *err)
-{
-    if (!(p->r1 > 0.0 && isfinite(p->r1)) || !(p->r2 > 0.0 && isfinite(p->r2)))
-        return rp_fail(err, RP_ERR_JOB, "alg: penalties r1, r2 must be > 0 (got %g, %g)", p->r1,
-                       p->r2);
-    if (!(p->r4 > 0.0 && isfinite(p->r4)))
-        return rp_fail(err, RP_ERR_JOB,
-                       "alg: penalty r4 must be > 0 (got %g): without it the q step is singular "
-                       "on the swirl of a lake (section V)", p->r4);
-    if (!(p->theta > 0.0 && p->theta <= 2.0))
-        return rp_fail(err, RP_ERR_JOB, "alg: theta must be in (0, 2] (got %g)", p->theta);
-    if (!(p->omega > 0.0 && p->omega < 2.0))
-        return rp_fail(err, RP_ERR_JOB, "alg: omega must be in (0, 2) (got %g)", p->omega);
-    if (!(p->tolerance > 0.0 && isfinite(p->tolerance)))
-        return rp_fail(err, RP_ERR_JOB, "alg: tolerance must be > 0 (got %g)", p->tolerance);
-    if (p->max_iterations < 1)
-        return rp_fail(err, RP_ERR_JOB, "alg: max_iterations must be >= 1 (got %d)",
-                       p->max_iterations);
-    if (!(p->lake_threshold_m >= 0.0 && isfinite(p->lake_threshold_m)))
-        return rp_fail(err, RP_ERR_JOB, "alg: lake threshold must be >= 0 m (got %g)",
-                       p->lake_threshold_m);
-    return RP_OK;
-}
-
 rp_status rp_alg_create(rp_alg **out, const rp_domain *d, const rp_alg_params *p, rp_error *err)
 {
     *out = NULL;
-    rp_status st = check_params(p, err);
-    if (st)
+    const rp_al_params ap = {p->r1, p->theta, p->omega, p->tolerance, p->max_iterations,
+                             p->flat_threshold_m};
+    rp_status st;
+    if ((st = rp_al_check("alg", &ap, err)) ||
+        (st = rp_al_check_positive("alg", "r2", p->r2, NULL, err)) ||
+        (st = rp_al_check_positive("alg", "r4", p->r4,
+                                   "without it the q step is singular on the swirl of a lake "
+                                   "(section V)", err)))
         return st;
-    rp_alg *a = calloc(1, sizeof *a);
+    rp_alg *a = rp_al_new(sizeof *a, d, &alg_ops, &ap, 1, err);
     if (!a)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg solver");
-    const rp_grid *g = &d->g;
-    a->d = d;
-    a->p = *p;
-    if (a->p.lake_threshold_m == 0.0)
-        a->p.lake_threshold_m = LAKE_THRESHOLD_M;
-    a->nc = rp_ncells(g);
-    a->nfx = rp_nfx(g);
-    a->nf = rp_stencil_nfaces(g);
-    a->area = g->dx * g->dy;
-    size_t nc = a->nc, nf = a->nf;
-    double **cellv[] = {&a->lam, &a->mu2, &a->f, &a->w, &a->h, &a->hbar, &a->div,
-                        &a->cqx, &a->cqy, &a->cgx, &a->cgy, &a->th, &a->bh, &a->hlo};
-    double **facev[] = {&a->q, &a->zeta, &a->mu1, &a->qbar, &a->g, &a->tq, &a->bq,
-                        &a->qlo, &a->qhi};
-    int oom = 0;
-    for (size_t v = 0; v < sizeof cellv / sizeof *cellv; v++)
-        oom |= !(*cellv[v] = calloc(nc, sizeof(double)));
-    for (size_t v = 0; v < sizeof facev / sizeof *facev; v++)
-        oom |= !(*facev[v] = calloc(nf, sizeof(double)));
-    size_t maxline = (size_t)(g->nx > g->ny ? g->nx : g->ny) + 1;
-    a->ql_start = calloc(nf + 1, sizeof *a->ql_start);
-    a->ql_idx = calloc(nf, sizeof *a->ql_idx);
-    a->ql_member = calloc(nf, 1);
-    a->out = calloc(nc, 1);
-    oom |= !a->ql_start || !a->ql_idx || !a->ql_member || !a->out;
-    if (oom) {
-        rp_alg_free(a);
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the alg solver on %d x %d cells",
-                       g->nx, g->ny);
-    }
-    if ((st = rp_mac_q_pattern(d, &a->Aq, err)) || (st = rp_mac_h_pattern(d, &a->Ah, err)) ||
-        (st = rp_inner_sor_create(&a->inner, maxline, err))) {
-        rp_alg_free(a);
-        return st;
-    }
-    rp_mac_q_bounds_lines(d, a->qlo, a->qhi, a->ql_start, a->ql_idx, a->ql_member, &a->qlines);
-    for (size_t k = 0; k < nc; k++)
-        a->hlo[k] = d->h0[k];
-    a->omega_area = (double)(d->n_active + d->n_outlet) * a->area;
+        return err ? err->code : RP_ERR_INTERNAL;
+    a->al.inner_cycles = INNER_CYCLES;
+    a->rho2 = p->r2;
+    a->rho4 = p->r4;
     a->slope_c = support_slope(a);
     *out = a;
     return RP_OK;
 }
 
-void rp_alg_free(rp_alg *a)
-{
-    if (!a)
-        return;
-    double *v[] = {a->lam, a->mu2, a->f, a->w, a->h, a->hbar, a->div, a->cqx, a->cqy, a->cgx,
-                   a->cgy, a->th, a->bh, a->hlo, a->q, a->zeta, a->mu1, a->qbar, a->g, a->tq,
-                   a->bq, a->qlo, a->qhi};
-    for (size_t i = 0; i < sizeof v / sizeof *v; i++)
-        free(v[i]);
-    free(a->ql_start);
-    free(a->ql_idx);
-    free(a->ql_member);
-    free(a->out);
-    rp_csr_free(&a->Aq);
-    rp_csr_free(&a->Ah);
-    rp_inner_destroy(a->inner);
-    free(a);
-}
 
 /* ---- step data and derived fields -------------------------------------- */
 
-rp_status rp_alg_prepare(rp_alg *a, double dt, const double *h_prev, const double *w,
-                         rp_error *err)
+/* The penalties of section 3 for the step just prepared. */
+static void scale(rp_al *al)
 {
-    double qin;
-    rp_status st = rp_mac_step_input(a->d, "alg", dt, h_prev, w, a->w, a->f, &qin, err);
-    if (st)
-        return st;
-    double omega_area = a->omega_area;
-    a->dt = dt;
-    a->r1 = a->p.r1 / dt;
-    a->r2 = a->p.r2 * dt / (a->area * a->slope_c * a->slope_c);
-    a->r4 = a->p.r4 * dt / omega_area;
-    a->depth_c = fmax(qin * dt / omega_area, DEPTH_FLOOR_M);
-    a->flux_c = a->depth_c * sqrt(omega_area) / dt;
-    if (a->dt_prev > 0.0 && a->dt_prev != dt)
-        for (size_t k = 0; k < a->nc; k++)
-            a->lam[k] *= a->dt_prev / dt;
-    a->dt_prev = dt;
-    return RP_OK;
+    rp_alg *a = of(al);
+    a->r2 = a->rho2 * al->dt / (al->area * a->slope_c * a->slope_c);
+    a->r4 = a->rho4 * al->dt / al->omega_area;
 }
 
-/* A face is flat when h changes across it by no more than the lake
+/* A face is flat when h changes across it by no more than the flat
  * threshold (section 5): the outflow faces of (D13) and the uphill
  * residual ignore flat faces, so a lake surface has none. */
 static double flat_slope(const rp_alg *a, int s)
 {
-    return a->p.lake_threshold_m / (s < 2 ? a->d->g.dx : a->d->g.dy);
+    return a->al.p.flat_threshold_m / (s < 2 ? a->al.d->g.dx : a->al.d->g.dy);
 }
 
 /* g = G h^; the outflow faces of each ACTIVE cell and (cgx, cgy) = Gamma,
  * the sum of g over its outflow x-faces and y-faces. */
 static void derive_h(rp_alg *a)
 {
-    const rp_grid *g = &a->d->g;
-    rp_stencil_grad(a->d, a->h, a->g, a->g + a->nfx);
+    rp_al *al = &a->al;
+    const rp_grid *g = &al->d->g;
+    rp_stencil_grad(al->d, al->h, al->g, al->g + al->nfx);
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
             size_t k = rp_idx(g, i, j), cf[4];
@@ -429,10 +360,10 @@ static void derive_h(rp_alg *a)
                 cell_faces(a, i, j, cf, dc);
                 for (int s = 0; s < 4; s++) {
                     /* outward slope: -g on W/S faces, +g on E/N (dc has that sign) */
-                    double down = dc[s] > 0.0 ? -a->g[cf[s]] : a->g[cf[s]];
+                    double down = dc[s] > 0.0 ? -al->g[cf[s]] : al->g[cf[s]];
                     if (face_open(a, cf[s]) && down > flat_slope(a, s)) {
                         m |= (uint8_t)(1u << s);
-                        G[s / 2] += a->g[cf[s]];
+                        G[s / 2] += al->g[cf[s]];
                     }
                 }
             }
@@ -446,8 +377,9 @@ static void derive_h(rp_alg *a)
  * and y-faces of each ACTIVE cell (derive_h first: it sets the faces). */
 static void derive_q(rp_alg *a)
 {
-    const rp_grid *g = &a->d->g;
-    rp_stencil_div(g, a->q, a->q + a->nfx, a->div);
+    rp_al *al = &a->al;
+    const rp_grid *g = &al->d->g;
+    rp_stencil_div(g, al->q, al->q + al->nfx, al->div);
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
             size_t k = rp_idx(g, i, j), cf[4];
@@ -455,7 +387,7 @@ static void derive_q(rp_alg *a)
             cell_faces(a, i, j, cf, dc);
             for (int s = 0; s < 4; s++)
                 if (a->out[k] & (1u << s))
-                    O[s / 2] += a->q[cf[s]];
+                    O[s / 2] += al->q[cf[s]];
             a->cqx[k] = O[0];
             a->cqy[k] = O[1];
         }
@@ -465,27 +397,28 @@ static void derive_q(rp_alg *a)
 
 double rp_alg_lagrangian(rp_alg *a)
 {
-    const rp_domain *d = a->d;
+    const rp_al *al = &a->al;
+    const rp_domain *d = al->d;
     derive_h(a);
     derive_q(a);
-    const double A = a->area, dt = a->dt;
+    const double A = al->area, dt = al->dt;
     double L = 0.0;
-    for (size_t k = 0; k < a->nc; k++) {
+    for (size_t k = 0; k < al->nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
-        L -= A * a->f[k] * a->div[k];
+        L -= A * al->f[k] * al->div[k];
         if (d->type[k] != RP_CELL_ACTIVE)
             continue;
-        double p1 = a->h[k] - a->f[k] + dt * a->div[k];
+        double p1 = al->h[k] - al->f[k] + dt * al->div[k];
         double p3 = a->cqy[k] * a->cgx[k] - a->cqx[k] * a->cgy[k];
-        L += A * (0.5 * dt * a->div[k] * a->div[k] + a->lam[k] * p1 + a->r1 * p1 * p1 +
+        L += A * (0.5 * dt * al->div[k] * al->div[k] + al->lam[k] * p1 + al->r1 * p1 * p1 +
                   a->mu2[k] * p3 + a->r2 * p3 * p3);
     }
-    for (size_t fa = 0; fa < a->nf; fa++) {
+    for (size_t fa = 0; fa < al->nf; fa++) {
         if (!face_open(a, fa))
             continue;
-        double p2 = a->q[fa] * a->g[fa] + a->zeta[fa];
-        double dq = a->q[fa] - a->qbar[fa];
+        double p2 = al->q[fa] * al->g[fa] + a->zeta[fa];
+        double dq = al->q[fa] - al->qbar[fa];
         L += A * (a->mu1[fa] * p2 + a->r2 * p2 * p2 + a->r4 * dq * dq);
     }
     return L;
@@ -495,15 +428,16 @@ double rp_alg_lagrangian(rp_alg *a)
 
 rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
 {
-    const rp_domain *d = a->d;
+    rp_al *al = &a->al;
+    const rp_domain *d = al->d;
     const rp_grid *g = &d->g;
-    const double A = a->area, dt = a->dt, r1 = a->r1, r2 = a->r2, r4 = a->r4;
-    rp_csr *M = &a->Aq;
-    double *b = a->bq;
+    const double A = al->area, dt = al->dt, r1 = al->r1, r2 = a->r2, r4 = a->r4;
+    rp_csr *M = &al->Aq;
+    double *b = al->bq;
     int miss = 0;
     derive_h(a);
     rp_csr_zero(M);
-    memset(b, 0, a->nf * sizeof *b);
+    memset(b, 0, al->nf * sizeof *b);
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
             size_t k = rp_idx(g, i, j);
@@ -524,12 +458,12 @@ rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
                 }
             if (d->type[k] != RP_CELL_ACTIVE) { /* outlet: -A h0 Dq in (D10) */
                 for (int s = 0; s < n; s++)
-                    b[e[s]] += A * a->f[k] * de[s];
+                    b[e[s]] += A * al->f[k] * de[s];
                 continue;
             }
             /* dt/2 (Dq)^2 + r1 phi1^2: curvature dt (1 + 2 r1 dt) */
             miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
-            double c = a->f[k] - dt * a->lam[k] - 2.0 * r1 * dt * (a->h[k] - a->f[k]);
+            double c = al->f[k] - dt * al->lam[k] - 2.0 * r1 * dt * (al->h[k] - al->f[k]);
             for (int s = 0; s < n; s++)
                 b[e[s]] += A * c * de[s];
             /* mu2 phi3 + r2 phi3^2, phi3 = ae . q */
@@ -537,65 +471,86 @@ rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
             for (int s = 0; s < n; s++)
                 b[e[s]] -= A * a->mu2[k] * ae[s];
         }
-    for (size_t fa = 0; fa < a->nf; fa++) {
+    for (size_t fa = 0; fa < al->nf; fa++) {
         size_t dg = M->diag[fa];
         if (!face_open(a, fa)) {
             M->val[dg] = 1.0; /* q = 0 (eq. 15) */
             b[fa] = 0.0;
             continue;
         }
-        double gf = a->g[fa];
+        double gf = al->g[fa];
         /* mu1 phi2 + r2 phi2^2, phi2 = g q + zeta; r4 (q - qbar)^2 */
         M->val[dg] += 2.0 * A * (r2 * gf * gf + r4);
-        b[fa] += -A * (2.0 * r2 * gf * a->zeta[fa] + a->mu1[fa] * gf) + 2.0 * A * r4 * a->qbar[fa];
+        b[fa] += -A * (2.0 * r2 * gf * a->zeta[fa] + a->mu1[fa] * gf) + 2.0 * A * r4 * al->qbar[fa];
     }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "alg: q-step entry outside its sparse pattern");
     return RP_OK;
 }
 
-/* Append (cell, coefficient) to a small list, merging repeats. */
-static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
+/* phi3_k = Oy Gamma^x - Ox Gamma^y of cell (i, j) as t . h + c3 over the
+ * ACTIVE heights (idx, t; returns their number) and the fixed rest. */
+static int phi3_in_h(const rp_alg *a, int i, int j, size_t idx[5], double t[5], double *c3)
 {
-    for (int s = 0; s < *n; s++)
-        if (idx[s] == cell) {
-            c[s] += v;
-            return;
+    const rp_domain *d = a->al.d;
+    const rp_grid *g = &d->g;
+    size_t k = rp_idx(g, i, j), cf[4], cell[5];
+    double dc[4], cc[5];
+    int nc = 0, n = 0;
+    cell_faces(a, i, j, cf, dc);
+    const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
+    const double wq[4] = {a->cqy[k], a->cqy[k], -a->cqx[k], -a->cqx[k]};
+    for (int s = 0; s < 4; s++) {
+        if (!(a->out[k] & (1u << s)))
+            continue;
+        /* face gradient (u_R - u_L)/delta; W and S faces have the
+         * neighbour on the L side */
+        double v = wq[s] * fabs(dc[s]);
+        rp_mac_push_term(cell, cc, &nc, s == 0 || s == 2 ? k : nb[s], v);
+        rp_mac_push_term(cell, cc, &nc, s == 0 || s == 2 ? nb[s] : k, -v);
+    }
+    *c3 = 0.0;
+    for (int s = 0; s < nc; s++) {
+        if (is_act(a, cell[s])) {
+            idx[n] = cell[s];
+            t[n++] = cc[s];
+        } else {
+            *c3 += cc[s] * d->h0[cell[s]];
         }
-    idx[*n] = cell;
-    c[*n] = v;
-    (*n)++;
+    }
+    return n;
 }
 
 rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
 {
-    const rp_domain *d = a->d;
+    rp_al *al = &a->al;
+    const rp_domain *d = al->d;
     const rp_grid *g = &d->g;
-    const double A = a->area, dt = a->dt, r1 = a->r1, r2 = a->r2;
-    rp_csr *M = &a->Ah;
-    double *b = a->bh;
+    const double A = al->area, dt = al->dt, r1 = al->r1, r2 = a->r2;
+    rp_csr *M = &al->Ah;
+    double *b = al->bh;
     int miss = 0;
     derive_q(a);
     rp_csr_zero(M);
-    for (size_t k = 0; k < a->nc; k++) {
+    for (size_t k = 0; k < al->nc; k++) {
         if (is_act(a, k)) {
             /* lam phi1 + r1 phi1^2, phi1 = h - (f - dt Dq) */
             M->val[M->diag[k]] += 2.0 * A * r1;
-            b[k] = A * (2.0 * r1 * (a->f[k] - dt * a->div[k]) - a->lam[k]);
+            b[k] = A * (2.0 * r1 * (al->f[k] - dt * al->div[k]) - al->lam[k]);
         } else {
             M->val[M->diag[k]] = 1.0; /* h = h0 */
             b[k] = d->h0[k];
         }
     }
     /* mu1 phi2 + r2 phi2^2 per open face, phi2 = s . h + c */
-    for (size_t fa = 0; fa < a->nf; fa++) {
+    for (size_t fa = 0; fa < al->nf; fa++) {
         if (!face_open(a, fa))
             continue;
         size_t L, R, idx[2];
         double delta, s[2];
         int n = 0;
         face_cells(a, fa, &L, &R, &delta);
-        double qd = a->q[fa] / delta, c = a->zeta[fa];
+        double qd = al->q[fa] / delta, c = a->zeta[fa];
         if (is_act(a, R)) {
             idx[n] = R;
             s[n++] = qd;
@@ -612,41 +567,14 @@ rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
         for (int t = 0; t < n; t++)
             b[idx[t]] -= A * (a->mu1[fa] + 2.0 * r2 * c) * s[t];
     }
-    /* mu2 phi3 + r2 phi3^2 per active cell, phi3 = Oy Gamma^x - Ox Gamma^y = t . h + c3 */
+    /* mu2 phi3 + r2 phi3^2 per active cell, phi3 = t . h + c3 */
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
-            size_t k = rp_idx(g, i, j);
+            size_t k = rp_idx(g, i, j), idx[5];
             if (!is_act(a, k))
                 continue;
-            size_t cf[4], cell[5], idx[5];
-            double dc[4], cc[5], t[5];
-            int nc = 0, n = 0;
-            cell_faces(a, i, j, cf, dc);
-            const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
-            const double wq[4] = {a->cqy[k], a->cqy[k], -a->cqx[k], -a->cqx[k]};
-            for (int s = 0; s < 4; s++) {
-                if (!(a->out[k] & (1u << s)))
-                    continue;
-                /* face gradient (u_R - u_L)/delta; W and S faces have the
-                 * neighbour on the L side */
-                double v = wq[s] * fabs(dc[s]);
-                if (s == 0 || s == 2) {
-                    push_term(cell, cc, &nc, k, v);
-                    push_term(cell, cc, &nc, nb[s], -v);
-                } else {
-                    push_term(cell, cc, &nc, nb[s], v);
-                    push_term(cell, cc, &nc, k, -v);
-                }
-            }
-            double c3 = 0.0;
-            for (int s = 0; s < nc; s++) {
-                if (is_act(a, cell[s])) {
-                    idx[n] = cell[s];
-                    t[n++] = cc[s];
-                } else {
-                    c3 += cc[s] * d->h0[cell[s]];
-                }
-            }
+            double t[5], c3;
+            int n = phi3_in_h(a, i, j, idx, t, &c3);
             miss |= rp_mac_add_outer(M, n, idx, t, 2.0 * A * r2);
             for (int s = 0; s < n; s++)
                 b[idx[s]] -= A * (a->mu2[k] + 2.0 * r2 * c3) * t[s];
@@ -656,34 +584,43 @@ rp_status rp_alg_assemble_h(rp_alg *a, rp_error *err)
     return RP_OK;
 }
 
+static rp_status assemble_q(rp_al *al, rp_error *err) { return rp_alg_assemble_q(of(al), err); }
+static rp_status assemble_h(rp_al *al, rp_error *err) { return rp_alg_assemble_h(of(al), err); }
+
 /* ---- zeta and multipliers ---------------------------------------------- */
 
 void rp_alg_update_zeta(rp_alg *a)
 {
+    const rp_al *al = &a->al;
     derive_h(a);
-    for (size_t fa = 0; fa < a->nf; fa++)
+    for (size_t fa = 0; fa < al->nf; fa++)
         a->zeta[fa] = face_open(a, fa)
-                          ? fmax(0.0, -a->q[fa] * a->g[fa] - a->mu1[fa] / (2.0 * a->r2))
+                          ? fmax(0.0, -al->q[fa] * al->g[fa] - a->mu1[fa] / (2.0 * a->r2))
                           : 0.0;
 }
 
-static void update_multipliers(rp_alg *a)
+static void local(rp_al *al) { rp_alg_update_zeta(of(al)); }
+
+static void begin(rp_al *al) { memcpy(of(al)->hbar, al->h, al->nc * sizeof *al->h); }
+
+static void update_multipliers(rp_al *al)
 {
-    const double th = a->p.theta, dt = a->dt;
+    rp_alg *a = of(al);
+    const double th = al->p.theta, dt = al->dt;
     derive_h(a);
     derive_q(a);
-    for (size_t k = 0; k < a->nc; k++) {
+    for (size_t k = 0; k < al->nc; k++) {
         if (!is_act(a, k))
             continue;
-        double p1 = a->h[k] - a->f[k] + dt * a->div[k];
+        double p1 = al->h[k] - al->f[k] + dt * al->div[k];
         double p3 = a->cqy[k] * a->cgx[k] - a->cqx[k] * a->cgy[k];
-        a->lam[k] += 2.0 * th * a->r1 * p1;
+        al->lam[k] += 2.0 * th * al->r1 * p1;
         a->mu2[k] += 2.0 * th * a->r2 * p3;
     }
-    for (size_t fa = 0; fa < a->nf; fa++)
+    for (size_t fa = 0; fa < al->nf; fa++)
         if (face_open(a, fa))
             a->mu1[fa] =
-                fmax(0.0, a->mu1[fa] + 2.0 * th * a->r2 * (a->q[fa] * a->g[fa] + a->zeta[fa]));
+                fmax(0.0, a->mu1[fa] + 2.0 * th * a->r2 * (al->q[fa] * al->g[fa] + a->zeta[fa]));
 }
 
 /* ---- criterion, residuals, outflow (section 5) ------------------------- */
@@ -692,7 +629,8 @@ static void update_multipliers(rp_alg *a)
  * over |Omega| in units of q_c and d_c. */
 static double criterion(const rp_alg *a)
 {
-    const rp_domain *d = a->d;
+    const rp_al *al = &a->al;
+    const rp_domain *d = al->d;
     const rp_grid *g = &d->g;
     double sq = 0.0, sh = 0.0;
     size_t nomega = 0;
@@ -702,8 +640,8 @@ static double criterion(const rp_alg *a)
             if (d->type[k] == RP_CELL_WALL)
                 continue;
             nomega++;
-            if (d->type[k] == RP_CELL_ACTIVE && a->h[k] - d->h0[k] > a->p.lake_threshold_m) {
-                double dh = a->h[k] - a->hbar[k];
+            if (d->type[k] == RP_CELL_ACTIVE && al->h[k] - d->h0[k] > al->p.flat_threshold_m) {
+                double dh = al->h[k] - a->hbar[k];
                 sh += dh * dh;
                 continue;
             }
@@ -711,30 +649,32 @@ static double criterion(const rp_alg *a)
             double dc[4], s = 0.0;
             cell_faces(a, i, j, cf, dc);
             for (int e = 0; e < 4; e++) {
-                double dq = a->q[cf[e]] - a->qbar[cf[e]];
+                double dq = al->q[cf[e]] - al->qbar[cf[e]];
                 s += 0.5 * dq * dq;
             }
             sq += s;
         }
     /* A cancels between the integrals and |Omega| = nomega A */
-    return sqrt(sq / (double)nomega) / a->flux_c + 2.0 * sqrt(sh / (double)nomega) / a->depth_c;
+    return sqrt(sq / (double)nomega) / al->flux_c + 2.0 * sqrt(sh / (double)nomega) / al->depth_c;
 }
 
 static double mass_residual(const rp_alg *a)
 {
+    const rp_al *al = &a->al;
     double m = 0.0;
-    for (size_t k = 0; k < a->nc; k++)
+    for (size_t k = 0; k < al->nc; k++)
         if (is_act(a, k))
-            m = fmax(m, fabs(a->h[k] - a->f[k] + a->dt * a->div[k]));
+            m = fmax(m, fabs(al->h[k] - al->f[k] + al->dt * al->div[k]));
     return m;
 }
 
 static double uphill_residual(const rp_alg *a)
 {
-    const rp_grid *g = &a->d->g;
+    const rp_al *al = &a->al;
+    const rp_grid *g = &al->d->g;
     /* a flux that moves less than 1e-3 of the step's depth per cell */
-    const double qtiny[2] = {FLUX_TINY * a->depth_c * g->dx / a->dt,
-                             FLUX_TINY * a->depth_c * g->dy / a->dt};
+    const double qtiny[2] = {FLUX_TINY * al->depth_c * g->dx / al->dt,
+                             FLUX_TINY * al->depth_c * g->dy / al->dt};
     double worst = 0.0;
     for (int j = 0; j < g->ny; j++)
         for (int i = 0; i < g->nx; i++) {
@@ -744,7 +684,7 @@ static double uphill_residual(const rp_alg *a)
             double dc[4], up = 0.0, nq = 0.0, ng = 0.0;
             cell_faces(a, i, j, cf, dc);
             for (int e = 0; e < 4; e++) {
-                double qf = a->q[cf[e]], gf = a->g[cf[e]];
+                double qf = al->q[cf[e]], gf = al->g[cf[e]];
                 if (fabs(qf) <= qtiny[e / 2] || fabs(gf) <= flat_slope(a, e))
                     continue;
                 up += 0.5 * fmax(0.0, qf * gf);
@@ -761,143 +701,49 @@ static double uphill_residual(const rp_alg *a)
  * |grad h| = gamma = 0 where h > h0 (section III), metres. */
 static double repose_residual(const rp_alg *a)
 {
-    const rp_domain *d = a->d;
-    const double thr = a->p.lake_threshold_m;
+    const rp_al *al = &a->al;
+    const rp_domain *d = al->d;
+    const double thr = al->p.flat_threshold_m;
     double m = 0.0;
-    for (size_t fa = 0; fa < a->nf; fa++) {
+    for (size_t fa = 0; fa < al->nf; fa++) {
         if (!face_open(a, fa))
             continue;
         size_t L, R;
         double delta;
         face_cells(a, fa, &L, &R, &delta);
-        if (is_act(a, L) && is_act(a, R) && a->h[L] - d->h0[L] > thr && a->h[R] - d->h0[R] > thr)
-            m = fmax(m, fabs(a->h[R] - a->h[L]));
+        if (is_act(a, L) && is_act(a, R) && al->h[L] - d->h0[L] > thr &&
+            al->h[R] - d->h0[R] > thr)
+            m = fmax(m, fabs(al->h[R] - al->h[L]));
     }
     return m;
 }
 
-/* Forget the warm start (after NaN/Inf: nothing of it can be trusted). */
-static void reset_state(rp_alg *a)
+/* The stopping test of section 5 (the multiplier step left g, div, O and
+ * Gamma current). */
+static int test(rp_al *al, int n, rp_step_report *rep)
 {
-    memset(a->q, 0, a->nf * sizeof *a->q);
-    memset(a->zeta, 0, a->nf * sizeof *a->zeta);
-    memset(a->mu1, 0, a->nf * sizeof *a->mu1);
-    memset(a->lam, 0, a->nc * sizeof *a->lam);
-    memset(a->mu2, 0, a->nc * sizeof *a->mu2);
-    a->dt_prev = 0.0;
+    rp_alg *a = of(al);
+    (void)n;
+    rep->criterion = criterion(a);
+    rep->mass_residual_m = mass_residual(a);
+    rep->uphill_residual = uphill_residual(a);
+    double fres = repose_residual(a);
+    unsigned f = 0;
+    f |= rep->criterion <= al->p.tolerance ? 0 : RP_CHECK_CRITERION;
+    f |= rep->mass_residual_m <= MASS_TOL * al->depth_c ? 0 : RP_CHECK_MASS;
+    f |= rep->uphill_residual <= UPHILL_TOL ? 0 : RP_CHECK_UPHILL;
+    f |= fres <= REPOSE_TOL * al->depth_c ? 0 : RP_CHECK_REPOSE;
+    rep->failed_checks = f;
+    return f == 0;
 }
 
-/* ---- one step ------------------------------------------------------------ */
+/* ---- the Lagrangian, as the skeleton calls it ----------------------------- */
 
-rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev, const double *w_m_per_s,
-                      double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err)
-{
-    const rp_domain *d = a->d;
-    memset(rep, 0, sizeof *rep);
-    rp_status st = rp_alg_prepare(a, dt_s, h_prev, w_m_per_s, err);
-    if (st)
-        return st;
+static const rp_al_ops alg_ops = {
+    "alg", alg_arrays, sizeof alg_arrays / sizeof *alg_arrays, scale, begin, assemble_q,
+    assemble_h, local, update_multipliers, test,
+};
 
-    /* Warm start: h from mass conservation with the carried q. */
-    derive_q(a);
-    for (size_t k = 0; k < a->nc; k++)
-        a->h[k] = is_act(a, k) ? fmax(d->h0[k], a->f[k] - dt_s * a->div[k]) : d->h0[k];
+/* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */
 
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * a->flux_c, a->p.omega};
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * a->depth_c, a->p.omega};
-    const rp_inner_problem pq = {&a->Aq, a->bq, a->qlo, a->qhi, &a->qlines, &d->g, RP_INNER_FACES};
-    const rp_inner_problem ph = {&a->Ah, a->bh, a->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
-    double crit = INFINITY, mres = INFINITY, ures = INFINITY, fres = INFINITY;
-    int n;
-    for (n = 1; n <= a->p.max_iterations; n++) {
-        memcpy(a->qbar, a->q, a->nf * sizeof *a->q);
-        memcpy(a->hbar, a->h, a->nc * sizeof *a->h);
-        for (int cyc = 0; cyc < INNER_CYCLES; cyc++) {
-            rp_inner_result r;
-            memcpy(a->tq, a->q, a->nf * sizeof *a->q);
-            memcpy(a->th, a->h, a->nc * sizeof *a->h);
-            if ((st = rp_alg_assemble_q(a, err)) ||
-                (st = rp_inner_solve(a->inner, &pq, &cq, a->q, &r, err)))
-                return st;
-            rep->inner_iterations += r.sweeps;
-            if ((st = rp_alg_assemble_h(a, err)) ||
-                (st = rp_inner_solve(a->inner, &ph, &ch, a->h, &r, err)))
-                return st;
-            rep->inner_iterations += r.sweeps;
-            rp_alg_update_zeta(a); /* (21), inside the loop as the paper has it */
-            if (!(rp_mac_max_change(a->q, a->tq, a->nf) > INNER_TOL * a->flux_c) &&
-                !(rp_mac_max_change(a->h, a->th, a->nc) > INNER_TOL * a->depth_c))
-                break;
-        }
-        update_multipliers(a); /* leaves g, div, O, Gamma current */
-        if (!rp_mac_all_finite(a->q, a->nf) || !rp_mac_all_finite(a->h, a->nc) || !rp_mac_all_finite(a->lam, a->nc) ||
-            !rp_mac_all_finite(a->mu1, a->nf) || !rp_mac_all_finite(a->mu2, a->nc) ||
-            !rp_mac_all_finite(a->zeta, a->nf)) {
-            rep->iterations = n;
-            rep->nonfinite = 1;
-            rep->nonfinite_iteration = n;
-            memcpy(h, h_prev, a->nc * sizeof *h);
-            memset(qx, 0, a->nfx * sizeof *qx);
-            memset(qy, 0, (a->nf - a->nfx) * sizeof *qy);
-            reset_state(a);
-            return rp_fail(err, RP_ERR_NUMERIC, "alg step: NaN or Inf at outer iteration %d", n);
-        }
-        crit = criterion(a);
-        mres = mass_residual(a);
-        ures = uphill_residual(a);
-        fres = repose_residual(a);
-        if (crit <= a->p.tolerance && mres <= MASS_TOL * a->depth_c && ures <= UPHILL_TOL &&
-            fres <= REPOSE_TOL * a->depth_c) {
-            rep->converged = 1;
-            break;
-        }
-    }
-    rep->iterations = n > a->p.max_iterations ? a->p.max_iterations : n;
-    rep->criterion = crit;
-    rep->mass_residual_m = mres;
-    rep->uphill_residual = ures;
-    rep->volume_out_m3 = rp_mac_volume_out(d, a->q, a->w, a->dt);
-    for (size_t k = 0; k < a->nc; k++)
-        h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : a->h[k];
-    memcpy(qx, a->q, a->nfx * sizeof *qx);
-    memcpy(qy, a->q + a->nfx, (a->nf - a->nfx) * sizeof *qy);
-    return RP_OK;
-}
-
-/* ---- the warm start as a flat array (checkpoints) ------------------------ */
-
-size_t rp_alg_state_size(const rp_alg *a)
-{
-    return 3 * a->nf + 2 * a->nc + 1;
-}
-
-void rp_alg_state_get(const rp_alg *a, double *s)
-{
-    memcpy(s, a->q, a->nf * sizeof *s);
-    memcpy(s + a->nf, a->zeta, a->nf * sizeof *s);
-    memcpy(s + 2 * a->nf, a->mu1, a->nf * sizeof *s);
-    memcpy(s + 3 * a->nf, a->lam, a->nc * sizeof *s);
-    memcpy(s + 3 * a->nf + a->nc, a->mu2, a->nc * sizeof *s);
-    s[3 * a->nf + 2 * a->nc] = a->dt_prev;
-}
-
-rp_status rp_alg_state_set(rp_alg *a, const double *s, rp_error *err)
-{
-    size_t n = rp_alg_state_size(a);
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(s[i]))
-            return rp_fail(err, RP_ERR_INPUT, "alg state: value %zu of %zu is not finite", i, n);
-    for (size_t i = a->nf; i < 3 * a->nf; i++)
-        if (s[i] < 0.0)
-            return rp_fail(err, RP_ERR_INPUT, "alg state: negative slack or multiplier at %zu", i);
-    if (s[n - 1] < 0.0)
-        return rp_fail(err, RP_ERR_INPUT, "alg state: negative time step %g s", s[n - 1]);
-    memcpy(a->q, s, a->nf * sizeof *s);
-    memcpy(a->zeta, s + a->nf, a->nf * sizeof *s);
-    memcpy(a->mu1, s + 2 * a->nf, a->nf * sizeof *s);
-    memcpy(a->lam, s + 3 * a->nf, a->nc * sizeof *s);
-    memcpy(a->mu2, s + 3 * a->nf + a->nc, a->nc * sizeof *s);
-    a->dt_prev = s[n - 1];
-    rp_stencil_mask(a->d, a->q, a->q + a->nfx); /* eq. 15, whatever the file says */
-    return RP_OK;
-}
+RP_AL_ENTRY_POINTS(rp_alg, rp_alg)

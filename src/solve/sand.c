@@ -147,8 +147,10 @@
 #include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
-enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
-#define INNER_TOL 1e-6
+/* Inner (q, h, p, zeta) cycles per outer iteration of the full and obstacle
+ * formulations (the reduced one has no h step: one cycle).  See section 4
+ * for the measurement behind the number. */
+enum { INNER_CYCLES = 20 };
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
@@ -162,7 +164,7 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
  * BALANCE_UNTIL: r3 is frozen after that many iterations; ADMM converges
  * only with an eventually fixed penalty, and balancing all along made the
  * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
-enum { RATE_WINDOW = 10, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
+enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
 #define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
 #define BALANCE_RATIO 10.0
 #define BALANCE_STEP 2.0
@@ -170,11 +172,24 @@ enum { RATE_WINDOW = 10, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
  * leaves the q step an ill-conditioned grad-div problem that a fixed number
  * of sweeps no longer solves, and inexact ADMM stalls */
 #define BALANCE_RANGE 8.0
-#define DEPTH_FLOOR_M 1e-6
-#define SAND_THRESHOLD_M 1e-3
 
-static int is_act(const rp_sand *s, size_t k) { return s->d->type[k] == RP_CELL_ACTIVE; }
-static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_open(s->d, fa); }
+static const rp_al_array sand_arrays[] = {
+    /* carried after q and lam, in this order (the checkpoint's state) */
+    RP_AL_ARRAY(rp_sand, pp, RP_AL_SLOTS, RP_AL_CARRIED),
+    RP_AL_ARRAY(rp_sand, nu, RP_AL_SLOTS, RP_AL_CARRIED),
+    RP_AL_ARRAY(rp_sand, zeta, RP_AL_CELLS, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_sand, mu1, RP_AL_CELLS, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_sand, mu2, RP_AL_CELLS, RP_AL_CARRIED),
+    /* work */
+    RP_AL_ARRAY(rp_sand, r2k, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_sand, pprev, RP_AL_SLOTS, 0),
+};
+
+static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
+
+static rp_sand *of(rp_al *al) { return (rp_sand *)al; }
+
+static int is_act(const rp_sand *s, size_t k) { return s->al.d->type[k] == RP_CELL_ACTIVE; }
+static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_open(s->al.d, fa); }
 
 /* ---- the one-point problem (21) ------------------------------------------ */
 
@@ -212,13 +227,13 @@ int rp_sand_point(double gamma, double P, double c, double mu1, double r2, doubl
 /* ---- per-cell geometry ----------------------------------------------------- */
 
 /* The open faces of cell k = (i, j): indices, D coefficients and the mask. */
-static int cell_open_faces(const rp_sand *s, size_t k, size_t cf[4], double dc[4], int open[4])
+static int cell_open_faces(const rp_domain *d, size_t k, size_t cf[4], double dc[4], int open[4])
 {
-    const rp_grid *g = &s->d->g;
+    const rp_grid *g = &d->g;
     rp_mac_cell_faces(g, (int)(k % (size_t)g->nx), (int)(k / (size_t)g->nx), cf, dc);
     int n = 0;
     for (int e = 0; e < 4; e++)
-        n += open[e] = face_open(s, cf[e]);
+        n += open[e] = rp_mac_face_open(d, cf[e]);
     return n;
 }
 
@@ -229,130 +244,95 @@ static double norm2(const double *x)
 }
 
 /* Face values of a face array at cell k (0 on closed faces). */
-static void at_cell(const rp_sand *s, const double *fv, size_t k, double out[4])
+static void face_values(const rp_domain *d, const double *fv, size_t k, double out[4])
 {
     size_t cf[4];
     double dc[4];
     int op[4];
-    cell_open_faces(s, k, cf, dc, op);
+    cell_open_faces(d, k, cf, dc, op);
     for (int e = 0; e < 4; e++)
         out[e] = op[e] ? fv[cf[e]] : 0.0;
 }
 
-static double support_slope_cell(const rp_sand *s, size_t k, const double *g0)
+static void at_cell(const rp_sand *s, const double *fv, size_t k, double out[4])
+{
+    face_values(s->al.d, fv, k, out);
+}
+
+/* S_k of section 1 from the support's face gradients g0. */
+static double support_slope_cell(const rp_domain *d, size_t k, const double *g0)
 {
     double v[4];
-    at_cell(s, g0, k, v);
+    face_values(d, g0, k, v);
     double ax = fmax(v[0] * v[0], v[1] * v[1]), ay = fmax(v[2] * v[2], v[3] * v[3]);
     return sqrt(ax + ay);
 }
 
 /* ---- creation ----------------------------------------------------------------- */
 
-static rp_status check_params(const rp_sand_params *p, rp_error *err)
+/* The support (section 1): the cells steeper than gamma, the steepest
+ * slope, and S_c. */
+static void survey_support(const rp_domain *d, double gamma, double *g0, size_t *n_steep,
+                           double *max_slope, double *slope_c)
 {
-    if (!(p->gamma > 0.0 && isfinite(p->gamma)))
-        return rp_fail(err, RP_ERR_JOB, "sand: gamma = tan(repose angle) must be > 0 (got %g)",
-                       p->gamma);
-    if (!(p->r1 > 0.0 && isfinite(p->r1)) || !(p->r2 > 0.0 && isfinite(p->r2)) ||
-        !(p->r3 > 0.0 && isfinite(p->r3)))
-        return rp_fail(err, RP_ERR_JOB, "sand: penalties r1, r2, r3 must be > 0 (got %g, %g, %g)",
-                       p->r1, p->r2, p->r3);
-    if (!(p->theta > 0.0 && p->theta <= 2.0))
-        return rp_fail(err, RP_ERR_JOB, "sand: theta must be in (0, 2] (got %g)", p->theta);
-    if (!(p->omega > 0.0 && p->omega < 2.0))
-        return rp_fail(err, RP_ERR_JOB, "sand: omega must be in (0, 2) (got %g)", p->omega);
-    if (!(p->tolerance > 0.0 && isfinite(p->tolerance)))
-        return rp_fail(err, RP_ERR_JOB, "sand: tolerance must be > 0 (got %g)", p->tolerance);
-    if (p->max_iterations < 1)
-        return rp_fail(err, RP_ERR_JOB, "sand: max_iterations must be >= 1 (got %d)",
-                       p->max_iterations);
-    if (!(p->sand_threshold_m >= 0.0 && isfinite(p->sand_threshold_m)))
-        return rp_fail(err, RP_ERR_JOB, "sand: threshold must be >= 0 m (got %g)",
-                       p->sand_threshold_m);
-    return RP_OK;
+    const size_t nf = rp_stencil_nfaces(&d->g), nfx = rp_nfx(&d->g);
+    rp_stencil_grad(d, d->h0, g0, g0 + nfx);
+    double ss = 0.0;
+    size_t ns = 0;
+    for (size_t fa = 0; fa < nf; fa++)
+        if (rp_mac_face_open(d, fa)) {
+            ss += g0[fa] * g0[fa];
+            ns++;
+        }
+    *n_steep = 0;
+    *max_slope = 0.0;
+    for (size_t k = 0; k < rp_ncells(&d->g); k++)
+        if (d->type[k] == RP_CELL_ACTIVE) {
+            double sk = support_slope_cell(d, k, g0);
+            *max_slope = fmax(*max_slope, sk);
+            *n_steep += sk > gamma * (1.0 + 1e-9);
+        }
+    *slope_c = fmax(gamma, ns ? sqrt(ss / (double)ns) : 0.0);
 }
 
 rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err)
 {
     *out = NULL;
-    rp_status st = check_params(p, err);
-    if (st)
+    const rp_al_params ap = {p->r1, p->theta, p->omega, p->tolerance, p->max_iterations,
+                             p->flat_threshold_m};
+    rp_status st;
+    if ((st = rp_al_check_positive("sand", "gamma", p->gamma, "gamma = tan(repose angle)", err)) ||
+        (st = rp_al_check("sand", &ap, err)) ||
+        (st = rp_al_check_positive("sand", "r2", p->r2, NULL, err)) ||
+        (st = rp_al_check_positive("sand", "r3", p->r3, NULL, err)))
         return st;
-    rp_sand *s = calloc(1, sizeof *s);
-    if (!s)
+    size_t nf = rp_stencil_nfaces(&d->g), n_steep;
+    double max_slope, slope_c, *g0 = malloc(nf * sizeof *g0);
+    if (!g0)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver");
-    const rp_grid *g = &d->g;
-    s->d = d;
-    s->p = *p;
-    if (s->p.sand_threshold_m == 0.0)
-        s->p.sand_threshold_m = SAND_THRESHOLD_M;
-    s->nc = rp_ncells(g);
-    s->nfx = rp_nfx(g);
-    s->nf = rp_stencil_nfaces(g);
-    s->area = g->dx * g->dy;
-    size_t nc = s->nc, nf = s->nf;
-    double **cellv[] = {&s->zeta, &s->lam, &s->mu1, &s->mu2, &s->f, &s->w, &s->r2k,
-                        &s->h, &s->div, &s->th, &s->bh, &s->hlo};
-    double **facev[] = {&s->q, &s->qbar, &s->g, &s->tq, &s->bq, &s->qlo, &s->qhi};
-    int oom = 0;
-    for (size_t v = 0; v < sizeof cellv / sizeof *cellv; v++)
-        oom |= !(*cellv[v] = calloc(nc, sizeof(double)));
-    for (size_t v = 0; v < sizeof facev / sizeof *facev; v++)
-        oom |= !(*facev[v] = calloc(nf, sizeof(double)));
-    oom |= !(s->pp = calloc(4 * nc, sizeof(double)));
-    oom |= !(s->nu = calloc(4 * nc, sizeof(double)));
-    oom |= !(s->pprev = calloc(4 * nc, sizeof(double)));
-    s->ql_start = calloc(nf + 1, sizeof *s->ql_start);
-    s->ql_idx = calloc(nf, sizeof *s->ql_idx);
-    s->ql_member = calloc(nf, 1);
-    oom |= !s->ql_start || !s->ql_idx || !s->ql_member;
-    if (oom) {
-        rp_sand_free(s);
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver on %d x %d cells",
-                       g->nx, g->ny);
-    }
-    /* The support: steep cells, the largest slope, S_c. */
-    rp_stencil_grad(d, d->h0, s->g, s->g + s->nfx);
-    double ss = 0.0;
-    size_t ns = 0;
-    for (size_t fa = 0; fa < nf; fa++)
-        if (face_open(s, fa)) {
-            ss += s->g[fa] * s->g[fa];
-            ns++;
-        }
-    for (size_t k = 0; k < nc; k++)
-        if (is_act(s, k)) {
-            double sk = support_slope_cell(s, k, s->g);
-            s->max_slope = fmax(s->max_slope, sk);
-            s->n_steep += sk > p->gamma * (1.0 + 1e-9);
-        }
-    s->slope_c = fmax(p->gamma, ns ? sqrt(ss / (double)ns) : 0.0);
-    if (s->p.formulation == RP_SAND_AUTO)
-        s->p.formulation = s->n_steep ? RP_SAND_FULL : RP_SAND_REDUCED;
-    else if (s->p.formulation == RP_SAND_REDUCED && s->n_steep) {
-        size_t n_steep = s->n_steep;
-        double max_slope = s->max_slope;
-        rp_sand_free(s);
-        return rp_fail(err, RP_ERR_JOB,
+    survey_support(d, p->gamma, g0, &n_steep, &max_slope, &slope_c);
+    free(g0);
+    rp_sand_formulation form = p->formulation;
+    if (form == RP_SAND_AUTO)
+        form = n_steep ? RP_SAND_FULL : RP_SAND_REDUCED;
+    else if (form == RP_SAND_REDUCED && n_steep)
+        return rp_fail(err, RP_ERR_INPUT,
                        "sand: the reduced formulation needs |grad h0| <= gamma = %g everywhere, "
-                       "but %zu cells are steeper (up to %g); use formulation: full or auto",
+                       "but %zu cells are steeper (up to %g); use formulation full or auto",
                        p->gamma, n_steep, max_slope);
-    }
-    s->full = s->p.formulation == RP_SAND_FULL || s->p.formulation == RP_SAND_OBSTACLE;
-    s->downhill = s->p.formulation == RP_SAND_FULL;
-    size_t maxline = (size_t)(g->nx > g->ny ? g->nx : g->ny) + 1;
-    if ((st = rp_mac_q_pattern(d, &s->Aq, err)) ||
-        (s->full && (st = rp_mac_h_pattern(d, &s->Ah, err))) ||
-        (st = rp_inner_sor_create(&s->inner, maxline, err))) {
-        rp_sand_free(s);
-        return st;
-    }
-    rp_mac_q_bounds_lines(d, s->qlo, s->qhi, s->ql_start, s->ql_idx, s->ql_member, &s->qlines);
-    for (size_t k = 0; k < nc; k++)
-        s->hlo[k] = d->h0[k];
-    s->omega_area = (double)(d->n_active + d->n_outlet) * s->area;
+    int full = form == RP_SAND_FULL || form == RP_SAND_OBSTACLE;
+    rp_sand *s = rp_al_new(sizeof *s, d, &sand_ops, &ap, full, err);
+    if (!s)
+        return err ? err->code : RP_ERR_INTERNAL;
+    s->p = *p;
+    s->p.formulation = form;
+    s->full = full;
+    s->downhill = form == RP_SAND_FULL;
+    s->al.inner_cycles = full ? INNER_CYCLES : 1;
+    s->n_steep = n_steep;
+    s->max_slope = max_slope;
+    s->slope_c = slope_c;
     *out = s;
     return RP_OK;
 }
@@ -365,64 +345,36 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope)
     *max_slope = s->max_slope;
 }
 
-void rp_sand_free(rp_sand *s)
-{
-    if (!s)
-        return;
-    double *v[] = {s->zeta, s->lam, s->mu1, s->mu2, s->f, s->w, s->r2k, s->h, s->div, s->th,
-                   s->bh, s->hlo, s->q, s->qbar, s->g, s->tq, s->bq, s->qlo, s->qhi,
-                   s->pp, s->nu, s->pprev};
-    for (size_t i = 0; i < sizeof v / sizeof *v; i++)
-        free(v[i]);
-    free(s->ql_start);
-    free(s->ql_idx);
-    free(s->ql_member);
-    rp_csr_free(&s->Aq);
-    rp_csr_free(&s->Ah);
-    rp_inner_destroy(s->inner);
-    free(s);
-}
 
 /* ---- step data ------------------------------------------------------------------ */
 
-rp_status rp_sand_prepare(rp_sand *s, double dt, const double *h_prev, const double *w,
-                          rp_error *err)
+/* The penalties of section 3 for the step just prepared. */
+static void scale(rp_al *al)
 {
-    double qin;
-    rp_status st = rp_mac_step_input(s->d, "sand", dt, h_prev, w, s->w, s->f, &qin, err);
-    if (st)
-        return st;
-    const rp_domain *d = s->d;
-    s->dt = dt;
-    s->r1 = s->p.r1 / dt;
-    s->r2 = s->p.r2 * dt / (s->area * s->slope_c * s->slope_c);
+    rp_sand *s = of(al);
+    const rp_domain *d = al->d;
+    const double dt = al->dt;
+    s->r2 = s->p.r2 * dt / (al->area * s->slope_c * s->slope_c);
     /* per cell: the slope S_k of f where it is steeper than S_c (section 3) */
-    rp_stencil_grad(d, s->f, s->g, s->g + s->nfx);
-    for (size_t k = 0; k < s->nc; k++) {
+    rp_stencil_grad(d, al->f, al->g, al->g + al->nfx);
+    for (size_t k = 0; k < al->nc; k++) {
         double gv[4];
-        at_cell(s, s->g, k, gv);
+        at_cell(s, al->g, k, gv);
         double sk = fmax(s->slope_c, sqrt(norm2(gv)));
-        s->r2k[k] = s->p.r2 * dt / (s->area * sk * sk);
+        s->r2k[k] = s->p.r2 * dt / (al->area * sk * sk);
     }
-    s->r3 = s->p.r3 * dt / (sqrt(s->area) * sqrt(s->omega_area));
-    s->depth_c = fmax(qin * dt / s->omega_area, DEPTH_FLOOR_M);
-    s->flux_c = s->depth_c * sqrt(s->omega_area) / dt;
-    if (s->dt_prev > 0.0 && s->dt_prev != dt)
-        for (size_t k = 0; k < s->nc; k++)
-            s->lam[k] *= s->dt_prev / dt;
-    s->dt_prev = dt;
-    return RP_OK;
+    s->r3 = s->p.r3 * dt / (sqrt(al->area) * sqrt(al->omega_area));
 }
 
 /* g = G h^, div = D q; in the reduced formulation h = f - dt Dq first. */
 static void derive(rp_sand *s)
 {
-    const rp_domain *d = s->d;
-    rp_stencil_div(&d->g, s->q, s->q + s->nfx, s->div);
+    const rp_domain *d = s->al.d;
+    rp_stencil_div(&d->g, s->al.q, s->al.q + s->al.nfx, s->al.div);
     if (!s->full)
-        for (size_t k = 0; k < s->nc; k++)
-            s->h[k] = is_act(s, k) ? s->f[k] - s->dt * s->div[k] : d->h0[k];
-    rp_stencil_grad(d, s->h, s->g, s->g + s->nfx);
+        for (size_t k = 0; k < s->al.nc; k++)
+            s->al.h[k] = is_act(s, k) ? s->al.f[k] - s->al.dt * s->al.div[k] : d->h0[k];
+    rp_stencil_grad(d, s->al.h, s->al.g, s->al.g + s->al.nfx);
 }
 
 /* The pieces of (S12)-(S14) at cell k from the current q, g, p. */
@@ -435,8 +387,8 @@ typedef struct {
 
 static void terms(const rp_sand *s, size_t k, cell_terms *t)
 {
-    at_cell(s, s->q, k, t->q);
-    at_cell(s, s->g, k, t->g);
+    at_cell(s, s->al.q, k, t->q);
+    at_cell(s, s->al.g, k, t->g);
     memcpy(t->p, s->pp + 4 * k, sizeof t->p);
     t->c = 0.5 * (t->q[0] * t->g[0] + t->q[1] * t->g[1] + t->q[2] * t->g[2] + t->q[3] * t->g[3]);
     double Qx = 0.5 * (t->q[0] + t->q[1]), Qy = 0.5 * (t->q[2] + t->q[3]);
@@ -449,19 +401,19 @@ static void terms(const rp_sand *s, size_t k, cell_terms *t)
 
 double rp_sand_lagrangian(rp_sand *s)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     derive(s);
-    const double A = s->area, dt = s->dt, gam = s->p.gamma;
+    const double A = s->al.area, dt = s->al.dt, gam = s->p.gamma;
     double L = 0.0;
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
-        L -= A * s->f[k] * s->div[k];
+        L -= A * s->al.f[k] * s->al.div[k];
         if (!is_act(s, k))
             continue;
         cell_terms t;
         terms(s, k, &t);
-        double e = 0.5 * dt * s->div[k] * s->div[k] + gam * t.pn;
+        double e = 0.5 * dt * s->al.div[k] * s->al.div[k] + gam * t.pn;
         double p4[4], n4 = 0.0;
         for (int e4 = 0; e4 < 4; e4++) {
             p4[e4] = t.q[e4] - t.p[e4];
@@ -469,9 +421,9 @@ double rp_sand_lagrangian(rp_sand *s)
         }
         e += n4 + s->r3 * norm2(p4);
         if (s->full) {
-            double p1 = s->h[k] - s->f[k] + dt * s->div[k];
+            double p1 = s->al.h[k] - s->al.f[k] + dt * s->al.div[k];
             double p2 = t.c + gam * t.pn + s->zeta[k];
-            e += s->lam[k] * p1 + s->r1 * p1 * p1;
+            e += s->al.lam[k] * p1 + s->al.r1 * p1 * p1;
             if (s->downhill)
                 e += s->mu1[k] * p2 + s->r2k[k] * p2 * p2 + s->mu2[k] * t.phi3 +
                      s->r2k[k] * t.phi3 * t.phi3;
@@ -485,22 +437,22 @@ double rp_sand_lagrangian(rp_sand *s)
 
 rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
 {
-    const rp_domain *d = s->d;
-    const double A = s->area, dt = s->dt, r1 = s->full ? s->r1 : 0.0, r3 = s->r3;
+    const rp_domain *d = s->al.d;
+    const double A = s->al.area, dt = s->al.dt, r1 = s->full ? s->al.r1 : 0.0, r3 = s->r3;
     const double gam = s->p.gamma;
-    rp_csr *M = &s->Aq;
-    double *b = s->bq;
+    rp_csr *M = &s->al.Aq;
+    double *b = s->al.bq;
     int miss = 0;
     derive(s);
     rp_csr_zero(M);
-    memset(b, 0, s->nf * sizeof *b);
-    for (size_t k = 0; k < s->nc; k++) {
+    memset(b, 0, s->al.nf * sizeof *b);
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
         size_t cf[4], e[4];
         double dc[4], de[4], ae[4], te[4];
         int op[4], n = 0, slot[4];
-        cell_open_faces(s, k, cf, dc, op);
+        cell_open_faces(s->al.d, k, cf, dc, op);
         cell_terms t;
         if (is_act(s, k))
             terms(s, k, &t);
@@ -518,13 +470,13 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             }
         if (!is_act(s, k)) { /* outlet: -A h0 Dq in (S10) */
             for (int u = 0; u < n; u++)
-                b[e[u]] += A * s->f[k] * de[u];
+                b[e[u]] += A * s->al.f[k] * de[u];
             continue;
         }
         miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
-        double c = s->f[k];
+        double c = s->al.f[k];
         if (s->full)
-            c += -dt * s->lam[k] - 2.0 * r1 * dt * (s->h[k] - s->f[k]);
+            c += -dt * s->al.lam[k] - 2.0 * r1 * dt * (s->al.h[k] - s->al.f[k]);
         for (int u = 0; u < n; u++)
             b[e[u]] += A * c * de[u];
         if (s->downhill) {
@@ -540,7 +492,7 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             b[e[u]] += A * (r3 * s->pp[4 * k + slot[u]] - 0.5 * s->nu[4 * k + slot[u]]);
         }
     }
-    for (size_t fa = 0; fa < s->nf; fa++)
+    for (size_t fa = 0; fa < s->al.nf; fa++)
         if (!face_open(s, fa)) {
             M->val[M->diag[fa]] = 1.0;
             b[fa] = 0.0;
@@ -550,26 +502,13 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
     return RP_OK;
 }
 
-/* Append (cell, coefficient), merging repeats. */
-static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
-{
-    for (int u = 0; u < *n; u++)
-        if (idx[u] == cell) {
-            c[u] += v;
-            return;
-        }
-    idx[*n] = cell;
-    c[*n] = v;
-    (*n)++;
-}
-
 /* Add the square of a constraint linear in the heights, sum_u cc[u]
  * h[cell[u]] + c0, weighted by 2 A r2, with multiplier mu: ACTIVE cells
  * go to the matrix, the others (fixed h0) to the constant. */
 static int add_height_constraint(rp_sand *s, const size_t *cell, const double *cc, int nc,
                                  double c0, double mu, double r2)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     size_t idx[5] = {0};
     double t[5] = {0};
     int n = 0;
@@ -581,38 +520,38 @@ static int add_height_constraint(rp_sand *s, const size_t *cell, const double *c
             c0 += cc[u] * d->h0[cell[u]];
         }
     }
-    int miss = rp_mac_add_outer(&s->Ah, n, idx, t, 2.0 * s->area * r2);
+    int miss = rp_mac_add_outer(&s->al.Ah, n, idx, t, 2.0 * s->al.area * r2);
     for (int u = 0; u < n; u++)
-        s->bh[idx[u]] -= s->area * (mu + 2.0 * r2 * c0) * t[u];
+        s->al.bh[idx[u]] -= s->al.area * (mu + 2.0 * r2 * c0) * t[u];
     return miss;
 }
 
 rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     const rp_grid *g = &d->g;
-    const double A = s->area, dt = s->dt, r1 = s->r1, gam = s->p.gamma;
-    rp_csr *M = &s->Ah;
-    double *b = s->bh;
+    const double A = s->al.area, dt = s->al.dt, r1 = s->al.r1, gam = s->p.gamma;
+    rp_csr *M = &s->al.Ah;
+    double *b = s->al.bh;
     int miss = 0;
     derive(s);
     rp_csr_zero(M);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (is_act(s, k)) {
             M->val[M->diag[k]] += 2.0 * A * r1;
-            b[k] = A * (2.0 * r1 * (s->f[k] - dt * s->div[k]) - s->lam[k]);
+            b[k] = A * (2.0 * r1 * (s->al.f[k] - dt * s->al.div[k]) - s->al.lam[k]);
         } else {
             M->val[M->diag[k]] = 1.0;
             b[k] = d->h0[k];
         }
     }
-    for (size_t k = 0; s->downhill && k < s->nc; k++) {
+    for (size_t k = 0; s->downhill && k < s->al.nc; k++) {
         if (!is_act(s, k))
             continue;
         size_t cf[4];
         double dc[4];
         int op[4];
-        cell_open_faces(s, k, cf, dc, op);
+        cell_open_faces(s->al.d, k, cf, dc, op);
         cell_terms t;
         terms(s, k, &t);
         const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
@@ -629,10 +568,10 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
             /* g_u = sg * inv * (h_nb - h_k) */
             double w2 = 0.5 * t.q[u];                 /* phi2: <q, g>_k */
             double w3 = u < 2 ? -0.5 * Qy : 0.5 * Qx; /* phi3: Qx Gy - Qy Gx */
-            push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
-            push_term(cell2, c2c, &n2, k, -w2 * sg * inv);
-            push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
-            push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
+            rp_mac_push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
+            rp_mac_push_term(cell2, c2c, &n2, k, -w2 * sg * inv);
+            rp_mac_push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
+            rp_mac_push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
         }
         miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k], s->mu1[k],
                                       s->r2k[k]);
@@ -647,7 +586,7 @@ void rp_sand_update_pz(rp_sand *s)
 {
     derive(s);
     const double gam = s->p.gamma, r3 = s->r3;
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         double *p = s->pp + 4 * k;
         if (!is_act(s, k)) {
             memset(p, 0, 4 * sizeof *p);
@@ -670,11 +609,12 @@ void rp_sand_update_pz(rp_sand *s)
 }
 
 /* The multiplier step; leaves g and div current for measure. */
-static void update_multipliers(rp_sand *s)
+static void update_multipliers(rp_al *al)
 {
-    const double th = s->p.theta, gam = s->p.gamma;
+    rp_sand *s = of(al);
+    const double th = s->al.p.theta, gam = s->p.gamma;
     derive(s);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (!is_act(s, k))
             continue;
         cell_terms t;
@@ -682,8 +622,8 @@ static void update_multipliers(rp_sand *s)
         for (int u = 0; u < 4; u++)
             s->nu[4 * k + u] += 2.0 * th * s->r3 * (t.q[u] - t.p[u]);
         if (s->full) {
-            double p1 = s->h[k] - s->f[k] + s->dt * s->div[k];
-            s->lam[k] += 2.0 * th * s->r1 * p1;
+            double p1 = s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k];
+            s->al.lam[k] += 2.0 * th * s->al.r1 * p1;
             if (!s->downhill)
                 continue;
             s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->r2k[k] * (t.c + gam * t.pn + s->zeta[k]));
@@ -700,13 +640,13 @@ typedef struct {
 
 static int next_to_wall(const rp_sand *s, size_t k)
 {
-    const rp_grid *g = &s->d->g;
+    const rp_grid *g = &s->al.d->g;
     int i = (int)(k % (size_t)g->nx), j = (int)(k / (size_t)g->nx);
     const int di[4] = {-1, 1, 0, 0}, dj[4] = {0, 0, -1, 1};
     for (int u = 0; u < 4; u++) {
         int ii = i + di[u], jj = j + dj[u];
         if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny ||
-            s->d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
+            s->al.d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
             return 1;
     }
     return 0;
@@ -718,7 +658,7 @@ static int next_to_wall(const rp_sand *s, size_t k)
  * by right, does not). */
 static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
 {
-    const rp_grid *gr = &s->d->g;
+    const rp_grid *gr = &s->al.d->g;
     const size_t nb[4] = {k - 1, k + 1, k - (size_t)gr->nx, k + (size_t)gr->nx};
     double G[2] = {0.0, 0.0};
     for (int ax = 0; ax < 2; ax++) {
@@ -728,8 +668,8 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
             if (t->g[u] == 0.0)
                 continue; /* closed, or level */
             size_t m = nb[u];
-            int sand = s->h[m] - s->d->h0[m] > s->p.sand_threshold_m;
-            if (sand || s->h[m] < s->h[k]) {
+            int sand = s->al.h[m] - s->al.d->h0[m] > s->al.p.flat_threshold_m;
+            if (sand || s->al.h[m] < s->al.h[k]) {
                 sum += t->g[u];
                 cnt++;
             }
@@ -743,19 +683,19 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
  * current (update_multipliers leaves them so). */
 static void measure(rp_sand *s, residuals *r)
 {
-    const rp_domain *d = s->d;
-    const double gam = s->p.gamma, thr = s->p.sand_threshold_m;
-    const double qtiny = FLUX_TINY * s->depth_c * fmin(d->g.dx, d->g.dy) / s->dt;
+    const rp_domain *d = s->al.d;
+    const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
+    const double qtiny = FLUX_TINY * s->al.depth_c * fmin(d->g.dx, d->g.dy) / s->al.dt;
     double sq = 0.0, s4 = 0.0;
     size_t nomega = 0;
     memset(r, 0, sizeof *r);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
         nomega++;
         double dq[4], qb[4], qk[4];
-        at_cell(s, s->q, k, qk);
-        at_cell(s, s->qbar, k, qb);
+        at_cell(s, s->al.q, k, qk);
+        at_cell(s, s->al.qbar, k, qb);
         for (int u = 0; u < 4; u++)
             dq[u] = qk[u] - qb[u];
         sq += norm2(dq);
@@ -767,18 +707,18 @@ static void measure(rp_sand *s, residuals *r)
         for (int u = 0; u < 4; u++)
             p4[u] = t.q[u] - t.p[u];
         s4 += norm2(p4);
-        r->below = fmax(r->below, d->h0[k] - s->h[k]);
-        if (s->h[k] - d->h0[k] > thr && !next_to_wall(s, k))
+        r->below = fmax(r->below, d->h0[k] - s->al.h[k]);
+        if (s->al.h[k] - d->h0[k] > thr && !next_to_wall(s, k))
             r->repose = fmax(r->repose, (pile_slope(s, k, &t) - gam) / gam);
         if (s->full) {
-            r->mass = fmax(r->mass, fabs(s->h[k] - s->f[k] + s->dt * s->div[k]));
+            r->mass = fmax(r->mass, fabs(s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k]));
             double qn = sqrt(norm2(t.q)), gn = sqrt(norm2(t.g));
             if (s->downhill && qn > qtiny)
                 r->downhill = fmax(r->downhill, fmax(0.0, t.c + gam * qn) / (qn * fmax(gn, gam)));
         }
     }
-    r->crit = sqrt(sq / (double)nomega) / s->flux_c;
-    r->split = sqrt(s4 / (double)nomega) / s->flux_c;
+    r->crit = sqrt(sq / (double)nomega) / s->al.flux_c;
+    r->split = sqrt(s4 / (double)nomega) / s->al.flux_c;
 }
 
 /* Residual balancing (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
@@ -792,8 +732,8 @@ static void balance_r3(rp_sand *s, const residuals *r)
 {
     double sd = 0.0;
     size_t nomega = 0;
-    for (size_t k = 0; k < s->nc; k++) {
-        if (s->d->type[k] == RP_CELL_WALL)
+    for (size_t k = 0; k < s->al.nc; k++) {
+        if (s->al.d->type[k] == RP_CELL_WALL)
             continue;
         nomega++;
         double dp[4];
@@ -804,161 +744,78 @@ static void balance_r3(rp_sand *s, const residuals *r)
     /* both relative: flux in q_c, multiplier change in gamma */
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
     double primal = r->split;
-    double base = s->p.r3 * s->dt / (sqrt(s->area) * sqrt(s->omega_area));
+    double base = s->p.r3 * s->al.dt / (sqrt(s->al.area) * sqrt(s->al.omega_area));
     if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base)
         s->r3 *= BALANCE_STEP;
     else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE)
         s->r3 /= BALANCE_STEP;
 }
 
-static int passes(const rp_sand *s, const residuals *r)
+/* The checks of section 5 that r fails (RP_CHECK_* bits). */
+static unsigned failures(const rp_sand *s, const residuals *r)
 {
-    return r->crit <= s->p.tolerance && r->remaining <= s->p.tolerance &&
-           r->split <= s->p.tolerance && r->repose <= REPOSE_TOL &&
-           r->below <= MASS_TOL * s->depth_c && r->mass <= MASS_TOL * s->depth_c &&
-           r->downhill <= DOWNHILL_TOL;
+    const double tol = s->al.p.tolerance, dmax = MASS_TOL * s->al.depth_c;
+    unsigned f = 0;
+    f |= r->crit <= tol ? 0 : RP_CHECK_CRITERION;
+    f |= r->remaining <= tol ? 0 : RP_CHECK_REMAINING;
+    f |= r->split <= tol ? 0 : RP_CHECK_SPLIT;
+    f |= r->repose <= REPOSE_TOL ? 0 : RP_CHECK_REPOSE;
+    f |= r->below <= dmax ? 0 : RP_CHECK_SUPPORT;
+    f |= r->mass <= dmax ? 0 : RP_CHECK_MASS;
+    f |= r->downhill <= DOWNHILL_TOL ? 0 : RP_CHECK_DOWNHILL;
+    return f;
 }
 
-static void reset_state(rp_sand *s)
+/* The stopping test of iteration n (section 5): measure, balance r3, and
+ * estimate the remaining distance from the contraction rate. */
+static int test(rp_al *al, int n, rp_step_report *rep)
 {
-    memset(s->q, 0, s->nf * sizeof *s->q);
-    memset(s->pp, 0, 4 * s->nc * sizeof *s->pp);
-    memset(s->nu, 0, 4 * s->nc * sizeof *s->nu);
-    double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memset(cv[v], 0, s->nc * sizeof(double));
-    s->dt_prev = 0.0;
-}
-
-/* ---- one step ------------------------------------------------------------------------ */
-
-rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const double *w_m_per_s,
-                       double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err)
-{
-    const rp_domain *d = s->d;
-    memset(rep, 0, sizeof *rep);
-    rp_status st = rp_sand_prepare(s, dt_s, h_prev, w_m_per_s, err);
-    if (st)
-        return st;
-    rp_stencil_div(&d->g, s->q, s->q + s->nfx, s->div);
-    for (size_t k = 0; k < s->nc; k++)
-        s->h[k] = is_act(s, k) ? fmax(d->h0[k], s->f[k] - dt_s * s->div[k]) : d->h0[k];
-
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * s->flux_c, s->p.omega};
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * s->depth_c, s->p.omega};
-    const rp_inner_problem pq = {&s->Aq, s->bq, s->qlo, s->qhi, &s->qlines, &d->g, RP_INNER_FACES};
-    const rp_inner_problem ph = {&s->Ah, s->bh, s->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
-    residuals res = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
-    double hist[RATE_WINDOW + 1];
-    int n;
-    for (n = 1; n <= s->p.max_iterations; n++) {
-        memcpy(s->qbar, s->q, s->nf * sizeof *s->q);
-        memcpy(s->pprev, s->pp, 4 * s->nc * sizeof *s->pp);
-        int cycles = s->full ? INNER_CYCLES : 1;
-        for (int cyc = 0; cyc < cycles; cyc++) {
-            rp_inner_result r;
-            memcpy(s->tq, s->q, s->nf * sizeof *s->q);
-            memcpy(s->th, s->h, s->nc * sizeof *s->h);
-            if ((st = rp_sand_assemble_q(s, err)) ||
-                (st = rp_inner_solve(s->inner, &pq, &cq, s->q, &r, err)))
-                return st;
-            rep->inner_iterations += r.sweeps;
-            if (s->full) {
-                if ((st = rp_sand_assemble_h(s, err)) ||
-                    (st = rp_inner_solve(s->inner, &ph, &ch, s->h, &r, err)))
-                    return st;
-                rep->inner_iterations += r.sweeps;
-            }
-            rp_sand_update_pz(s);
-            if (!(rp_mac_max_change(s->q, s->tq, s->nf) > INNER_TOL * s->flux_c) &&
-                !(rp_mac_max_change(s->h, s->th, s->nc) > INNER_TOL * s->depth_c))
-                break;
-        }
-        update_multipliers(s);
-        if (!rp_mac_all_finite(s->q, s->nf) || !rp_mac_all_finite(s->h, s->nc) ||
-            !rp_mac_all_finite(s->pp, 4 * s->nc) || !rp_mac_all_finite(s->nu, 4 * s->nc) ||
-            !rp_mac_all_finite(s->lam, s->nc) || !rp_mac_all_finite(s->mu1, s->nc) ||
-            !rp_mac_all_finite(s->mu2, s->nc) || !rp_mac_all_finite(s->zeta, s->nc)) {
-            rep->iterations = n;
-            rep->nonfinite = 1;
-            rep->nonfinite_iteration = n;
-            memcpy(h, h_prev, s->nc * sizeof *h);
-            memset(qx, 0, s->nfx * sizeof *qx);
-            memset(qy, 0, (s->nf - s->nfx) * sizeof *qy);
-            reset_state(s);
-            return rp_fail(err, RP_ERR_NUMERIC, "sand step: NaN or Inf at outer iteration %d", n);
-        }
-        measure(s, &res);
-        if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
-            balance_r3(s, &res);
-        /* how far the iterates still have to go: C rho / (1 - rho), rho the
-         * contraction per iteration over the last RATE_WINDOW (section 5) */
-        hist[n % (RATE_WINDOW + 1)] = res.crit;
-        res.remaining = INFINITY;
-        if (n > RATE_WINDOW) {
-            double old = hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
-            double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
-            if (rho < 1.0)
-                res.remaining = res.crit * rho / (1.0 - rho);
-        }
-        /* iterates that have stopped moving (round-off) have no rate */
-        if (res.crit <= STILL * s->p.tolerance)
-            res.remaining = res.crit;
-        if (passes(s, &res)) {
-            rep->converged = 1;
-            break;
-        }
+    rp_sand *s = of(al);
+    residuals res;
+    measure(s, &res);
+    if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
+        balance_r3(s, &res);
+    /* how far the iterates still have to go: C rho / (1 - rho), rho the
+     * contraction per iteration over the last RATE_WINDOW (section 5) */
+    s->hist[n % (RATE_WINDOW + 1)] = res.crit;
+    res.remaining = INFINITY;
+    if (n > RATE_WINDOW) {
+        double old = s->hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
+        double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
+        if (rho < 1.0)
+            res.remaining = res.crit * rho / (1.0 - rho);
     }
-    rep->iterations = n > s->p.max_iterations ? s->p.max_iterations : n;
+    /* iterates that have stopped moving (round-off) have no rate */
+    if (res.crit <= STILL * al->p.tolerance)
+        res.remaining = res.crit;
     rep->criterion = res.crit;
     rep->mass_residual_m = s->full ? res.mass : 0.0;
-    rep->uphill_residual = res.downhill;
+    rep->downhill_residual = res.downhill;
     rep->repose_residual = res.repose;
     rep->split_residual = res.split;
-    rep->volume_out_m3 = rp_mac_volume_out(d, s->q, s->w, s->dt);
-    for (size_t k = 0; k < s->nc; k++)
-        h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : s->h[k];
-    memcpy(qx, s->q, s->nfx * sizeof *qx);
-    memcpy(qy, s->q + s->nfx, (s->nf - s->nfx) * sizeof *qy);
-    return RP_OK;
+    rep->failed_checks = failures(s, &res);
+    return rep->failed_checks == 0;
 }
 
-/* ---- the warm start as a flat array ---------------------------------------------------- */
+/* ---- the skeleton's callbacks ----------------------------------------------------------- */
 
-size_t rp_sand_state_size(const rp_sand *s) { return s->nf + 8 * s->nc + 4 * s->nc + 1; }
-
-void rp_sand_state_get(const rp_sand *s, double *x)
+static void begin(rp_al *al)
 {
-    size_t o = 0;
-    memcpy(x + o, s->q, s->nf * sizeof *x), o += s->nf;
-    memcpy(x + o, s->pp, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    memcpy(x + o, s->nu, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    const double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memcpy(x + o, cv[v], s->nc * sizeof *x), o += s->nc;
-    x[o] = s->dt_prev;
+    rp_sand *s = of(al);
+    memcpy(s->pprev, s->pp, 4 * al->nc * sizeof *s->pp);
 }
 
-rp_status rp_sand_state_set(rp_sand *s, const double *x, rp_error *err)
-{
-    size_t n = rp_sand_state_size(s);
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(x[i]))
-            return rp_fail(err, RP_ERR_INPUT, "sand state: value %zu of %zu is not finite", i, n);
-    size_t o = s->nf + 8 * s->nc;
-    for (size_t i = 0; i < s->nc; i++)
-        if (x[o + i] < 0.0 || x[o + 2 * s->nc + i] < 0.0)
-            return rp_fail(err, RP_ERR_INPUT, "sand state: negative slack or multiplier at %zu", i);
-    if (x[n - 1] < 0.0)
-        return rp_fail(err, RP_ERR_INPUT, "sand state: negative time step %g s", x[n - 1]);
-    o = 0;
-    memcpy(s->q, x + o, s->nf * sizeof *x), o += s->nf;
-    memcpy(s->pp, x + o, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    memcpy(s->nu, x + o, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memcpy(cv[v], x + o, s->nc * sizeof *x), o += s->nc;
-    s->dt_prev = x[o];
-    rp_stencil_mask(s->d, s->q, s->q + s->nfx);
-    return RP_OK;
-}
+static rp_status assemble_q(rp_al *al, rp_error *err) { return rp_sand_assemble_q(of(al), err); }
+static rp_status assemble_h(rp_al *al, rp_error *err) { return rp_sand_assemble_h(of(al), err); }
+static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
+
+/* ---- the Lagrangian, as the skeleton calls it ----------------------------- */
+
+static const rp_al_ops sand_ops = {
+    "sand", sand_arrays, sizeof sand_arrays / sizeof *sand_arrays, scale, begin, assemble_q,
+    assemble_h, local, update_multipliers, test,
+};
+
+/* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */
+
+RP_AL_ENTRY_POINTS(rp_sand, rp_sand)

@@ -68,7 +68,7 @@ static int face_is_open(const rp_domain *d, size_t fa)
  * file recommends (alg.c, section 3). */
 static rp_alg_params params(double r1, double r2, int max_it)
 {
-    rp_alg_params p = {r1, r2, 4.0, 0.075, 1.0, 1.4, 1e-3, max_it, 0.0};
+    rp_alg_params p = {r1, r2, 4.0, 0.075, 1.0, 1.4, 1e-3, max_it, RP_FLAT_THRESHOLD_DEFAULT_M};
     return p;
 }
 
@@ -105,54 +105,54 @@ static void test_euler_equations_match_finite_differences(void **state)
         hp[k] = d.h0[k] + 0.5 * urand(&s);
         w[k] = 1e-4 * urand(&s);
     }
-    assert_int_equal(rp_alg_prepare(a, 30.0, hp, w, &err), RP_OK);
-    for (size_t f = 0; f < a->nf; f++) {
+    assert_int_equal(rp_al_prepare(&a->al, 30.0, hp, w, &err), RP_OK);
+    for (size_t f = 0; f < a->al.nf; f++) {
         int o = face_is_open(&d, f);
-        a->q[f] = o ? 0.1 * (urand(&s) - 0.5) : 0.0;
-        a->qbar[f] = o ? 0.1 * (urand(&s) - 0.5) : 0.0;
+        a->al.q[f] = o ? 0.1 * (urand(&s) - 0.5) : 0.0;
+        a->al.qbar[f] = o ? 0.1 * (urand(&s) - 0.5) : 0.0;
         a->zeta[f] = o ? 0.01 * urand(&s) : 0.0;
         a->mu1[f] = urand(&s);
     }
     for (size_t k = 0; k < 20; k++) {
-        a->h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
-        a->lam[k] = urand(&s) - 0.5;
+        a->al.h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
+        a->al.lam[k] = urand(&s) - 0.5;
         a->mu2[k] = urand(&s) - 0.5;
     }
 
     /* dL/dq = Aq q - bq on open faces */
     double gq[80], gh[20];
     assert_int_equal(rp_alg_assemble_q(a, &err), RP_OK);
-    rp_csr_apply(&a->Aq, a->q, gq);
+    rp_csr_apply(&a->al.Aq, a->al.q, gq);
     double worst_q = 0.0;
     int nq = 0;
-    for (size_t f = 0; f < a->nf; f++) {
+    for (size_t f = 0; f < a->al.nf; f++) {
         if (!face_is_open(&d, f))
             continue;
-        double q0 = a->q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
-        a->q[f] = q0 + e;
+        double q0 = a->al.q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
+        a->al.q[f] = q0 + e;
         double lp = rp_alg_lagrangian(a);
-        a->q[f] = q0 - e;
+        a->al.q[f] = q0 - e;
         double lm = rp_alg_lagrangian(a);
-        a->q[f] = q0;
-        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->bq[f];
+        a->al.q[f] = q0;
+        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->al.bq[f];
         worst_q = fmax(worst_q, fabs(fd - an) / fmax(fabs(fd), 1e-8));
         nq++;
     }
     /* dL/dh = Ah h - bh on ACTIVE cells */
     assert_int_equal(rp_alg_assemble_h(a, &err), RP_OK);
-    rp_csr_apply(&a->Ah, a->h, gh);
+    rp_csr_apply(&a->al.Ah, a->al.h, gh);
     double worst_h = 0.0;
     int nh = 0;
     for (size_t k = 0; k < 20; k++) {
         if (d.type[k] != RP_CELL_ACTIVE)
             continue;
-        double h0 = a->h[k], e = 1e-5;
-        a->h[k] = h0 + e;
+        double h0 = a->al.h[k], e = 1e-5;
+        a->al.h[k] = h0 + e;
         double lp = rp_alg_lagrangian(a);
-        a->h[k] = h0 - e;
+        a->al.h[k] = h0 - e;
         double lm = rp_alg_lagrangian(a);
-        a->h[k] = h0;
-        double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->bh[k];
+        a->al.h[k] = h0;
+        double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->al.bh[k];
         worst_h = fmax(worst_h, fabs(fd - an) / fmax(fabs(fd), 1e-8));
         nh++;
     }
@@ -189,20 +189,20 @@ static void test_zeta_update_is_the_constrained_minimizer(void **state)
         hp[k] = d.h0[k] + urand(&s);
         w[k] = 1e-5;
     }
-    assert_int_equal(rp_alg_prepare(a, 600.0, hp, w, &err), RP_OK);
+    assert_int_equal(rp_al_prepare(&a->al, 600.0, hp, w, &err), RP_OK);
     for (size_t k = 0; k < 12; k++)
-        a->h[k] = hp[k];
-    for (size_t f = 0; f < a->nf; f++)
+        a->al.h[k] = hp[k];
+    for (size_t f = 0; f < a->al.nf; f++)
         if (face_is_open(&d, f)) {
-            a->q[f] = 1e-3 * (urand(&s) - 0.5);
+            a->al.q[f] = 1e-3 * (urand(&s) - 0.5);
             a->mu1[f] = 0.05 * urand(&s);
         }
     rp_alg_update_zeta(a);
     int clipped = 0, inside = 0;
-    for (size_t f = 0; f < a->nf; f++) {
+    for (size_t f = 0; f < a->al.nf; f++) {
         if (!face_is_open(&d, f))
             continue;
-        double zc = a->zeta[f], qg = fabs(a->q[f] * a->g[f]);
+        double zc = a->zeta[f], qg = fabs(a->al.q[f] * a->al.g[f]);
         /* L is convex in zeta_f: sample [0, Z] densely, then refine by
          * golden section on the best bracket. */
         double Z = 4.0 * (qg + a->mu1[f] / (2.0 * a->r2)) + 1e-12;
@@ -543,7 +543,7 @@ static void test_bad_input_and_nonfinite_are_reported(void **state)
     rp_alg_params bad = params(4.0, 4.0, 10);
     bad.r4 = 0.0;
     rp_alg *a;
-    assert_int_equal(rp_alg_create(&a, &d, &bad, &err), RP_ERR_JOB);
+    assert_int_equal(rp_alg_create(&a, &d, &bad, &err), RP_ERR_INPUT);
     assert_non_null(strstr(err.msg, "r4"));
     rp_alg_params p = params(4.0, 4.0, 10);
     assert_int_equal(rp_alg_create(&a, &d, &p, &err), RP_OK);

@@ -35,7 +35,7 @@ static int face_is_open(const rp_domain *d, size_t fa)
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, 0.0};
+    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M};
     return p;
 }
 
@@ -154,12 +154,12 @@ static void fd_check(rp_sand_formulation form)
         hp[k] = d.h0[k] + 0.5 * urand(&s);
         w[k] = 1e-4 * urand(&s);
     }
-    assert_int_equal(rp_sand_prepare(a, 30.0, hp, w, &err), RP_OK);
-    for (size_t f = 0; f < a->nf; f++)
-        a->q[f] = face_is_open(&d, f) ? 0.1 * (urand(&s) - 0.5) : 0.0;
+    assert_int_equal(rp_al_prepare(&a->al, 30.0, hp, w, &err), RP_OK);
+    for (size_t f = 0; f < a->al.nf; f++)
+        a->al.q[f] = face_is_open(&d, f) ? 0.1 * (urand(&s) - 0.5) : 0.0;
     for (size_t k = 0; k < NC; k++) {
-        a->h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
-        a->lam[k] = urand(&s) - 0.5;
+        a->al.h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
+        a->al.lam[k] = urand(&s) - 0.5;
         a->mu1[k] = urand(&s);
         a->mu2[k] = urand(&s) - 0.5;
         a->zeta[k] = 0.01 * urand(&s);
@@ -170,35 +170,35 @@ static void fd_check(rp_sand_formulation form)
     }
     double gq[97], gh[NC];
     assert_int_equal(rp_sand_assemble_q(a, &err), RP_OK);
-    rp_csr_apply(&a->Aq, a->q, gq);
+    rp_csr_apply(&a->al.Aq, a->al.q, gq);
     double worst_q = 0.0, worst_h = 0.0;
     int nq = 0, nh = 0;
-    for (size_t f = 0; f < a->nf; f++) {
+    for (size_t f = 0; f < a->al.nf; f++) {
         if (!face_is_open(&d, f))
             continue;
-        double q0 = a->q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
-        a->q[f] = q0 + e;
+        double q0 = a->al.q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
+        a->al.q[f] = q0 + e;
         double lp = rp_sand_lagrangian(a);
-        a->q[f] = q0 - e;
+        a->al.q[f] = q0 - e;
         double lm = rp_sand_lagrangian(a);
-        a->q[f] = q0;
-        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->bq[f];
+        a->al.q[f] = q0;
+        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->al.bq[f];
         worst_q = fmax(worst_q, fabs(fd - an) / fmax(fabs(fd), 1e-8));
         nq++;
     }
     if (form == RP_SAND_FULL) {
         assert_int_equal(rp_sand_assemble_h(a, &err), RP_OK);
-        rp_csr_apply(&a->Ah, a->h, gh);
+        rp_csr_apply(&a->al.Ah, a->al.h, gh);
         for (size_t k = 0; k < NC; k++) {
             if (d.type[k] != RP_CELL_ACTIVE)
                 continue;
-            double h0 = a->h[k], e = 1e-5;
-            a->h[k] = h0 + e;
+            double h0 = a->al.h[k], e = 1e-5;
+            a->al.h[k] = h0 + e;
             double lp = rp_sand_lagrangian(a);
-            a->h[k] = h0 - e;
+            a->al.h[k] = h0 - e;
             double lm = rp_sand_lagrangian(a);
-            a->h[k] = h0;
-            double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->bh[k];
+            a->al.h[k] = h0;
+            double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->al.bh[k];
             worst_h = fmax(worst_h, fabs(fd - an) / fmax(fabs(fd), 1e-8));
             nh++;
         }
@@ -267,7 +267,7 @@ static void test_state_round_trip_gives_the_same_step(void **state)
     rp_domain_free(&d);
 }
 
-static void test_bad_parameters_are_job_errors(void **state)
+static void test_bad_parameters_are_invalid_arguments(void **state)
 {
     (void)state;
     enum { N = 4 };
@@ -280,16 +280,16 @@ static void test_bad_parameters_are_job_errors(void **state)
     assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
     rp_sand *a;
     rp_sand_params p = params(0.0, RP_SAND_AUTO, 10);
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     p = params(1.0, RP_SAND_AUTO, 10);
     p.r3 = -1.0;
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     /* a support steeper than gamma refuses the reduced formulation */
     dem[5] = 10.0;
     rp_domain_free(&d);
     assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
     p = params(1.0, RP_SAND_REDUCED, 10);
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     assert_non_null(strstr(err.msg, "reduced formulation needs"));
     p.formulation = RP_SAND_AUTO;
     assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
@@ -310,7 +310,7 @@ int main(void)
         cmocka_unit_test(test_euler_equations_full),
         cmocka_unit_test(test_euler_equations_reduced),
         cmocka_unit_test(test_state_round_trip_gives_the_same_step),
-        cmocka_unit_test(test_bad_parameters_are_job_errors),
+        cmocka_unit_test(test_bad_parameters_are_invalid_arguments),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

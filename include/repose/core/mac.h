@@ -77,6 +77,11 @@ void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t 
  * entry falls outside the pattern. */
 int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, double w);
 
+/* Append (cell, v) to the small list (idx, c) of *n terms of a
+ * constraint that is linear in the heights, adding v to the cell's
+ * coefficient when it is already listed. */
+void rp_mac_push_term(size_t *idx, double *c, int *n, size_t cell, double v);
+
 /* The step's input, checked: on non-WALL cells h_prev and the rate w
  * (m/s) must be finite and w >= 0 (else RP_ERR_INPUT naming the cell and
  * `who`); writes wout = w (0 on WALL cells), f = h_prev + w dt on ACTIVE

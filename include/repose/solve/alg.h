@@ -13,6 +13,7 @@
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
+#include "repose/solve/al.h"
 #include "repose/solve/step.h"
 
 typedef struct {
@@ -21,15 +22,18 @@ typedef struct {
     double omega;          /* over-relaxation of the inner solves, [1.2, 1.6] */
     double tolerance;      /* threshold of the section V criterion */
     int max_iterations;    /* outer iterations per step */
-    double lake_threshold_m; /* Omega_1 of the criterion: h - h0 above this;
-                                0 takes the default 1e-3 m.  Last, so that
-                                positional initializers of the fields above
-                                leave it 0. */
+    double flat_threshold_m; /* >= 0, m: a face is flat when h changes across it
+                                by no more than this, and a cell is under
+                                standing water (Omega_1 of the criterion) when
+                                h - h0 exceeds it; the caller passes it
+                                (RP_FLAT_THRESHOLD_DEFAULT_M, al.h) */
 } rp_alg_params;
 
 typedef struct rp_alg rp_alg;
 
-/* The domain must outlive the solver. */
+/* The domain must outlive the solver.  A parameter out of range is
+ * RP_ERR_INPUT with a message naming it (the job layer checks the job's
+ * keys before; this guards other callers). */
 rp_status rp_alg_create(rp_alg **a, const rp_domain *d, const rp_alg_params *p,
                         rp_error *err);
 

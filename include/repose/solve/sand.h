@@ -15,6 +15,7 @@
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
+#include "repose/solve/al.h"
 #include "repose/solve/step.h"
 
 typedef enum {
@@ -33,8 +34,9 @@ typedef struct {
     double tolerance;      /* threshold of the section IV criterion */
     int max_iterations;    /* outer iterations per step */
     rp_sand_formulation formulation;
-    double sand_threshold_m; /* h - h0 above this is sand (repose residual);
-                                0 takes 1e-3 m */
+    double flat_threshold_m; /* >= 0, m: h - h0 above this is sand (repose
+                                residual, the bare cells of qvi); the caller
+                                passes it (RP_FLAT_THRESHOLD_DEFAULT_M, al.h) */
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;
@@ -42,8 +44,8 @@ typedef struct rp_sand rp_sand;
 /* The domain must outlive the solver.  With formulation AUTO the choice
  * is made here from the support: reduced iff the steepest one-sided
  * slope of h0 (sand.c, section 1) is <= gamma on every ACTIVE cell.
- * REDUCED on a steeper support is refused (RP_ERR_JOB): it would dig
- * into the support. */
+ * REDUCED on a steeper support is refused (RP_ERR_INPUT): it would dig
+ * into the support.  A parameter out of range is RP_ERR_INPUT naming it. */
 rp_status rp_sand_create(rp_sand **s, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err);
 

@@ -1,0 +1,249 @@
+/* test_al.c - the augmented-Lagrangian skeleton (src/solve/al.c) on a toy
+ * Lagrangian whose minimizer is known: L(q) = A/2 |q - q*|^2 on the open
+ * faces, so one q step lands on q* and the driver must stop there.
+ *
+ * What the skeleton promises and is checked here: the arrays of a solver
+ * come from its one table (double and byte arrays, cells, faces, slots);
+ * the warm start is the carried arrays in table order (core q and lam
+ * first) plus dt_prev, restored exactly and refused when a NONNEG entry
+ * is negative or a value is not finite; the loop stops when the test
+ * passes and reports the iteration limit otherwise; NaN/Inf aborts the
+ * step with h = h_prev, q = 0 and the warm start zeroed; parameters out
+ * of range are invalid arguments that name the parameter.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include <cmocka.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "../../src/solve/al_internal.h"
+#include "repose/core/mac.h"
+
+typedef struct {
+    rp_al al;
+    double *mult;     /* slots, carried, >= 0 */
+    double *extra;    /* cells, carried */
+    double *work;     /* faces */
+    uint8_t *mask;    /* cells, bytes */
+    double target;    /* q* on every open face */
+    int poison_at;    /* iteration at which the q step writes NaN (0: never) */
+    int iteration, passes_after;
+} toy;
+
+static const rp_al_array toy_arrays[] = {
+    RP_AL_ARRAY(toy, mult, RP_AL_SLOTS, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(toy, extra, RP_AL_CELLS, RP_AL_CARRIED),
+    RP_AL_ARRAY(toy, work, RP_AL_FACES, 0),
+    RP_AL_ARRAY(toy, mask, RP_AL_CELL_BYTES, 0),
+};
+
+static void toy_scale(rp_al *al) { (void)al; }
+static void toy_begin(rp_al *al) { ((toy *)al)->iteration++; }
+
+static rp_status toy_q(rp_al *al, rp_error *err)
+{
+    toy *t = (toy *)al;
+    rp_csr_zero(&al->Aq);
+    for (size_t f = 0; f < al->nf; f++) {
+        int open = rp_mac_face_open(al->d, f);
+        al->Aq.val[al->Aq.diag[f]] = open ? al->area : 1.0;
+        al->bq[f] = open ? al->area * t->target : 0.0;
+        if (t->poison_at && t->iteration == t->poison_at)
+            al->bq[f] = NAN;
+    }
+    (void)err;
+    return RP_OK;
+}
+
+static rp_status toy_h(rp_al *al, rp_error *err)
+{
+    (void)al;
+    (void)err;
+    return RP_OK;
+}
+
+static void toy_local(rp_al *al)
+{
+    toy *t = (toy *)al;
+    for (size_t k = 0; k < 4 * al->nc; k++)
+        t->mult[k] = 1.0;
+    t->mask[0] = 1;
+}
+
+static void toy_multipliers(rp_al *al)
+{
+    for (size_t k = 0; k < al->nc; k++)
+        ((toy *)al)->extra[k] = (double)k;
+}
+
+static int toy_test(rp_al *al, int n, rp_step_report *rep)
+{
+    toy *t = (toy *)al;
+    rep->criterion = rp_mac_max_change(al->q, al->qbar, al->nf);
+    rep->failed_checks = n >= t->passes_after ? 0 : RP_CHECK_CRITERION;
+    return rep->failed_checks == 0;
+}
+
+static const rp_al_ops toy_ops = {
+    "toy", toy_arrays, sizeof toy_arrays / sizeof *toy_arrays, toy_scale, toy_begin, toy_q, toy_h,
+    toy_local, toy_multipliers, toy_test,
+};
+
+enum { NX = 5, NY = 4, NC = NX * NY };
+
+static void make_domain(rp_domain *d)
+{
+    rp_grid g = {NX, NY, 2.0, 3.0};
+    double dem[NC];
+    uint8_t valid[NC];
+    for (int k = 0; k < NC; k++) {
+        dem[k] = 0.1 * k;
+        valid[k] = 1;
+    }
+    rp_error err;
+    assert_int_equal(rp_domain_init(d, &g, dem, valid, 0, 0, &err), RP_OK); /* closed: q unbounded */
+}
+
+static const rp_al_params good = {4.0, 1.0, 1.4, 1e-3, 10, 1e-3};
+
+static void test_step_lands_on_the_minimizer_and_reports(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d);
+    rp_error err;
+    toy *t = rp_al_new(sizeof *t, &d, &toy_ops, &good, 0, &err);
+    assert_non_null(t);
+    t->target = 0.25;
+    t->passes_after = 3;
+    double hp[NC], w[NC], h[NC], qx[(NX + 1) * NY], qy[NX * (NY + 1)];
+    for (int k = 0; k < NC; k++) {
+        hp[k] = d.h0[k];
+        w[k] = 1e-3;
+    }
+    rp_step_report rep;
+    assert_int_equal(rp_al_step(&t->al, 10.0, hp, w, h, qx, qy, &rep, &err), RP_OK);
+    assert_true(rep.converged);
+    assert_int_equal(rep.iterations, 3);
+    assert_int_equal(rep.failed_checks, 0);
+    /* the inner SOR (omega 1.4) contracts by 0.4 a sweep toward q* */
+    for (size_t f = 0; f < t->al.nfx; f++)
+        assert_true(fabs(qx[f] - (d.open_fx[f] ? 0.25 : 0.0)) < 1e-9);
+    /* not passing within max_iterations: reported, with the failed check */
+    t->passes_after = 1000;
+    assert_int_equal(rp_al_step(&t->al, 10.0, hp, w, h, qx, qy, &rep, &err), RP_OK);
+    assert_false(rep.converged);
+    assert_int_equal(rep.iterations, good.max_iterations);
+    assert_int_equal(rep.failed_checks, RP_CHECK_CRITERION | RP_CHECK_ITERATIONS);
+    assert_string_equal(rp_step_check_name(RP_CHECK_CRITERION), "criterion");
+    rp_al_free(&t->al);
+    rp_domain_free(&d);
+}
+
+static void test_warm_start_is_the_carried_arrays(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d);
+    rp_error err;
+    toy *a = rp_al_new(sizeof *a, &d, &toy_ops, &good, 0, &err);
+    toy *b = rp_al_new(sizeof *b, &d, &toy_ops, &good, 0, &err);
+    assert_non_null(a);
+    assert_non_null(b);
+    size_t nf = a->al.nf, n = rp_al_state_size(&a->al);
+    /* q, lam, mult (slots), extra, dt_prev */
+    assert_int_equal(n, nf + NC + 4 * NC + NC + 1);
+    a->target = 0.5;
+    a->passes_after = 1;
+    double hp[NC] = {0}, w[NC] = {0}, h[NC], qx[(NX + 1) * NY], qy[NX * (NY + 1)];
+    memcpy(hp, d.h0, sizeof hp);
+    rp_step_report rep;
+    assert_int_equal(rp_al_step(&a->al, 7.0, hp, w, h, qx, qy, &rep, &err), RP_OK);
+    double s1[2000], s2[2000];
+    assert_true(n <= 2000);
+    rp_al_state_get(&a->al, s1);
+    assert_true(s1[n - 1] == 7.0);
+    assert_true(s1[nf + NC] == 1.0);        /* the first slot of mult */
+    assert_true(s1[nf + 5 * NC + 3] == 3.0); /* extra[3] */
+    assert_int_equal(rp_al_state_set(&b->al, s1, &err), RP_OK);
+    rp_al_state_get(&b->al, s2);
+    assert_memory_equal(s1, s2, n * sizeof *s1);
+    s1[nf + NC + 2] = -1.0; /* a NONNEG entry */
+    assert_int_equal(rp_al_state_set(&b->al, s1, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "negative"));
+    s1[nf + NC + 2] = 1.0;
+    s1[nf + 5 * NC] = -1.0; /* extra may be negative */
+    assert_int_equal(rp_al_state_set(&b->al, s1, &err), RP_OK);
+    s1[0] = INFINITY;
+    assert_int_equal(rp_al_state_set(&b->al, s1, &err), RP_ERR_INPUT);
+    rp_al_free(&a->al);
+    rp_al_free(&b->al);
+    rp_domain_free(&d);
+}
+
+static void test_nonfinite_drops_the_warm_start(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d);
+    rp_error err;
+    toy *t = rp_al_new(sizeof *t, &d, &toy_ops, &good, 0, &err);
+    assert_non_null(t);
+    t->target = 0.5;
+    t->passes_after = 5;
+    t->poison_at = 2;
+    double hp[NC], w[NC] = {0}, h[NC], qx[(NX + 1) * NY], qy[NX * (NY + 1)];
+    memcpy(hp, d.h0, sizeof hp);
+    rp_step_report rep;
+    assert_int_equal(rp_al_step(&t->al, 3.0, hp, w, h, qx, qy, &rep, &err), RP_ERR_NUMERIC);
+    assert_true(rep.nonfinite && rep.nonfinite_iteration == 2);
+    assert_true(rep.failed_checks & RP_CHECK_FINITE);
+    assert_memory_equal(h, hp, sizeof h);
+    for (size_t f = 0; f < t->al.nfx; f++)
+        assert_true(qx[f] == 0.0);
+    size_t n = rp_al_state_size(&t->al);
+    double s[2000];
+    rp_al_state_get(&t->al, s);
+    for (size_t i = 0; i < n; i++)
+        assert_true(s[i] == 0.0);
+    rp_al_free(&t->al);
+    rp_domain_free(&d);
+}
+
+static void test_parameters_are_named_invalid_arguments(void **state)
+{
+    (void)state;
+    rp_error err;
+    rp_al_params p = good;
+    assert_int_equal(rp_al_check("toy", &p, &err), RP_OK);
+    p.theta = 2.5;
+    assert_int_equal(rp_al_check("toy", &p, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "invalid argument: theta"));
+    p = good;
+    p.flat_threshold_m = -1e-3;
+    assert_int_equal(rp_al_check("toy", &p, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "flat_threshold_m"));
+    p = good;
+    p.max_iterations = 0;
+    assert_int_equal(rp_al_check("toy", &p, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "max_iterations"));
+    assert_int_equal(rp_al_check_positive("toy", "r9", NAN, NULL, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "r9"));
+    assert_null(strstr(err.msg, "solver."));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_step_lands_on_the_minimizer_and_reports),
+        cmocka_unit_test(test_warm_start_is_the_carried_arrays),
+        cmocka_unit_test(test_nonfinite_drops_the_warm_start),
+        cmocka_unit_test(test_parameters_are_named_invalid_arguments),
+    };
+    return cmocka_run_group_tests_name("al", tests, NULL, NULL);
+}
