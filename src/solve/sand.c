@@ -109,7 +109,9 @@
  * screened grad-div system, the paper's alternating directions), then p
  * by shrinkage, then nu.  Full: per outer iteration, up to INNER_CYCLES
  * cycles of q (A1), h (A2, projected point SOR), (p, zeta) (21), until q
- * and h stop moving; then the four multipliers.
+ * and h stop moving; then the four multipliers.  The loop is the skeleton
+ * shared with alg.c (al.c, al_internal.h); this file supplies the
+ * Lagrangian.
  *
  * 5. Stopping
  * -----------
@@ -148,9 +150,14 @@
 #include "repose/core/stencil.h"
 
 /* Inner (q, h, p, zeta) cycles per outer iteration of the full and obstacle
- * formulations (the reduced one has no h step: one cycle).  See section 4
- * for the measurement behind the number. */
-enum { INNER_CYCLES = 20 };
+ * formulations (the reduced one has no h step: one cycle).  Measured with
+ * the obstacle formulation: paper-fig2 took 1,519 outer iterations and
+ * 262 k sweeps with 5 cycles (67 s), 1,657 and 495 k with 20 (99 s), the
+ * same pile to 1e-5 m; the incline onto a floor 10 k / 14 k / 19 k / 29 k
+ * sweeps with 5 / 10 / 20 / 50; the slope-3 hill 43 k / 47 k / 56 k with
+ * 5 / 20 / 50.  (Water's alg takes 50, alg.c: its h step is no longer
+ * diagonal and a lake needs the cycles to spread.) */
+enum { INNER_CYCLES = 5 };
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
