@@ -50,8 +50,11 @@ static entry entry_at(const rp_al *al, size_t i)
 {
     const rp_al_array *t = i < N_CORE ? &core_arrays[i] : &al->ops->arrays[i - N_CORE];
     entry e = {(char *)al + t->offset, 0, 0, t->flags};
-    e.len = t->extent == RP_AL_FACES ? al->nf : t->extent == RP_AL_SLOTS ? 4 * al->nc : al->nc;
-    e.bytes = e.len * (t->extent == RP_AL_CELL_BYTES ? 1 : sizeof(double));
+    int bytes = t->extent == RP_AL_CELL_BYTES || t->extent == RP_AL_FACE_BYTES;
+    e.len = t->extent == RP_AL_FACES || t->extent == RP_AL_FACE_BYTES ? al->nf
+            : t->extent == RP_AL_SLOTS                               ? 4 * al->nc
+                                                                      : al->nc;
+    e.bytes = e.len * (bytes ? 1 : sizeof(double));
     return e;
 }
 

@@ -24,6 +24,9 @@
  *   (D13) phi3_k = O^y_k Gam^x_k - O^x_k Gam^y_k                k in Act
  *         O^x_k, O^y_k = sum of q, Gam^x_k, Gam^y_k = sum of G h^, over the
  *         OUTFLOW x-faces and y-faces of k: open, not flat, h falling away
+ *   (D13') q_f = 0 on every LEVEL face f: open, flat, and not between two
+ *          cells under standing water (both ACTIVE with h - h0 > the flat
+ *          threshold)
  *   (D16) h >= h0 on Act,   (D17) zeta >= 0,
  *   (D15') on a face between an ACTIVE and an OUTLET cell, q points into
  *          the outlet (outlets take water, grid.h; they are no source).
@@ -57,6 +60,18 @@
  * converged.  The outflow form is exactly determined (one equation per
  * extra outflow face) and feasible with every sign; it is 0 in a lake
  * (all faces flat) and where a cell drains through one face.
+ * (D13') is what (13) says on a flat face of dry land: grad h = 0 there, so
+ * q.e.grad h = 0 and q.grad h <= 0 hold for any q, and neither (D12) nor
+ * the outflow form of (D13) sees the face; yet steepest descent carries
+ * nothing across a level face.  Without it a converged step routed the
+ * water of a 1 % plane sideways over its level cross-slope faces around a
+ * pit to the outlet: a 1 m one-cell pit held 4 m^3 where the exact step
+ * holds 90 m^3, a 3 x 3 pit 36 of 210 (test_alg.c, issue 11).  Inside a
+ * lake the faces are level too but water must cross them, hence the
+ * exception; at a lake's shore the dry cell must first be wet by more
+ * than the threshold, so a lake stands at most that much above its sill.
+ * The level faces are fixed from h at the start of each q step, like the
+ * outflow faces.
  *
  * The augmented Lagrangian (18) with penalties r phi^2 and the r4 term
  * of section V, qbar = q^{n-1} the previous outer iterate:
@@ -91,8 +106,9 @@
  *   - G[(1 + 2 r1 dt) f - 2 r1 dt h - dt lam] = 0,
  * the corrected (A1) of MATH.md 5 (the paper's form is dt = 1, and it
  * writes mu1 + 2 r2 and mu2 + 2 r2 where 2 r2 multiplies the constraint).
- * Closed faces are rows of the identity with q = 0; faces into an outlet
- * carry the bound (D15').
+ * Closed faces are rows of the identity with q = 0; so are LEVEL faces
+ * (D13'), whose column is also cleared (q_f = 0 eliminated, Aq stays
+ * symmetric); faces into an outlet carry the bound (D15').
  *
  * h step (20), eq. (A2): for fixed q, zeta, L is quadratic in h on Act,
  * L = 1/2 h^T Ah h - bh^T h + const, with
@@ -207,8 +223,11 @@
  *   repose residual: the largest height step across a face between two
  *     lake cells <= 1e-2 d_c.  It is the paper's own equilibrium condition
  *     |grad h| = gamma where h > h0 (section III), at gamma = 0: standing
- *     water is flat.  See section 6 for why it is needed.
- * The outer loop stops when C <= tolerance AND the three residuals pass;
+ *     water is flat.  See section 6 for why it is needed;
+ *   level-face residual: no LEVEL face of the final h (D13') carries more
+ *     than 1e-3 d_c dx/dt (the level faces are imposed from the h before
+ *     the last q step; this checks they still hold after it).
+ * The outer loop stops when C <= tolerance AND the four residuals pass;
  * converged = 1 then, 0 when max_iterations ran out first.
  *
  * 6. What the method does (test_alg.c; MATH.md 5 found the same in 1D)
@@ -257,6 +276,7 @@ static const rp_al_array alg_arrays[] = {
     RP_AL_ARRAY(rp_alg, mu2, RP_AL_CELLS, RP_AL_CARRIED),
     /* work */
     RP_AL_ARRAY(rp_alg, hbar, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, out, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_alg, level, RP_AL_FACE_BYTES, 0),
     RP_AL_ARRAY(rp_alg, cqx, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, cqy, RP_AL_CELLS, 0),
     RP_AL_ARRAY(rp_alg, cgx, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_alg, cgy, RP_AL_CELLS, 0),
 };
@@ -344,6 +364,27 @@ static double flat_slope(const rp_alg *a, int s)
     return a->al.p.flat_threshold_m / (s < 2 ? a->al.d->g.dx : a->al.d->g.dy);
 }
 
+/* The LEVEL faces of (D13') at the current h (g = G h^ current). */
+static void mark_level(rp_alg *a)
+{
+    rp_al *al = &a->al;
+    const rp_domain *d = al->d;
+    const double thr = al->p.flat_threshold_m;
+    for (size_t fa = 0; fa < al->nf; fa++) {
+        a->level[fa] = 0;
+        if (!face_open(a, fa))
+            continue;
+        size_t L, R;
+        double delta;
+        face_cells(a, fa, &L, &R, &delta);
+        if (fabs(al->g[fa]) * delta > thr)
+            continue;
+        int wet = is_act(a, L) && is_act(a, R) && al->h[L] - d->h0[L] > thr &&
+                  al->h[R] - d->h0[R] > thr;
+        a->level[fa] = !wet;
+    }
+}
+
 /* g = G h^; the outflow faces of each ACTIVE cell and (cgx, cgy) = Gamma,
  * the sum of g over its outflow x-faces and y-faces. */
 static void derive_h(rp_alg *a)
@@ -371,6 +412,7 @@ static void derive_h(rp_alg *a)
             a->cgx[k] = G[0];
             a->cgy[k] = G[1];
         }
+    mark_level(a);
 }
 
 /* div = D q and (cqx, cqy) = O, the sum of q over the outflow x-faces
@@ -425,6 +467,26 @@ double rp_alg_lagrangian(rp_alg *a)
 }
 
 /* ---- assembly of the two subproblems ----------------------------------- */
+
+/* q_f = 0 on the LEVEL faces (D13'): their rows become rows of the
+ * identity with b = 0, and their columns are cleared in the other rows. */
+static void eliminate_level(rp_alg *a)
+{
+    rp_al *al = &a->al;
+    rp_csr *M = &al->Aq;
+    for (size_t r = 0; r < al->nf; r++) {
+        if (a->level[r]) {
+            for (size_t p = M->rowptr[r]; p < M->rowptr[r + 1]; p++)
+                M->val[p] = 0.0;
+            M->val[M->diag[r]] = 1.0;
+            al->bq[r] = 0.0;
+            continue;
+        }
+        for (size_t p = M->rowptr[r]; p < M->rowptr[r + 1]; p++)
+            if (M->col[p] != r && a->level[M->col[p]])
+                M->val[p] = 0.0;
+    }
+}
 
 rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
 {
@@ -483,6 +545,7 @@ rp_status rp_alg_assemble_q(rp_alg *a, rp_error *err)
         M->val[dg] += 2.0 * A * (r2 * gf * gf + r4);
         b[fa] += -A * (2.0 * r2 * gf * a->zeta[fa] + a->mu1[fa] * gf) + 2.0 * A * r4 * al->qbar[fa];
     }
+    eliminate_level(a);
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "alg: q-step entry outside its sparse pattern");
     return RP_OK;
@@ -697,6 +760,25 @@ static double uphill_residual(const rp_alg *a)
     return worst;
 }
 
+/* (D13) as an angle: max over ACTIVE cells whose outflow carries more
+ * than the tiny flux of section 5 of |phi3_k| / (|O_k| |Gamma_k|), the
+ * sine of the angle between the cell's outflow and its outflow gradient
+ * (derive_h and derive_q current). */
+static double parallel_residual(const rp_alg *a)
+{
+    const rp_al *al = &a->al;
+    const double qtiny = FLUX_TINY * al->depth_c * fmin(al->d->g.dx, al->d->g.dy) / al->dt;
+    double worst = 0.0;
+    for (size_t k = 0; k < al->nc; k++) {
+        double on = hypot(a->cqx[k], a->cqy[k]), gn = hypot(a->cgx[k], a->cgy[k]);
+        if (!is_act(a, k) || on <= qtiny || gn == 0.0)
+            continue;
+        double p3 = a->cqy[k] * a->cgx[k] - a->cqx[k] * a->cgy[k];
+        worst = fmax(worst, fabs(p3) / (on * gn));
+    }
+    return worst;
+}
+
 /* Largest height step across a face between two lake cells: the discrete
  * |grad h| = gamma = 0 where h > h0 (section III), metres. */
 static double repose_residual(const rp_alg *a)
@@ -718,6 +800,22 @@ static double repose_residual(const rp_alg *a)
     return m;
 }
 
+/* Largest flux across a LEVEL face of the final h (D13'), in units of
+ * the flux that moves 1e-3 d_c per cell (section 5). */
+static double level_residual(rp_alg *a)
+{
+    const rp_al *al = &a->al;
+    const rp_grid *g = &al->d->g;
+    mark_level(a);
+    double m = 0.0;
+    for (size_t fa = 0; fa < al->nf; fa++)
+        if (a->level[fa]) {
+            double qtiny = FLUX_TINY * al->depth_c * (fa < al->nfx ? g->dx : g->dy) / al->dt;
+            m = fmax(m, fabs(al->q[fa]) / qtiny);
+        }
+    return m;
+}
+
 /* The stopping test of section 5 (the multiplier step left g, div, O and
  * Gamma current). */
 static int test(rp_al *al, int n, rp_step_report *rep)
@@ -732,7 +830,9 @@ static int test(rp_al *al, int n, rp_step_report *rep)
     f |= rep->criterion <= al->p.tolerance ? 0 : RP_CHECK_CRITERION;
     f |= rep->mass_residual_m <= MASS_TOL * al->depth_c ? 0 : RP_CHECK_MASS;
     f |= rep->uphill_residual <= UPHILL_TOL ? 0 : RP_CHECK_UPHILL;
+    f |= parallel_residual(a) <= UPHILL_TOL ? 0 : RP_CHECK_PARALLEL;
     f |= fres <= REPOSE_TOL * al->depth_c ? 0 : RP_CHECK_REPOSE;
+    f |= level_residual(a) <= 1.0 ? 0 : RP_CHECK_FLAT_FLUX;
     rep->failed_checks = f;
     return f == 0;
 }

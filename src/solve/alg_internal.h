@@ -28,6 +28,7 @@ struct rp_alg {
 
     double *hbar;        /* cells: h^{n-1}, for the criterion */
     uint8_t *out;        /* cells: outflow faces of (D13), bit s for face s = W, E, S, N */
+    uint8_t *level;      /* faces: 1 on the LEVEL faces of (D13'), q = 0 there */
     double *cqx, *cqy;   /* cells: outflow flux O of (D13) */
     double *cgx, *cgy;   /* cells: outflow gradient Gamma of (D13) */
 };

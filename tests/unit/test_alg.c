@@ -126,7 +126,7 @@ static void test_euler_equations_match_finite_differences(void **state)
     double worst_q = 0.0;
     int nq = 0;
     for (size_t f = 0; f < a->al.nf; f++) {
-        if (!face_is_open(&d, f))
+        if (!face_is_open(&d, f) || a->level[f]) /* level faces: q = 0 imposed (D13') */
             continue;
         double q0 = a->al.q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
         a->al.q[f] = q0 + e;
@@ -480,6 +480,7 @@ static void test_converged_steps_match_the_exact_step(void **state)
         }
     print_message("basins: %d of %d steps converged, each within 1 mm of the exact step\n", conv,
                   NSTEPS);
+    assert_true(conv >= 15); /* the steps before the spill (previous test) */
 }
 
 /* ---- 5. outflow, errors, state ------------------------------------------- */
@@ -602,6 +603,106 @@ static void test_warm_state_round_trip(void **state)
     rp_domain_free(&d);
 }
 
+/* ---- 6. pits in a plane: right or reported, never silent (issue 11) ---- */
+
+/* A plane falling 1 % to the west, 20 x 20 cells of 10 m, open edges, with
+ * a pit of side `side` cells, 1 m deep, in its middle; rain of `mm_per_h`
+ * for two steps of 2 h, the job's default penalties.  The exact step
+ * (direct.c, from the same h_prev) fills the pit from its catchment
+ * upslope.  Each step of alg must either be right (the pit's volume within
+ * 10 % of the exact step's, every other cell within 1 cm) or report that
+ * it did not converge.  Before (D13') a converged step routed the water
+ * sideways over the level cross-slope faces around the pit to the outlet:
+ * the one-cell pit held 4 m^3 of 26 at 5 mm/h.  The 10 % is the split at
+ * the pit's rim: both methods divide a cell's outflow in proportion to the
+ * slopes of its lower faces, alg on the step's final surface, direct on
+ * the surface with the water still in transit; measured 5 %. */
+static void pit_in_plane(int side, double mm_per_h, int *n_right, int *n_reported)
+{
+    enum { N = 20 };
+    rp_grid g = {N, N, 10.0, 10.0};
+    double dem[N * N], w[N * N], h[N * N], hp[N * N], hd[N * N], input[N * N];
+    double qx[(N + 1) * N], qy[N * (N + 1)];
+    uint8_t valid[N * N], pit[N * N];
+    const double rate = mm_per_h * 1e-3 / 3600.0, dt = 7200.0, A = 100.0;
+    int p0 = N / 2 - side / 2;
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            size_t k = rp_idx(&g, i, j);
+            pit[k] = i >= p0 && i < p0 + side && j >= p0 && j < p0 + side;
+            dem[k] = 0.01 * (i + 0.5) * g.dx - (pit[k] ? 1.0 : 0.0);
+            valid[k] = 1;
+            w[k] = rate;
+        }
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    rp_alg_params p = params(4.0, 4.0, 300); /* the job's defaults */
+    rp_alg *a;
+    rp_direct *dir;
+    assert_int_equal(rp_alg_create(&a, &d, &p, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&dir, &d, &err), RP_OK);
+    memcpy(h, d.h0, sizeof h);
+    *n_right = *n_reported = 0;
+    for (int s = 1; s <= 2; s++) {
+        memcpy(hp, h, sizeof h);
+        rp_step_report rep;
+        assert_int_equal(rp_alg_step(a, dt, hp, w, h, qx, qy, &rep, &err), RP_OK);
+        memcpy(hd, hp, sizeof hd);
+        for (size_t k = 0; k < N * N; k++)
+            input[k] = rate * dt * A;
+        double out;
+        assert_int_equal(rp_direct_step(dir, hd, input, &out, &err), RP_OK);
+        double va = 0.0, vd = 0.0, worst = 0.0;
+        for (size_t k = 0; k < N * N; k++) {
+            if (pit[k]) {
+                va += (h[k] - d.h0[k]) * A;
+                vd += (hd[k] - d.h0[k]) * A;
+            } else {
+                worst = fmax(worst, fabs(h[k] - hd[k]));
+            }
+        }
+        int right = fabs(va - vd) <= 0.1 * vd && worst <= 0.01;
+        print_message("pit %dx%d, %g mm/h, step %d: %s in %d it (failed checks 0x%x); pit holds "
+                      "%.1f m3, exact %.1f m3 (%+.1f%%); elsewhere max |h - exact| %.4f m -> %s\n",
+                      side, side, mm_per_h, s, rep.converged ? "converged" : "NOT converged",
+                      rep.iterations, rep.failed_checks, va, vd, 100.0 * (va / vd - 1.0), worst,
+                      right ? "right" : rep.converged ? "WRONG and silent" : "reported");
+        assert_true(right || !rep.converged);
+        *n_right += right && rep.converged;
+        *n_reported += !rep.converged;
+    }
+    rp_direct_free(dir);
+    rp_alg_free(a);
+    rp_domain_free(&d);
+}
+
+/* Half full after two steps at 5 mm/h: every step of both pits must
+ * converge and be right. */
+static void test_pits_filling_are_right(void **state)
+{
+    (void)state;
+    for (int side = 1; side <= 3; side += 2) {
+        int right, reported;
+        pit_in_plane(side, 5.0, &right, &reported);
+        assert_int_equal(right, 2);
+    }
+}
+
+/* At 20 mm/h the one-cell pit fills in the first step and spills: steps
+ * where a lake reaches its sill may fail to converge (section 6); each
+ * step must then say so (pit_in_plane asserts right or reported). */
+static void test_pits_spilling_are_right_or_reported(void **state)
+{
+    (void)state;
+    for (int side = 1; side <= 3; side += 2) {
+        int right, reported;
+        pit_in_plane(side, 20.0, &right, &reported);
+        print_message("pit %dx%d at 20 mm/h: %d of 2 steps converged and right, %d reported\n",
+                      side, side, right, reported);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest unit[] = {
@@ -611,6 +712,8 @@ int main(void)
         cmocka_unit_test(test_outflow_balances_input_on_open_plane),
         cmocka_unit_test(test_bad_input_and_nonfinite_are_reported),
         cmocka_unit_test(test_warm_state_round_trip),
+        cmocka_unit_test(test_pits_filling_are_right),
+        cmocka_unit_test(test_pits_spilling_are_right_or_reported),
     };
     const struct CMUnitTest spill[] = {
         cmocka_unit_test(test_two_basins_exact_and_dry_before_spill),

@@ -40,7 +40,8 @@ enum {
     RP_CHECK_BARE_FLUX = 1u << 9,  /* sand: flux over bare support flatter than gamma */
     RP_CHECK_ACTIVE_SET = 1u << 10,/* sand qvi: the set of bare steep cells still changes */
     RP_CHECK_FINITE = 1u << 11,    /* NaN or Inf */
-    RP_CHECK_ITERATIONS = 1u << 12 /* stopped at max_iterations (set with the others) */
+    RP_CHECK_ITERATIONS = 1u << 12,/* stopped at max_iterations (set with the others) */
+    RP_CHECK_PARALLEL = 1u << 13   /* alg: flux not along the steepest descent (13) */
 };
 
 static inline const char *rp_step_check_name(unsigned bit)
@@ -49,7 +50,7 @@ static inline const char *rp_step_check_name(unsigned bit)
         "criterion", "remaining distance", "mass residual", "uphill residual",
         "repose residual", "split residual", "support residual", "downhill residual",
         "flux across a level dry face", "flux over bare gentle support", "qvi active set",
-        "NaN or Inf", "iteration limit"};
+        "NaN or Inf", "iteration limit", "parallel residual"};
     for (unsigned i = 0; i < sizeof names / sizeof *names; i++)
         if (bit == 1u << i)
             return names[i];
