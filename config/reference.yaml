@@ -105,11 +105,17 @@ solver:
   method: auto
   # formulation (sand only; a job error for water): how much of the model
   # a step solves.  auto (default): reduced when no cell of the support is
-  # steeper than gamma, else full; the choice and why are in the log and
+  # steeper than gamma, else qvi; the choice and why are in the log and
   # summary.json.  reduced: q and p only, h from mass conservation (refused
-  # on a steeper support).  full: the paper's (10)-(21).  obstacle: the full
-  # problem without the downhill constraints (12)-(13); converges where full
-  # stalls (README, "Sand").
+  # on a steeper support).  qvi: Prigozhin's quasi-variational inequality,
+  # the reduced problem with bare steep faces bounded by their own slope,
+  # solved as a fixed point of convex projections (src/solve/sand.c
+  # section 1): sand slides down bare steep support and never crosses bare
+  # gentle ground.  full: the paper's (10)-(21); it stalls and says so.
+  # obstacle: the full problem without the downhill constraints (12)-(13);
+  # convex, but sand may jump bare ground, and a step that carries sand
+  # over bare support flatter than gamma is reported as not converged
+  # (README, "Sand").
   formulation: auto
   # r1, r2, r3: penalty weights, dimensionless, > 0.  Default 4 each.
   # Paper's range [1, 10].  r3 weighs the friction split p = q (14) and is

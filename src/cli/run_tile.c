@@ -393,13 +393,16 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         }
         rp_sand_support(r.sand, &n_steep, &max_slope);
         rp_sand_formulation fu = rp_sand_formulation_used(r.sand);
-        form_name = fu == RP_SAND_REDUCED ? "reduced" : fu == RP_SAND_FULL ? "full" : "obstacle";
+        form_name = rp_formulation_name((int)fu);
         const char *what =
             fu == RP_SAND_REDUCED
                 ? "q and p with multiplier nu; h from mass conservation (eq. 8); no zeta, no "
                   "constraints (11)-(13), (16)"
             : fu == RP_SAND_FULL
                 ? "q, p, h, zeta with multipliers lambda, mu1, mu2, nu: eqs. (10)-(21)"
+            : fu == RP_SAND_QVI
+                ? "q and p with multiplier nu, h from mass conservation; bare steep faces "
+                  "bounded by their own slope, a fixed point of convex projections (Prigozhin)"
                 : "q, p, h with multipliers lambda, nu and h >= h0; without the downhill "
                   "constraints (12)-(13) and zeta";
         const char *why =
@@ -412,8 +415,8 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                  gamma, form_name, why, what, n_steep, r.dom.n_active, max_slope);
         if (fu == RP_SAND_FULL)
             run_log(o, 1, "note: the full formulation (12)-(13) often stops short of "
-                    "convergence (README, \"Sand\"); formulation: obstacle is the convex "
-                    "alternative");
+                    "convergence (README, \"Sand\"); formulation: qvi converges on steep "
+                    "supports");
         r.n_state = rp_sand_state_size(r.sand);
         if (!(r.state = malloc(r.n_state * sizeof *r.state))) {
             st = rp_fail(&err, RP_ERR_INTERNAL, "out of memory for the solver state");
@@ -545,7 +548,7 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                     "out=%.6gm3 mass_error=%.2e (%.3fs)",
                     k, nsteps, t1, rep.iterations, rep.inner_iterations, rep.criterion,
                     rep.split_residual, rep.repose_residual, rep.mass_residual_m,
-                    rep.uphill_residual, cm.volume_in, stored, cm.volume_out, mass_err, wall);
+                    rep.downhill_residual, cm.volume_in, stored, cm.volume_out, mass_err, wall);
         else
             run_log(o, o->progress ? -1 : 0,
                     "step %ld/%ld t=%gs iterations=%d inner=%ld criterion=%.3g mass_residual=%.3gm "
@@ -560,7 +563,7 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
                 snprintf(why, sizeof why,
                          "criterion %.3g, split %.3g, repose %.3g, mass residual %.3g m, "
                          "downhill %.3g", rep.criterion, rep.split_residual, rep.repose_residual,
-                         rep.mass_residual_m, rep.uphill_residual);
+                         rep.mass_residual_m, rep.downhill_residual);
             else
                 snprintf(why, sizeof why, "criterion %.3g, mass residual %.3g m, uphill %.3g",
                          rep.criterion, rep.mass_residual_m, rep.uphill_residual);

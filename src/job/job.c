@@ -25,7 +25,7 @@ enum { DEFAULT_MAX_ITERATIONS = 300, SAND_MAX_ITERATIONS = 20000 };
 
 const char *const rp_job_method_names[3] = {"auto", "direct", "alg"};
 /* the order of rp_sand_formulation (sand.h) */
-const char *const rp_job_formulation_names[4] = {"auto", "reduced", "full", "obstacle"};
+const char *const rp_job_formulation_names[5] = {"auto", "reduced", "full", "obstacle", "qvi"};
 const char *const rp_job_shape_names[4] = {"uniform", "disk", "ring", "raster"};
 const char *const rp_job_on_no_convergence_names[2] = {"warn", "fail"};
 const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {

@@ -20,7 +20,7 @@ extern const char *const rp_job_material_names[2];
 extern const char *const rp_job_boundary_names[2];
 extern const char *const rp_job_nodata_names[2];
 extern const char *const rp_job_method_names[3];
-extern const char *const rp_job_formulation_names[4]; /* auto, reduced, full, obstacle */
+extern const char *const rp_job_formulation_names[5]; /* auto, reduced, full, obstacle, qvi */
 extern const char *const rp_job_shape_names[4];
 extern const char *const rp_job_on_no_convergence_names[2]; /* [0] warn, [1] fail */
 #define RP_JOB_N_RASTERS 4

@@ -186,7 +186,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
 
     ok = ok && pr_key(e, "solver") && pr_map_start(e)
         && pr_name(e, "method", rp_job_method_names, 3, (int)o->method)
-        && pr_name(e, "formulation", rp_job_formulation_names, 4, o->formulation)
+        && pr_name(e, "formulation", rp_job_formulation_names, 5, o->formulation)
         && pr_number(e, "r1", o->r1)
         && pr_number(e, "r2", o->r2)
         && pr_number(e, "r3", o->r3)

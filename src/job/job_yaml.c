@@ -835,7 +835,7 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
             return st;
         return rd_require(r, v, path, o->max_iterations >= 1, "must be >= 1");
     case V_FORMULATION:
-        if ((st = rd_enum(r, v, path, rp_job_formulation_names, 4, &e)) == RP_OK)
+        if ((st = rd_enum(r, v, path, rp_job_formulation_names, 5, &e)) == RP_OK)
             o->formulation = e;
         return st;
     case V_ON_NO_CONVERGENCE:

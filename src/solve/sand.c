@@ -45,6 +45,60 @@
  * open faces, exceeds gamma: exact for a plane, and it sees a one-face
  * step that a centred average would halve.
  *
+ * Obstacle formulation: (S10), (S11), (S14), (S16), without (S12)-(S13)
+ * and zeta: convex, and it converges where the full one stalls; but it is
+ * an optimal-transport problem in which sand may cross bare ground for
+ * gamma per unit length (h = h0 there, the obstacle's multiplier pays the
+ * slope), so a cone 0.3 from a 1 m cliff poured all its sand onto the
+ * floor, converged (scene_sand.c).  The bare-flux residual of section 5
+ * reports that as non-convergence.
+ *
+ * QVI formulation (Prigozhin's model, MATH.md 6; Barrett and Prigozhin,
+ * ESAIM: M2AN 47 (2013)): the step's h is the L2-closest point to f in
+ * K(h) = {v : |grad v| <= M(h)}, M = gamma where there is sand or the
+ * support is gentle, M = the support's own slope where it is bare and
+ * steeper.  K depends on h; it is solved as a fixed point of convex
+ * problems, each the reduced one above (q and p; h = f - dt Dq, mass
+ * conserved by construction) with the bare steep faces of the current h
+ * treated apart:
+ *   a face f is BARE STEEP when |G h|_f > gamma and the cell on its upper
+ *     side (higher h) is bare (an OUTLET, a cell capped by (S16') earlier
+ *     in the step, or h - h0 no more than the flat threshold or twice the
+ *     accuracy of the support residual, 2 MASS_TOL d_c); it leaves both
+ *     cells' norms and gets its own bound M_f, the drop from the upper
+ *     cell's support to the lower cell's surface (its support if it is
+ *     bare too) over the face's spacing: cell k's friction is gamma
+ *     |p_k|_k over its other slots plus (M_f / 2) |p_{k,s}| for each bare
+ *     steep slot s (the slot's half of M_f |q_f|, the dual of
+ *     |G v|_f <= M_f);
+ *   (S16') the upper cell of a bare steep face stays bare: h_k = h0_k,
+ *     imposed like (S11), phi5_k = h_k - h0_k = 0 with the multiplier
+ *     mu2_k and the penalty r1 (mu2 is free in this formulation: no (13)).
+ *     With h = f - dt Dq this fixes the cell's divergence: what lands on
+ *     it or flows into it leaves, nothing more, so mass is conserved; and
+ *     it is an equality, because h <= h0 alone let the projection's
+ *     iterates dig under the support above a source on an incline by
+ *     2e-4 of the step's depth.
+ * Why per face: a steep support step is a face; at the foot of a cliff
+ * the sand cell has the cliff face among its four, and a per-cell bound
+ * gamma would make the set empty there.  Why (S16'): with only M_f the
+ * projection may keep a layer parallel to a steep incline near a source
+ * on it (closer to f than sending the sand down), which the next
+ * classification turns into sand at gamma and the one after back into
+ * a layer: the rounds flip; bounds that regularize M in the layer's
+ * thickness (Barrett and Prigozhin's) let the projection dig under the
+ * support instead.  So: sand runs down a bare steep face at a cost equal
+ * to its drop (nothing gained or lost), a bare gentle cell carries
+ * nothing unless sand stands on it at gamma (no jump), sand never rests
+ * on bare steep support, and a pile climbing a steep support covers a
+ * cell once its slope to it falls to gamma (the face is then no longer
+ * bare steep).  The first problem takes its faces from h_prev (the step's
+ * new input is not on the ground yet); whenever one has converged
+ * (section 5) they are taken again from its h, until no face changes
+ * class and no M_f moves by more than QVI_TOL of max(gamma, M_f), or after
+ * QVI_ROUNDS problems (then the step reports non-convergence).  h >= h0 is
+ * not imposed: the support residual checks it.
+ *
  * 2. Euler equations (test_sand.c checks them against finite differences
  *    of L)
  * -------------------------------------------------------------------
@@ -173,6 +227,15 @@ enum { INNER_CYCLES = 5 };
  * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
 enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
 #define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
+/* Flux over bare support flatter than gamma: a bare gentle cell through
+ * which more than BARE_TOL of the largest through-flow of any cell passes
+ * fails the step (section 5).  A pile's toe takes sand in and keeps it
+ * (no through-flow); a jump over bare ground carries the discharge. */
+#define BARE_TOL 1e-2
+/* qvi: convex projections per step before the classification of the bare
+ * steep faces is given up as not settling (section 1). */
+enum { QVI_ROUNDS = 30 };
+#define QVI_TOL 1e-3
 #define BALANCE_RATIO 10.0
 #define BALANCE_STEP 2.0
 /* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
@@ -189,6 +252,10 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, mu2, RP_AL_CELLS, RP_AL_CARRIED),
     /* work */
     RP_AL_ARRAY(rp_sand, r2k, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_sand, pprev, RP_AL_SLOTS, 0),
+    RP_AL_ARRAY(rp_sand, mf, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, mf_new, RP_AL_FACES, 0),
+    RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -322,11 +389,11 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     free(g0);
     rp_sand_formulation form = p->formulation;
     if (form == RP_SAND_AUTO)
-        form = n_steep ? RP_SAND_FULL : RP_SAND_REDUCED;
+        form = n_steep ? RP_SAND_QVI : RP_SAND_REDUCED;
     else if (form == RP_SAND_REDUCED && n_steep)
         return rp_fail(err, RP_ERR_INPUT,
                        "sand: the reduced formulation needs |grad h0| <= gamma = %g everywhere, "
-                       "but %zu cells are steeper (up to %g); use formulation full or auto",
+                       "but %zu cells are steeper (up to %g); use formulation qvi or auto",
                        p->gamma, n_steep, max_slope);
     int full = form == RP_SAND_FULL || form == RP_SAND_OBSTACLE;
     rp_sand *s = rp_al_new(sizeof *s, d, &sand_ops, &ap, full, err);
@@ -336,10 +403,15 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->p.formulation = form;
     s->full = full;
     s->downhill = form == RP_SAND_FULL;
+    s->qvi = form == RP_SAND_QVI;
     s->al.inner_cycles = full ? INNER_CYCLES : 1;
     s->n_steep = n_steep;
     s->max_slope = max_slope;
     s->slope_c = slope_c;
+    rp_stencil_grad(d, d->h0, s->al.g, s->al.g + s->al.nfx);
+    for (size_t k = 0; k < s->al.nc; k++)
+        s->steep[k] = is_act(s, k) && support_slope_cell(d, k, s->al.g) > p->gamma * (1.0 + 1e-9);
+
     *out = s;
     return RP_OK;
 }
@@ -371,6 +443,13 @@ static void scale(rp_al *al)
         s->r2k[k] = s->p.r2 * dt / (al->area * sk * sk);
     }
     s->r3 = s->p.r3 * dt / (sqrt(al->area) * sqrt(al->omega_area));
+    s->rounds = 0;
+    s->hist_start = 0;
+    s->started = 0;
+    if (s->qvi) { /* a step's classification depends on h_prev alone (resume) */
+        memset(s->mf, 0, al->nf * sizeof *s->mf);
+        memset(s->cap, 0, al->nc);
+    }
 }
 
 /* g = G h^, div = D q; in the reduced formulation h = f - dt Dq first. */
@@ -390,6 +469,7 @@ typedef struct {
     double c;       /* <q, G h>_k */
     double phi3;    /* Qx Gy - Qy Gx */
     double pn;      /* |p|_k */
+    double fric;    /* the friction of (S10) at cell k: gamma |p|_k; qvi, section 1 */
 } cell_terms;
 
 static void terms(const rp_sand *s, size_t k, cell_terms *t)
@@ -402,6 +482,21 @@ static void terms(const rp_sand *s, size_t k, cell_terms *t)
     double Gx = 0.5 * (t->g[0] + t->g[1]), Gy = 0.5 * (t->g[2] + t->g[3]);
     t->phi3 = Qx * Gy - Qy * Gx;
     t->pn = sqrt(norm2(t->p));
+    t->fric = s->p.gamma * t->pn;
+    if (s->qvi && s->bare[k]) {
+        size_t cf[4];
+        double dc[4], pg[4];
+        int op[4];
+        cell_open_faces(s->al.d, k, cf, dc, op);
+        t->fric = 0.0;
+        for (int u = 0; u < 4; u++) {
+            int b = (s->bare[k] >> u) & 1;
+            pg[u] = b ? 0.0 : t->p[u];
+            if (b)
+                t->fric += 0.5 * s->mf[cf[u]] * fabs(t->p[u]);
+        }
+        t->fric += s->p.gamma * sqrt(norm2(pg));
+    }
 }
 
 /* ---- the Lagrangian (S18) ---------------------------------------------------------- */
@@ -420,13 +515,17 @@ double rp_sand_lagrangian(rp_sand *s)
             continue;
         cell_terms t;
         terms(s, k, &t);
-        double e = 0.5 * dt * s->al.div[k] * s->al.div[k] + gam * t.pn;
+        double e = 0.5 * dt * s->al.div[k] * s->al.div[k] + t.fric;
         double p4[4], n4 = 0.0;
         for (int e4 = 0; e4 < 4; e4++) {
             p4[e4] = t.q[e4] - t.p[e4];
             n4 += 0.5 * s->nu[4 * k + e4] * p4[e4];
         }
         e += n4 + s->r3 * norm2(p4);
+        if (s->qvi && s->cap[k]) { /* (S16') */
+            double p5 = s->al.h[k] - d->h0[k];
+            e += s->mu2[k] * p5 + s->al.r1 * p5 * p5;
+        }
         if (s->full) {
             double p1 = s->al.h[k] - s->al.f[k] + dt * s->al.div[k];
             double p2 = t.c + gam * t.pn + s->zeta[k];
@@ -480,10 +579,13 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
                 b[e[u]] += A * s->al.f[k] * de[u];
             continue;
         }
-        miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
+        double r5 = s->qvi && s->cap[k] ? s->al.r1 : 0.0; /* (S16') */
+        miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * (r1 + r5) * dt));
         double c = s->al.f[k];
         if (s->full)
             c += -dt * s->al.lam[k] - 2.0 * r1 * dt * (s->al.h[k] - s->al.f[k]);
+        if (r5 > 0.0)
+            c += dt * (s->mu2[k] + 2.0 * r5 * (s->al.f[k] - d->h0[k]));
         for (int u = 0; u < n; u++)
             b[e[u]] += A * c * de[u];
         if (s->downhill) {
@@ -589,6 +691,30 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
     return RP_OK;
 }
 
+/* qvi, a cell with bare steep slots (section 1): minimize over p
+ *   gamma |p_g|_k + sum_bare (M_f / 2) |p_s| + r3 |p|_k^2 - <P, p>_k,
+ * p_g the other slots: a shrinkage of the group by gamma and a soft
+ * threshold of each bare slot by its M_f (its own face's half). */
+static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4])
+{
+    const double gam = s->p.gamma, r3 = s->r3;
+    size_t cf[4];
+    double dc[4], Pg[4];
+    int op[4];
+    cell_open_faces(s->al.d, k, cf, dc, op);
+    for (int u = 0; u < 4; u++)
+        Pg[u] = (s->bare[k] >> u) & 1 ? 0.0 : P[u];
+    double Pn = sqrt(norm2(Pg)), m = fmax(0.0, (Pn - gam) / (2.0 * r3));
+    for (int u = 0; u < 4; u++) {
+        if ((s->bare[k] >> u) & 1) {
+            double a = fmax(0.0, fabs(P[u]) - s->mf[cf[u]]) / (2.0 * r3);
+            p[u] = P[u] < 0.0 ? -a : a;
+        } else {
+            p[u] = Pn > 0.0 ? m * Pg[u] / Pn : 0.0;
+        }
+    }
+}
+
 void rp_sand_update_pz(rp_sand *s)
 {
     derive(s);
@@ -604,6 +730,10 @@ void rp_sand_update_pz(rp_sand *s)
         double P[4];
         for (int u = 0; u < 4; u++)
             P[u] = 2.0 * r3 * t.q[u] + s->nu[4 * k + u];
+        if (s->qvi && s->bare[k]) {
+            shrink_qvi(s, k, P, p);
+            continue;
+        }
         double Pn = sqrt(norm2(P)), m, z = 0.0;
         if (s->downhill)
             rp_sand_point(gam, Pn, t.c, s->mu1[k], s->r2k[k], r3, &m, &z);
@@ -611,7 +741,8 @@ void rp_sand_update_pz(rp_sand *s)
             m = fmax(0.0, (Pn - gam) / (2.0 * r3));
         for (int u = 0; u < 4; u++)
             p[u] = Pn > 0.0 ? m * P[u] / Pn : 0.0;
-        s->zeta[k] = z;
+        if (!s->qvi)
+            s->zeta[k] = z;
     }
 }
 
@@ -628,6 +759,8 @@ static void update_multipliers(rp_al *al)
         terms(s, k, &t);
         for (int u = 0; u < 4; u++)
             s->nu[4 * k + u] += 2.0 * th * s->r3 * (t.q[u] - t.p[u]);
+        if (s->qvi && s->cap[k]) /* (S16') */
+            s->mu2[k] += 2.0 * th * s->al.r1 * (s->al.h[k] - s->al.d->h0[k]);
         if (s->full) {
             double p1 = s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k];
             s->al.lam[k] += 2.0 * th * s->al.r1 * p1;
@@ -641,8 +774,81 @@ static void update_multipliers(rp_al *al)
 
 /* ---- criterion and residuals (section 5) -------------------------------------- */
 
+/* ---- qvi: the bare steep faces (section 1) ------------------------------------- */
+
+/* Cell k with surface value v is bare: an OUTLET, a cell capped by
+ * (S16') in this step (held at h0 to the iteration's accuracy: a cap is
+ * released only when its face stops being steep), or one with no more
+ * than thr of sand. */
+static int bare(const rp_sand *s, size_t k, double v, double thr)
+{
+    return s->al.d->type[k] != RP_CELL_ACTIVE || s->cap[k] || v - s->al.d->h0[k] <= thr;
+}
+
+/* The bare steep faces of the surface hh (section 1, g = G hh current):
+ * mf_new gets their bounds M_f (0 elsewhere), cap_new the upper cells they
+ * keep bare.  Returns 1 when a face changed class or an M_f moved by more
+ * than QVI_TOL against the classification in use. */
+static int classify(rp_sand *s, const double *hh)
+{
+    const rp_al *al = &s->al;
+    const rp_domain *d = al->d;
+    /* bare: the flat threshold, or the accuracy to which (S16') holds a
+     * capped cell at h0 (section 5), when that is larger */
+    const double thr = fmax(al->p.flat_threshold_m, 2.0 * MASS_TOL * al->depth_c);
+    const double gam = s->p.gamma;
+    int changed = 0;
+    memset(s->cap_new, 0, al->nc);
+    for (size_t fa = 0; fa < al->nf; fa++) {
+        s->mf_new[fa] = 0.0;
+        if (!face_open(s, fa) || !(fabs(al->g[fa]) > gam))
+            continue;
+        size_t L, R;
+        double delta;
+        rp_mac_face_cells(&d->g, fa, &L, &R, &delta);
+        size_t up = hh[R] > hh[L] ? R : L, lo = up == R ? L : R;
+        if (bare(s, up, hh[up], thr)) {
+            /* the drop from the bare upper cell's support to the lower
+             * cell's surface: its support when it is bare too (no
+             * iteration noise), its sand when it has some */
+            double hl = bare(s, lo, hh[lo], thr) ? d->h0[lo] : hh[lo];
+            s->mf_new[fa] = fmax(gam, fabs(d->h0[up] - hl) / delta);
+            if (d->type[up] == RP_CELL_ACTIVE)
+                s->cap_new[up] = 1;
+        }
+    }
+    for (size_t fa = 0; fa < al->nf && !changed; fa++)
+        changed = (s->mf_new[fa] > 0.0) != (s->mf[fa] > 0.0) ||
+                  fabs(s->mf_new[fa] - s->mf[fa]) > QVI_TOL * fmax(gam, s->mf[fa]);
+    return changed || memcmp(s->cap_new, s->cap, al->nc) != 0;
+}
+
+/* Solve with the classification just made: M_f, per cell the slots that
+ * leave its norm, the capped cells (S16'); a cell no longer capped drops
+ * its slack and multiplier. */
+static void apply_classification(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    memcpy(s->mf, s->mf_new, al->nf * sizeof *s->mf);
+    memcpy(s->cap, s->cap_new, al->nc);
+    for (size_t k = 0; k < al->nc; k++) {
+        s->bare[k] = 0;
+        if (!s->cap[k])
+            s->mu2[k] = 0.0;
+        if (!is_act(s, k))
+            continue;
+        size_t cf[4];
+        double dc[4];
+        int op[4];
+        cell_open_faces(al->d, k, cf, dc, op);
+        for (int u = 0; u < 4; u++)
+            if (op[u] && s->mf[cf[u]] > 0.0)
+                s->bare[k] |= (uint8_t)(1u << u);
+    }
+}
+
 typedef struct {
-    double crit, remaining, split, repose, below, mass, downhill;
+    double crit, remaining, split, repose, below, mass, downhill, bare;
 } residuals;
 
 static int next_to_wall(const rp_sand *s, size_t k)
@@ -686,6 +892,29 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
     return sqrt(G[0] * G[0] + G[1] * G[1]);
 }
 
+/* The volume rate that crosses cell k: the lesser of what flows in and
+ * what flows out through its faces (m^3/s).  A toe that receives sand
+ * and keeps it has none; a bare cell in a jump carries the discharge. */
+static double through_flow(const rp_sand *s, size_t k)
+{
+    const rp_grid *g = &s->al.d->g;
+    size_t cf[4];
+    double dc[4], in = 0.0, out = 0.0;
+    int op[4];
+    cell_open_faces(s->al.d, k, cf, dc, op);
+    for (int u = 0; u < 4; u++) {
+        if (!op[u])
+            continue;
+        /* outward flux: +q on E/N faces, -q on W/S (dc has that sign) */
+        double o = (dc[u] > 0.0 ? 1.0 : -1.0) * s->al.q[cf[u]] * (u < 2 ? g->dy : g->dx);
+        if (o > 0.0)
+            out += o;
+        else
+            in -= o;
+    }
+    return fmin(in, out);
+}
+
 /* The residuals of section 5 at the current state; g and div must be
  * current (update_multipliers leaves them so). */
 static void measure(rp_sand *s, residuals *r)
@@ -693,7 +922,7 @@ static void measure(rp_sand *s, residuals *r)
     const rp_domain *d = s->al.d;
     const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
     const double qtiny = FLUX_TINY * s->al.depth_c * fmin(d->g.dx, d->g.dy) / s->al.dt;
-    double sq = 0.0, s4 = 0.0;
+    double sq = 0.0, s4 = 0.0, qmax = 0.0, qbare = 0.0;
     size_t nomega = 0;
     memset(r, 0, sizeof *r);
     for (size_t k = 0; k < s->al.nc; k++) {
@@ -715,17 +944,24 @@ static void measure(rp_sand *s, residuals *r)
             p4[u] = t.q[u] - t.p[u];
         s4 += norm2(p4);
         r->below = fmax(r->below, d->h0[k] - s->al.h[k]);
+        if (s->qvi && s->cap[k]) /* (S16'): bare steep support keeps no sand */
+            r->below = fmax(r->below, fabs(s->al.h[k] - d->h0[k]));
+        double qn = sqrt(norm2(t.q)), tf = through_flow(s, k);
+        qmax = fmax(qmax, tf);
+        if (!s->steep[k] && s->al.h[k] - d->h0[k] <= thr)
+            qbare = fmax(qbare, tf);
         if (s->al.h[k] - d->h0[k] > thr && !next_to_wall(s, k))
             r->repose = fmax(r->repose, (pile_slope(s, k, &t) - gam) / gam);
         if (s->full) {
             r->mass = fmax(r->mass, fabs(s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k]));
-            double qn = sqrt(norm2(t.q)), gn = sqrt(norm2(t.g));
+            double gn = sqrt(norm2(t.g));
             if (s->downhill && qn > qtiny)
                 r->downhill = fmax(r->downhill, fmax(0.0, t.c + gam * qn) / (qn * fmax(gn, gam)));
         }
     }
     r->crit = sqrt(sq / (double)nomega) / s->al.flux_c;
     r->split = sqrt(s4 / (double)nomega) / s->al.flux_c;
+    r->bare = qmax > 0.0 ? qbare / qmax : 0.0;
 }
 
 /* Residual balancing (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
@@ -770,6 +1006,7 @@ static unsigned failures(const rp_sand *s, const residuals *r)
     f |= r->below <= dmax ? 0 : RP_CHECK_SUPPORT;
     f |= r->mass <= dmax ? 0 : RP_CHECK_MASS;
     f |= r->downhill <= DOWNHILL_TOL ? 0 : RP_CHECK_DOWNHILL;
+    f |= r->bare <= BARE_TOL ? 0 : RP_CHECK_BARE_FLUX;
     return f;
 }
 
@@ -786,7 +1023,7 @@ static int test(rp_al *al, int n, rp_step_report *rep)
      * contraction per iteration over the last RATE_WINDOW (section 5) */
     s->hist[n % (RATE_WINDOW + 1)] = res.crit;
     res.remaining = INFINITY;
-    if (n > RATE_WINDOW) {
+    if (n - s->hist_start > RATE_WINDOW) {
         double old = s->hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
         double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
         if (rho < 1.0)
@@ -801,15 +1038,62 @@ static int test(rp_al *al, int n, rp_step_report *rep)
     rep->repose_residual = res.repose;
     rep->split_residual = res.split;
     rep->failed_checks = failures(s, &res);
+    /* qvi: a converged projection ends the step only when the bounds of
+     * its h are those it was solved with (section 1) */
+    const unsigned iterating = RP_CHECK_CRITERION | RP_CHECK_REMAINING | RP_CHECK_SPLIT;
+    if (s->qvi && !(rep->failed_checks & iterating) && classify(s, al->h)) {
+        rep->failed_checks |= RP_CHECK_ACTIVE_SET;
+        if (s->rounds < QVI_ROUNDS) {
+            apply_classification(s);
+            s->rounds++;
+            s->hist_start = n;
+        }
+    }
     return rep->failed_checks == 0;
 }
 
 /* ---- the skeleton's callbacks ----------------------------------------------------------- */
 
+/* A cold start of the projections (reduced, qvi: nu all zero, the first
+ * step or after NaN/Inf): nu = -G h0, the value it takes on bare support
+ * (stationarity in q with q = p gives nu = -G h on every slot).  From 0 it
+ * has to grow to the support's slope through the multiplier steps: the
+ * 61-cell cone beside a 0.2 m pit took 8,698 iterations from 0 and 3,804
+ * from -G h0, as many as without the pit. */
+static void cold_start_nu(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    for (size_t k = 0; k < 4 * al->nc; k++)
+        if (s->nu[k] != 0.0)
+            return;
+    rp_stencil_grad(al->d, al->d->h0, al->g, al->g + al->nfx);
+    for (size_t k = 0; k < al->nc; k++) {
+        double gv[4];
+        at_cell(s, al->g, k, gv);
+        for (int u = 0; u < 4; u++)
+            s->nu[4 * k + u] = is_act(s, k) ? -gv[u] : 0.0;
+    }
+}
+
 static void begin(rp_al *al)
 {
     rp_sand *s = of(al);
     memcpy(s->pprev, s->pp, 4 * al->nc * sizeof *s->pp);
+    if (s->started)
+        return;
+    s->started = 1;
+    if (!s->full)
+        cold_start_nu(s);
+    if (s->qvi) { /* the first projection: the faces of h_prev (the new input is not on
+                   * the ground yet) */
+        double *hp = al->th;
+        for (size_t k = 0; k < al->nc; k++) /* f = h0 on OUTLET cells (eq. 8) */
+            hp[k] = is_act(s, k) ? al->f[k] - al->w[k] * al->dt : al->d->h0[k];
+        rp_stencil_grad(al->d, hp, al->g, al->g + al->nfx);
+        classify(s, hp);
+        apply_classification(s);
+        s->rounds = 1;
+    }
 }
 
 static rp_status assemble_q(rp_al *al, rp_error *err) { return rp_sand_assemble_q(of(al), err); }

@@ -24,8 +24,10 @@ struct rp_sand {
     rp_sand_params p;    /* as given, formulation resolved (never AUTO) */
     int full;            /* h is a variable: FULL or OBSTACLE */
     int downhill;        /* (12), (13), zeta, mu1, mu2 present: FULL */
+    int qvi;             /* the bare steep faces have their own bounds: QVI */
     double slope_c;      /* S_c = max(gamma, RMS support slope) */
     size_t n_steep;      /* ACTIVE cells steeper than gamma */
+    uint8_t *steep;      /* cells: 1 where the support is steeper than gamma (S_k) */
     double max_slope;
 
     /* Carried from step to step (warm start), after q and lam. */
@@ -33,13 +35,22 @@ struct rp_sand {
     double *nu;          /* slots: multiplier of (14) */
     double *zeta;        /* cells: slack of (12), >= 0 (full) */
     double *mu1;         /* cells: multiplier of (12), >= 0 (full) */
-    double *mu2;         /* cells: multiplier of (13) (full) */
+    double *mu2;         /* cells: multiplier of (13) (full); of (S16') (qvi) */
+
+    /* qvi (sand.c, section 1): the bare steep faces and their bounds. */
+    double *mf;          /* faces: M_f on a bare steep face, 0 elsewhere */
+    double *mf_new;      /* faces: the bounds of the h being tested */
+    uint8_t *bare;       /* cells: bit s when face s of the cell is bare steep */
+    uint8_t *cap, *cap_new; /* cells: upper cells of bare steep faces, kept bare (S16') */
+    int rounds;          /* convex projections solved in this step */
+    int started;         /* the step's first outer iteration has begun */
 
     /* The step being solved. */
     double r2, r3;       /* dimensional penalties (sand.c, section 3) */
     double *r2k;         /* cells: r2 scaled by the local slope (sand.c, section 3) */
     double *pprev;       /* slots: p of the previous outer iteration */
     double hist[RP_SAND_RATE_WINDOW + 1]; /* the criterion's last values */
+    int hist_start;      /* the iteration they start after (qvi restarts them) */
 };
 
 /* The discrete augmented Lagrangian (S18) at q, h, p, zeta. */

@@ -120,6 +120,8 @@ static double stored(const scene *s)
 
 typedef struct {
     double H, R, vol_err, slope;
+    double foot;  /* the farthest cell centre with sand (h > 1e-3 R), from the apex */
+    double dx;
     int iters;
 } cone_result;
 
@@ -143,7 +145,7 @@ static cone_result cone(int N, int half)
     assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
     assert_int_equal(rp_sand_formulation_used(a), RP_SAND_REDUCED);
     double out;
-    cone_result c = {0, 0, 0, 0, 0};
+    cone_result c = {0, 0, 0, 0, 0, 0, 0};
     assert_int_equal(run(&s, a, 1.0, 1, &out, &c.iters), 0);
     /* apex: the centre cell; the source cell's centre is x = (ci + 1/2) dx,
      * the wall at x = 0 for the half cone */
@@ -168,8 +170,9 @@ static cone_result cone(int N, int half)
     c.H = hmax;
     /* R where the flank's fitted line h = a - b r meets the table (the
      * foot itself is a thin tail of a cell or two: MATH.md 3.7, compare
-     * integrated quantities) */
-    (void)rmax;
+     * integrated quantities); the tail's extent is kept to check it */
+    c.foot = rmax;
+    c.dx = dx;
     c.slope = -(np * sxy - sx * sy) / (np * sxx - sx * sx);
     c.R = (sy + c.slope * sx) / np / c.slope;
     c.vol_err = fabs(stored(&s) - Q) / Q;
@@ -185,10 +188,12 @@ static void test_cone_from_point_source(void **state)
     cone_result c = cone(N, 0);
     double R = 0.45, H = R;
     print_message("cone, %d cells across the base: H %.5f (exact %.5f, %+.2f%%), R %.4f (exact "
-                  "%.4f, %+.2f%%), flank slope %.4f (gamma 1), volume error %.1e, %d iterations\n",
+                  "%.4f, %+.2f%%), flank slope %.4f (gamma 1), volume error %.1e, %d iterations; "
+                  "sand reaches %.2f cells beyond R\n",
                   (int)lround(2 * R * N), c.H, H, 100 * (c.H / H - 1), c.R, R, 100 * (c.R / R - 1),
-                  c.slope, c.vol_err, c.iters);
+                  c.slope, c.vol_err, c.iters, (c.foot - R) / c.dx);
     assert_true(fabs(c.H / H - 1) < 0.03);
+    assert_true(fabs(c.foot - R) <= 2.0 * c.dx); /* the foot's tail: a cell or two */
     assert_true(fabs(c.R / R - 1) < 0.03);
     assert_true(fabs(c.slope - 1.0) < 0.03);
     assert_true(c.vol_err < 1e-6);
@@ -312,7 +317,7 @@ static void test_disk_table_open_edge(void **state)
  * x = -1), line source Q per unit width at x_s = 0.8 so that the contact
  * point reaches x_c = 0.4 at t = 1; gamma 0.5, alpha 1. */
 static void incline_floor(rp_sand_formulation f, int max_it, double *dc, double *dt_, int *bad,
-                          double *dx_out)
+                          double *dx_out, int *last_bad)
 {
     int NX = quick() ? 40 : 80, NY = 4;
     double gamma = 0.5, alpha = 1.0, X0 = -1.0, dx = 2.0 / NX;
@@ -333,7 +338,9 @@ static void incline_floor(rp_sand_formulation f, int max_it, double *dc, double 
     assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
     double out;
     int it;
-    *bad = run(&s, a, 1.0, 2, &out, &it);
+    *bad = run(&s, a, 0.5, 1, &out, &it);
+    *last_bad = run(&s, a, 0.5, 1, &out, &it);
+    *bad += *last_bad;
     double toe = -xc * (alpha - gamma) / gamma, xtoe = NAN, xcon = NAN;
     for (int i = 0; i < NX; i++) {
         double x = X0 + (i + 0.5) * dx;
@@ -358,7 +365,8 @@ static void test_incline_meets_floor_obstacle(void **state)
     (void)state;
     double dc, dt_, dx;
     int bad;
-    incline_floor(RP_SAND_OBSTACLE, 5000, &dc, &dt_, &bad, &dx);
+    int last;
+    incline_floor(RP_SAND_OBSTACLE, 5000, &dc, &dt_, &bad, &dx, &last);
     print_message("incline (alpha 1) onto a floor, gamma 0.5, obstacle formulation: contact "
                   "point off by %.2f cells, toe by %.2f cells; %d steps not converged\n",
                   dc / dx, dt_ / dx, bad);
@@ -368,18 +376,33 @@ static void test_incline_meets_floor_obstacle(void **state)
 }
 
 /* The paper's full formulation on the same scene: it may stop short of
- * convergence (README, "Sand"); it must then say so, and its answer is
- * printed against the exact one. */
+ * convergence (README, "Sand"); it must then say so: a last step that
+ * reports convergence must be right (contact and toe within a cell). */
 static void test_incline_meets_floor_full_reports(void **state)
 {
     (void)state;
     double dc, dt_, dx;
-    int bad;
-    incline_floor(RP_SAND_FULL, quick() ? 100 : 400, &dc, &dt_, &bad, &dx);
+    int bad, last;
+    incline_floor(RP_SAND_FULL, quick() ? 100 : 400, &dc, &dt_, &bad, &dx, &last);
     print_message("incline onto a floor, full formulation (10)-(21): contact off by %.2f cells, "
                   "toe by %.2f cells; %d of 2 steps not converged (reported)\n", dc / dx,
                   dt_ / dx, bad);
-    assert_true(bad >= 0 && bad <= 2);
+    assert_true(last || (dc <= dx + 1e-9 && dt_ <= dx + 1e-9));
+}
+
+/* qvi (auto on this support) on the same scene: exact, like obstacle. */
+static void test_incline_meets_floor_qvi(void **state)
+{
+    (void)state;
+    double dc, dt_, dx;
+    int bad, last;
+    incline_floor(RP_SAND_AUTO, 5000, &dc, &dt_, &bad, &dx, &last);
+    print_message("incline (alpha 1) onto a floor, gamma 0.5, qvi formulation: contact point off "
+                  "by %.2f cells, toe by %.2f cells; %d steps not converged\n", dc / dx, dt_ / dx,
+                  bad);
+    assert_int_equal(bad, 0);
+    assert_true(dc <= dx + 1e-9);
+    assert_true(dt_ <= dx + 1e-9);
 }
 
 /* An incline steeper than gamma running to an open edge keeps nothing. */
@@ -400,23 +423,27 @@ static void test_incline_to_open_edge_keeps_nothing(void **state)
     rp_sand *a;
     rp_error err;
     assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
-    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_FULL);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_QVI);
     rp_sand_free(a);
-    p.formulation = RP_SAND_OBSTACLE;
-    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
-    double out;
-    int it;
-    int bad = run(&s, a, T, 2, &out, &it);
-    double worst = 0.0;
-    for (size_t k = 0; k < s.n; k++)
-        if (s.d.type[k] == RP_CELL_ACTIVE)
-            worst = fmax(worst, s.h[k] - s.d.h0[k]);
-    print_message("incline (alpha 1 > gamma 0.5) to an open edge under w = 1 for t = 1: max "
-                  "h - h0 = %.2e = %.3f%% of w t; %d steps not converged\n", worst,
-                  100 * worst / (wr * T), bad);
-    assert_int_equal(bad, 0);
-    assert_true(worst < 0.01 * wr * T);
-    rp_sand_free(a);
+    const rp_sand_formulation f[2] = {RP_SAND_OBSTACLE, RP_SAND_QVI};
+    for (int m = 0; m < 2; m++) {
+        memcpy(s.h, s.d.h0, s.n * sizeof *s.h);
+        p.formulation = f[m];
+        assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+        double out;
+        int it;
+        int bad = run(&s, a, T, 2, &out, &it);
+        double worst = 0.0;
+        for (size_t k = 0; k < s.n; k++)
+            if (s.d.type[k] == RP_CELL_ACTIVE)
+                worst = fmax(worst, s.h[k] - s.d.h0[k]);
+        print_message("incline (alpha 1 > gamma 0.5) to an open edge under w = 1 for t = 1, %s: "
+                      "max h - h0 = %.2e = %.3f%% of w t; %d steps not converged\n",
+                      m ? "qvi" : "obstacle", worst, 100 * worst / (wr * T), bad);
+        assert_int_equal(bad, 0);
+        assert_true(worst < 0.01 * wr * T);
+        rp_sand_free(a);
+    }
     scene_free(&s);
 }
 
@@ -463,23 +490,168 @@ static void test_formulations_agree_on_gentle_support(void **state)
     assert_int_equal(bad[0], 0);
     assert_int_equal(bad[1], 0);
     assert_true(d01 < 0.02 * hmax);
+    assert_true(bad[2] || d02 < 0.02 * hmax); /* full: right, or it said it was not */
     for (int m = 0; m < 3; m++)
         free(res[m]);
+}
+
+/* ---- gaps that sand must not jump (issue 11) --------------------------------------- */
+
+/* A point source 0.3 from the edge of a plateau 1 m above a floor, on the
+ * unit square in N x N cells (closed edges), gamma 1, one step to t = 1
+ * with Q such that the cone's radius is R = 0.15: exact, a cone of H =
+ * 0.15 whose toe stays 0.15 short of the edge; nothing on the floor.
+ * The optimal-transport shortcut of the obstacle formulation pours it all
+ * onto the floor instead (a jump over bare ground costs only gamma per
+ * unit length).  Returns whether the step converged; writes the volume on
+ * the floor (fraction of Q) and the apex height. */
+static int cone_beside_cliff(rp_sand_formulation f, int N, int max_it, double *floor_frac,
+                             double *apex)
+{
+    scene s;
+    double dx = 1.0 / N, gamma = 1.0, R = 0.15, edge = 0.5;
+    scene_init(&s, N, N, dx);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++)
+            s.h0[rp_idx(&s.g, i, j)] = (i + 0.5) * dx < edge ? 1.0 : 0.0;
+    scene_domain(&s, 0, 0);
+    double Q = M_PI / 3.0 * gamma * R * R * R;
+    int ci = (int)((edge - 0.3) / dx), cj = N / 2;
+    s.w[rp_idx(&s.d.g, ci, cj)] = Q / (dx * dx);
+    rp_sand_params p = params(gamma, f, max_it);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    double out;
+    int it;
+    int bad = run(&s, a, 1.0, 1, &out, &it);
+    double vfloor = 0.0, hmax = 0.0;
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            size_t k = rp_idx(&s.g, i, j);
+            if ((i + 0.5) * dx >= edge)
+                vfloor += (s.h[k] - s.h0[k]) * dx * dx;
+            else
+                hmax = fmax(hmax, s.h[k] - s.h0[k]);
+        }
+    *floor_frac = vfloor / Q;
+    *apex = hmax;
+    print_message("cone beside a 1 m cliff (%s, %d cells): %s in %d iterations; %.1f%% of the "
+                  "sand on the floor (exact 0), apex %.4f (exact %.4f)\n",
+                  rp_sand_formulation_used(a) == RP_SAND_OBSTACLE ? "obstacle"
+                  : rp_sand_formulation_used(a) == RP_SAND_QVI    ? "qvi"
+                                                                   : "other",
+                  N, bad ? "NOT converged" : "converged", it, 100 * *floor_frac, hmax, R);
+    rp_sand_free(a);
+    scene_free(&s);
+    return !bad;
+}
+
+/* obstacle: right or reported, never silent. */
+static void test_cone_beside_cliff_obstacle_right_or_reported(void **state)
+{
+    (void)state;
+    double fl, apex;
+    int conv = cone_beside_cliff(RP_SAND_OBSTACLE, quick() ? 30 : 60, 3000, &fl, &apex);
+    assert_true(!conv || (fl < 0.01 && fabs(apex / 0.15 - 1) < 0.05));
+}
+
+/* auto on this steep support is qvi, and qvi is right: converged, nothing
+ * on the floor, the apex within 5 % (the cone has 9 cells of radius at 60
+ * cells; the 89-cell cone test is within 0.3 %). */
+static void test_cone_beside_cliff_qvi_right(void **state)
+{
+    (void)state;
+    double fl, apex;
+    int conv = cone_beside_cliff(RP_SAND_AUTO, quick() ? 30 : 60, 20000, &fl, &apex);
+    assert_true(conv);
+    assert_true(fl < 0.01);
+    assert_true(fabs(apex / 0.15 - 1) < 0.05);
+}
+
+/* A 0.2 m deep pit of 3 x 3 cells whose near side lies 1.6 cells beyond
+ * the toe of a cone on a flat table (closed edges, gamma 1, N cells
+ * across, R = 0.3): exact, the pit stays empty.  Returns whether the step
+ * converged; writes the largest depth of sand in the pit and the apex. */
+static int pit_beyond_toe(rp_sand_formulation f, int N, int max_it, double *in_pit, double *apex)
+{
+    scene s;
+    double dx = 1.0 / N, gamma = 1.0, R = 0.3;
+    scene_init(&s, N, N, dx);
+    int ci = N / 2, cj = N / 2;
+    double xc = (ci + 0.5) * dx, near = xc + R + 1.6 * dx;
+    uint8_t *pit = calloc(s.n, 1);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            size_t k = rp_idx(&s.g, i, j);
+            double x0 = i * dx; /* the cell's west face */
+            pit[k] = x0 >= near - 1e-9 && x0 < near + 3 * dx - 1e-9 && abs(j - cj) <= 1;
+            s.h0[k] = pit[k] ? -0.2 : 0.0;
+        }
+    scene_domain(&s, 0, 0);
+    double Q = M_PI / 3.0 * gamma * R * R * R;
+    s.w[rp_idx(&s.d.g, ci, cj)] = Q / (dx * dx);
+    rp_sand_params p = params(gamma, f, max_it);
+    rp_sand *a;
+    rp_error err;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    double out;
+    int it;
+    int bad = run(&s, a, 1.0, 1, &out, &it);
+    double dmax = 0.0, hmax = 0.0;
+    for (size_t k = 0; k < s.n; k++) {
+        if (pit[k])
+            dmax = fmax(dmax, s.h[k] - s.h0[k]);
+        hmax = fmax(hmax, s.h[k] - s.h0[k]);
+    }
+    *in_pit = dmax;
+    *apex = hmax;
+    print_message("pit 1.6 cells beyond a cone's toe (%s, %d cells): %s in %d iterations; up to "
+                  "%.4f m of sand in the pit (exact 0), apex %.4f (exact %.4f)\n",
+                  rp_sand_formulation_used(a) == RP_SAND_OBSTACLE ? "obstacle"
+                  : rp_sand_formulation_used(a) == RP_SAND_QVI    ? "qvi"
+                                                                   : "other",
+                  N, bad ? "NOT converged" : "converged", it, dmax, hmax, R);
+    free(pit);
+    rp_sand_free(a);
+    scene_free(&s);
+    return !bad;
+}
+
+static void test_pit_beyond_toe_obstacle_right_or_reported(void **state)
+{
+    (void)state;
+    double d, apex;
+    int conv = pit_beyond_toe(RP_SAND_OBSTACLE, quick() ? 31 : 61, 3000, &d, &apex);
+    assert_true(!conv || d < 1e-3);
+}
+
+static void test_pit_beyond_toe_qvi_right(void **state)
+{
+    (void)state;
+    double d, apex;
+    int conv = pit_beyond_toe(RP_SAND_AUTO, quick() ? 31 : 61, 20000, &d, &apex);
+    assert_true(conv);
+    assert_true(d < 1e-3);
+    assert_true(fabs(apex / 0.3 - 1) < 0.03);
 }
 
 /* ---- where it may fail ---------------------------------------------------------- */
 
 /* Steep almost everywhere, gamma = 0.01, one step from 0 to the end: each
- * formulation converges or reports that it did not; no NaN. */
+ * formulation converges or reports that it did not; no NaN; and a step
+ * that says it converged keeps nothing on the hill (all of it runs off
+ * the open edge: the exact answer). */
 static void test_hard_cases_converge_or_report(void **state)
 {
     (void)state;
     int N = 20;
     double dx = 1.0 / N;
-    const rp_sand_formulation f[2] = {RP_SAND_OBSTACLE, RP_SAND_FULL};
+    const rp_sand_formulation f[3] = {RP_SAND_OBSTACLE, RP_SAND_FULL, RP_SAND_QVI};
+    const char *name[3] = {"obstacle", "full", "qvi"};
     const double gam[2] = {1.0, 0.01};
     for (int c = 0; c < 2; c++)
-        for (int m = 0; m < 2; m++) {
+        for (int m = 0; m < 3; m++) {
             scene s;
             scene_init(&s, N, N, dx);
             for (int j = 0; j < N; j++)
@@ -489,7 +661,7 @@ static void test_hard_cases_converge_or_report(void **state)
             scene_domain(&s, 1, 1);
             for (size_t k = 0; k < s.n; k++)
                 s.w[k] = 1.0;
-            rp_sand_params p = params(gam[c], f[m], m ? 100 : 3000);
+            rp_sand_params p = params(gam[c], f[m], m == 1 ? 100 : 3000);
             rp_sand *a;
             rp_error err;
             assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
@@ -501,9 +673,12 @@ static void test_hard_cases_converge_or_report(void **state)
                 below = fmax(below, s.d.h0[k] - s.h[k]);
             print_message("steep hill (slope 3), gamma %g, %s, one step: %s in %d iterations; "
                           "max (h0 - h)+ %.1e, stored %.4f of 1\n",
-                          gam[c], m ? "full" : "obstacle", bad ? "NOT converged (reported)" : "converged",
-                          it, below, stored(&s));
-            assert_true(below < 1e-6);
+                          gam[c], name[m], bad ? "NOT converged (reported)" : "converged", it,
+                          below, stored(&s));
+            /* obstacle and full project onto h >= h0; qvi does not impose
+             * it and checks it to 1e-4 of the step's input depth (sand.c) */
+            assert_true(below < (f[m] == RP_SAND_QVI ? 1e-4 : 1e-6));
+            assert_true(bad || stored(&s) < 1e-3);
             rp_sand_free(a);
             scene_free(&s);
         }
@@ -519,9 +694,14 @@ int main(void)
         cmocka_unit_test(test_disk_table_open_edge),
         cmocka_unit_test(test_incline_meets_floor_obstacle),
         cmocka_unit_test(test_incline_meets_floor_full_reports),
+        cmocka_unit_test(test_incline_meets_floor_qvi),
         cmocka_unit_test(test_incline_to_open_edge_keeps_nothing),
         cmocka_unit_test(test_formulations_agree_on_gentle_support),
         cmocka_unit_test(test_hard_cases_converge_or_report),
+        cmocka_unit_test(test_cone_beside_cliff_obstacle_right_or_reported),
+        cmocka_unit_test(test_cone_beside_cliff_qvi_right),
+        cmocka_unit_test(test_pit_beyond_toe_obstacle_right_or_reported),
+        cmocka_unit_test(test_pit_beyond_toe_qvi_right),
     };
     if (getenv("SCENE_FILTER"))
         cmocka_set_test_filter(getenv("SCENE_FILTER"));

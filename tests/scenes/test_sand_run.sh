@@ -1,11 +1,12 @@
 #!/bin/sh
 # test_sand_run.sh - `repose run` with material: sand, end to end: the
-# formulation chosen from the DEM (reduced on a flat table, full on a
+# formulation chosen from the DEM (reduced on a flat table, qvi on a
 # support steeper than gamma) and reported in the log and summary.json; the
 # outputs (depth = pile thickness, no lakes.tif, a PNG quicklook per
-# snapshot plus the bare support); mass balance; non-convergence of the
-# full formulation reported (a warning, or exit 4 with on_no_convergence: fail);
-# SIGTERM and --resume give the uninterrupted run's pile exactly.
+# snapshot plus the bare support); mass balance; non-convergence reported
+# (a warning, or exit 4 with on_no_convergence: fail), including the
+# obstacle formulation's flux over bare gentle ground; SIGTERM and
+# --resume give the uninterrupted run's pile exactly.
 set -u
 BUILD=${BUILD:-build}
 VG=
@@ -56,7 +57,7 @@ assert p["volume_m3"] > 0 and p["height_max_m"] > 0, p
 assert s["method"]["steep_cells"] == 0, s["method"]
 P
 
-# The platform: its flank is steeper than gamma = 1, so auto runs the full
+# The platform: its flank is steeper than gamma = 1, so auto runs the qvi
 # formulation and says so; a step that does not converge is reported.
 cat >"$T/plat.yaml" <<'Y'
 dem: platform.tif
@@ -69,11 +70,11 @@ solver: {max_iterations: 30}
 output: {dir: out-plat}
 Y
 rp run "$T/plat.yaml" 2>"$T/plat.log" || bad "platform run exit $?"
-grep -q "full formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
-    || bad "the log does not say full"
-json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "full" and s["method"]["steep_cells"] > 0' \
+grep -q "qvi formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
+    || bad "the log does not say qvi"
+json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "qvi" and s["method"]["steep_cells"] > 0' \
     || bad "platform formulation_name"
-grep -q "did not converge" "$T/plat.log" && echo "full formulation: non-convergence reported as a warning"
+grep -q "did not converge" "$T/plat.log" && echo "qvi at 30 iterations: non-convergence reported as a warning"
 # on_no_convergence: fail turns it into exit 4 with nothing put in place
 sed 's/solver: {max_iterations: 30}/solver: {max_iterations: 2, on_no_convergence: fail}/; s/out-plat/out-plat2/' \
     "$T/plat.yaml" >"$T/plat2.yaml"
@@ -81,7 +82,9 @@ rp run "$T/plat2.yaml" 2>"$T/plat2.log"; rc=$?
 [ $rc -eq 4 ] || bad "on_no_convergence: fail gave exit $rc"
 [ -e "$T/out-plat2/summary.json" ] && bad "summary.json after exit 4"
 
-# Obstacle formulation asked for: resumed run equals the uninterrupted one.
+# Obstacle formulation asked for on the paper's Fig. 2 scene: it carries
+# sand over the bare level terrace (an optimal-transport shortcut), and
+# says so: its steps are reported as not converged.
 cat >"$T/obs.yaml" <<'Y'
 dem: platform.tif
 material: sand
@@ -95,13 +98,21 @@ Y
 rp run "$T/obs.yaml" 2>"$T/obs.log" || bad "obstacle run exit $?"
 grep -q "obstacle formulation (asked for in the job)" "$T/obs.log" || bad "obstacle not reported"
 json "$T/out-obs/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "obstacle mass"
-json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "obstacle steps did not converge"
-echo "obstacle run: $(grep -c 'step [0-9]/3' "$T/obs.log") steps logged"
+json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] > 0' \
+    || bad "obstacle: the flux over bare ground was not reported"
+echo "obstacle run: $(grep -c 'did not converge' "$T/obs.log") of 3 steps reported"
+
+# The same scene with auto (qvi): converged, mass kept.
+sed 's/solver: {formulation: obstacle, max_iterations: 3000}/solver: {max_iterations: 20000}/; s/out-obs/out-qvi/' \
+    "$T/obs.yaml" >"$T/qvi.yaml"
+rp run "$T/qvi.yaml" 2>"$T/qvi.log" || bad "qvi run exit $?"
+json "$T/out-qvi/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "qvi mass"
+json "$T/out-qvi/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "qvi steps did not converge"
 
 # SIGTERM stops a sand run at a step's end with a checkpoint (exit 10);
 # --resume carries the warm start (q, p, nu, multipliers) and ends on the
 # uninterrupted run's pile exactly.
-sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-obs/out-ref/' "$T/obs.yaml" >"$T/ref.yaml"
+sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-qvi/out-ref/' "$T/qvi.yaml" >"$T/ref.yaml"
 sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
 rp run "$T/ref.yaml" --quiet || bad "reference sand run"
 "$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!

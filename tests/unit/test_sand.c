@@ -168,6 +168,10 @@ static void fd_check(rp_sand_formulation form)
             a->nu[4 * k + u] = urand(&s) - 0.5;
         }
     }
+    int n_cap = 0;
+    for (size_t k = 0; form == RP_SAND_QVI && k < NC; k++) /* (S16') on half the cells */
+        n_cap += a->cap[k] = d.type[k] == RP_CELL_ACTIVE && urand(&s) < 0.5;
+    assert_true(form != RP_SAND_QVI || n_cap > 5);
     double gq[97], gh[NC];
     assert_int_equal(rp_sand_assemble_q(a, &err), RP_OK);
     rp_csr_apply(&a->al.Aq, a->al.q, gq);
@@ -186,7 +190,7 @@ static void fd_check(rp_sand_formulation form)
         worst_q = fmax(worst_q, fabs(fd - an) / fmax(fabs(fd), 1e-8));
         nq++;
     }
-    if (form == RP_SAND_FULL) {
+    if (a->full) {
         assert_int_equal(rp_sand_assemble_h(a, &err), RP_OK);
         rp_csr_apply(&a->al.Ah, a->al.h, gh);
         for (size_t k = 0; k < NC; k++) {
@@ -203,11 +207,12 @@ static void fd_check(rp_sand_formulation form)
             nh++;
         }
     }
+    static const char *names[] = {"auto", "reduced", "full", "obstacle", "qvi"};
     print_message("FD check (%s): %d faces, max rel err dL/dq %.2e; %d cells, dL/dh %.2e\n",
-                  form == RP_SAND_FULL ? "full" : "reduced", nq, worst_q, nh, worst_h);
+                  names[form], nq, worst_q, nh, worst_h);
     assert_true(nq > 20);
     assert_true(worst_q < 1e-6);
-    assert_true(form != RP_SAND_FULL || (nh == 19 && worst_h < 1e-6));
+    assert_true(!a->full || (nh == 19 && worst_h < 1e-6));
     rp_sand_free(a);
     rp_domain_free(&d);
 }
@@ -222,6 +227,88 @@ static void test_euler_equations_reduced(void **state)
 {
     (void)state;
     fd_check(RP_SAND_REDUCED);
+}
+
+/* The obstacle formulation (h >= h0, no (12)-(13)): its q and h steps. */
+static void test_euler_equations_obstacle(void **state)
+{
+    (void)state;
+    fd_check(RP_SAND_OBSTACLE);
+}
+
+/* qvi: the q step is the reduced one plus the caps (S16') of the cells
+ * kept bare (the bare steep faces' bounds are in the friction, which only
+ * p carries; the p step is checked below). */
+static void test_euler_equations_qvi(void **state)
+{
+    (void)state;
+    fd_check(RP_SAND_QVI);
+}
+
+/* qvi's p step (sand.c section 1: a shrinkage of the cell's other slots by
+ * gamma and a soft threshold of each bare steep slot by its face's M_f) is
+ * the minimizer of L over p: no random perturbation of a cell's four slots
+ * lowers L, and both kinds of slot are exercised. */
+static void test_qvi_p_step_is_the_minimizer(void **state)
+{
+    (void)state;
+    rp_grid g = {6, 5, 2.0, 2.0};
+    enum { NC = 30 };
+    double dem[NC], hp[NC], w[NC];
+    uint8_t valid[NC];
+    unsigned s = 5;
+    for (size_t k = 0; k < NC; k++) {
+        dem[k] = 0.2 * urand(&s);
+        valid[k] = 1;
+    }
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    rp_sand_params p = params(0.7, RP_SAND_QVI, 10);
+    rp_sand *a;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    for (size_t k = 0; k < NC; k++) {
+        hp[k] = d.h0[k] + 0.3 * urand(&s);
+        w[k] = 1e-3;
+    }
+    assert_int_equal(rp_al_prepare(&a->al, 10.0, hp, w, &err), RP_OK);
+    for (size_t f = 0; f < a->al.nf; f++) {
+        a->al.q[f] = face_is_open(&d, f) ? 0.02 * (urand(&s) - 0.5) : 0.0;
+        a->mf[f] = face_is_open(&d, f) ? 3.0 * urand(&s) : 0.0;
+    }
+    int n_bare = 0, n_group = 0;
+    for (size_t k = 0; k < NC; k++) {
+        a->bare[k] = d.type[k] == RP_CELL_ACTIVE ? (uint8_t)(urand(&s) * 16.0) : 0;
+        for (int u = 0; u < 4; u++) {
+            a->nu[4 * k + u] = 2.0 * (urand(&s) - 0.5);
+            n_bare += (a->bare[k] >> u) & 1;
+            n_group += !((a->bare[k] >> u) & 1);
+        }
+    }
+    rp_sand_update_pz(a);
+    double L0 = rp_sand_lagrangian(a), worst = 0.0;
+    int zero = 0;
+    for (size_t k = 0; k < NC; k++) {
+        if (d.type[k] != RP_CELL_ACTIVE)
+            continue;
+        double keep[4];
+        memcpy(keep, a->pp + 4 * k, sizeof keep);
+        for (int u = 0; u < 4; u++)
+            zero += keep[u] == 0.0;
+        for (int t = 0; t < 40; t++) {
+            double e = t < 20 ? 1e-4 : 1e-2;
+            for (int u = 0; u < 4; u++)
+                a->pp[4 * k + u] = keep[u] + e * (urand(&s) - 0.5);
+            worst = fmin(worst, rp_sand_lagrangian(a) - L0);
+        }
+        memcpy(a->pp + 4 * k, keep, sizeof keep);
+    }
+    print_message("qvi p step: %d bare steep slots, %d others, %d slots at 0; lowest change of L "
+                  "under perturbation %.2e (L = %.4e)\n", n_bare, n_group, zero, worst, L0);
+    assert_true(n_bare > 20 && n_group > 20 && zero > 0);
+    assert_true(worst > -1e-12 * fabs(L0));
+    rp_sand_free(a);
+    rp_domain_free(&d);
 }
 
 /* ---- 3. the warm start survives a checkpoint ----------------------------- */
@@ -293,7 +380,7 @@ static void test_bad_parameters_are_invalid_arguments(void **state)
     assert_non_null(strstr(err.msg, "reduced formulation needs"));
     p.formulation = RP_SAND_AUTO;
     assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
-    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_FULL);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_QVI);
     size_t ns;
     double ms;
     rp_sand_support(a, &ns, &ms);
@@ -309,6 +396,9 @@ int main(void)
         cmocka_unit_test(test_paper_edge_formula_slips),
         cmocka_unit_test(test_euler_equations_full),
         cmocka_unit_test(test_euler_equations_reduced),
+        cmocka_unit_test(test_euler_equations_obstacle),
+        cmocka_unit_test(test_euler_equations_qvi),
+        cmocka_unit_test(test_qvi_p_step_is_the_minimizer),
         cmocka_unit_test(test_state_round_trip_gives_the_same_step),
         cmocka_unit_test(test_bad_parameters_are_invalid_arguments),
     };

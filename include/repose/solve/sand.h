@@ -22,8 +22,11 @@ typedef enum {
     RP_SAND_AUTO = 0, /* reduced when the support allows it, else full */
     RP_SAND_REDUCED,  /* q, p, nu: section IV's "solve for q alone" */
     RP_SAND_FULL,     /* q, p, h, zeta, lambda, mu1, mu2, nu: (10)-(21) */
-    RP_SAND_OBSTACLE  /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
+    RP_SAND_OBSTACLE, /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
                          downhill constraints (12)-(13): convex (sand.c section 1) */
+    RP_SAND_QVI       /* Prigozhin's quasi-variational inequality: the reduced
+                         problem with the bare steep faces' own bounds, a fixed
+                         point of convex projections (sand.c section 1) */
 } rp_sand_formulation;
 
 typedef struct {
