@@ -298,7 +298,12 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         goto fail;
     if (r.ref.note[0])
         run_log(o, 1, "note: %s", r.ref.note);
-    if ((st = rp_domain_init(&r.dom, &r.ref.g, r.dem_v, r.valid, job->boundary == RP_BOUNDARY_OPEN,
+    /* an open edge: sand's boundary is where the DEM ends (h = h0 on the
+     * outer faces); water's edge cells drain completely (grid.h) */
+    int edge = job->boundary != RP_BOUNDARY_OPEN       ? RP_EDGE_CLOSED
+               : job->material == RP_MATERIAL_SAND ? RP_EDGE_FACES
+                                                   : RP_EDGE_OUTLET_CELLS;
+    if ((st = rp_domain_init(&r.dom, &r.ref.g, r.dem_v, r.valid, edge,
                              job->nodata == RP_NODATA_OUTLET, &err))) {
         rp_error_prefix(&err, "DEM <%s>", dem);
         goto fail;

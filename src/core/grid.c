@@ -33,6 +33,7 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
         rp_domain_free(d);
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d domain", g->nx, g->ny);
     }
+    d->edge_faces = open_edge == RP_EDGE_FACES;
     double lowest = INFINITY;
     size_t nvalid = 0;
     for (size_t k = 0; k < n; k++)
@@ -50,7 +51,8 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
             size_t k = rp_idx(g, i, j);
             if (valid[k]) {
                 int edge = (i == 0 || j == 0 || i == g->nx - 1 || j == g->ny - 1);
-                d->type[k] = (open_edge && edge) ? RP_CELL_OUTLET : RP_CELL_ACTIVE;
+                int outlet = open_edge && open_edge != RP_EDGE_FACES && edge;
+                d->type[k] = outlet ? RP_CELL_OUTLET : RP_CELL_ACTIVE;
                 d->h0[k] = dem[k];
                 continue;
             }

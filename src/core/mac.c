@@ -12,22 +12,24 @@ rp_status rp_mac_q_pattern(const rp_domain *d, rp_csr *m, rp_error *err)
     size_t nf = rp_stencil_nfaces(g);
     rp_status st = rp_csr_init(m, nf, nf * 7, err);
     for (size_t fa = 0; !st && fa < nf; fa++) {
-        if (rp_mac_face_open(d, fa)) {
-            size_t L, R;
+        size_t side[2], ns = 0, k;
+        if (rp_mac_edge_face(d, fa, &k, NULL)) {
+            side[ns++] = k;
+        } else if (rp_mac_face_open(d, fa)) {
             double delta;
-            rp_mac_face_cells(g, fa, &L, &R, &delta);
-            size_t side[2] = {L, R};
-            for (int s = 0; s < 2 && !st; s++) {
-                if (d->type[side[s]] != RP_CELL_ACTIVE)
-                    continue;
-                int i = (int)(side[s] % (size_t)g->nx), j = (int)(side[s] / (size_t)g->nx);
-                size_t cf[4];
-                double dc[4];
-                rp_mac_cell_faces(g, i, j, cf, dc);
-                for (int e = 0; e < 4 && !st; e++)
-                    if (rp_mac_face_open(d, cf[e]))
-                        st = rp_csr_push(m, cf[e], err);
-            }
+            rp_mac_face_cells(g, fa, &side[0], &side[1], &delta);
+            ns = 2;
+        }
+        for (size_t s = 0; s < ns && !st; s++) {
+            if (d->type[side[s]] != RP_CELL_ACTIVE)
+                continue;
+            int i = (int)(side[s] % (size_t)g->nx), j = (int)(side[s] / (size_t)g->nx);
+            size_t cf[4];
+            double dc[4];
+            rp_mac_cell_faces(g, i, j, cf, dc);
+            for (int e = 0; e < 4 && !st; e++)
+                if (rp_mac_face_flux(d, cf[e]))
+                    st = rp_csr_push(m, cf[e], err);
         }
         if (!st)
             st = rp_csr_end_row(m, err);
@@ -68,6 +70,14 @@ void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t 
         qlo[fa] = -INFINITY;
         qhi[fa] = INFINITY;
         member[fa] = 0;
+        double outward;
+        if (rp_mac_edge_face(d, fa, NULL, &outward)) { /* out through the DEM's edge */
+            if (outward > 0.0)
+                qlo[fa] = 0.0;
+            else
+                qhi[fa] = 0.0;
+            continue;
+        }
         if (!rp_mac_face_open(d, fa)) {
             qlo[fa] = qhi[fa] = 0.0;
             continue;
@@ -119,6 +129,14 @@ int rp_mac_add_outer(rp_csr *m, int n, const size_t *idx, const double *c, doubl
     return miss;
 }
 
+void rp_mac_mask(const rp_domain *d, double *q)
+{
+    size_t nf = rp_stencil_nfaces(&d->g);
+    for (size_t fa = 0; fa < nf; fa++)
+        if (!rp_mac_face_flux(d, fa))
+            q[fa] = 0.0;
+}
+
 void rp_mac_push_term(size_t *idx, double *c, int *n, size_t cell, double v)
 {
     for (int s = 0; s < *n; s++)
@@ -137,6 +155,11 @@ double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, d
     size_t nf = rp_stencil_nfaces(g), nfx = rp_nfx(g);
     double v = 0.0;
     for (size_t fa = 0; fa < nf; fa++) {
+        double outward;
+        if (rp_mac_edge_face(d, fa, NULL, &outward)) {
+            v += outward * q[fa] * (fa < nfx ? g->dy : g->dx) * dt;
+            continue;
+        }
         if (!rp_mac_face_open(d, fa))
             continue;
         size_t L, R;

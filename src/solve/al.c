@@ -346,7 +346,7 @@ rp_status rp_al_state_set(rp_al *al, const double *s, rp_error *err)
         }
     }
     al->dt_prev = s[n - 1];
-    rp_stencil_mask(al->d, al->q, al->q + al->nfx); /* eq. 15, whatever the file says */
+    rp_mac_mask(al->d, al->q); /* eq. 15, whatever the file says */
     return RP_OK;
 }
 

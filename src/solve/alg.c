@@ -328,6 +328,9 @@ rp_status rp_alg_create(rp_alg **out, const rp_domain *d, const rp_alg_params *p
     const rp_al_params ap = {p->r1, p->theta, p->omega, p->tolerance, p->max_iterations,
                              p->flat_threshold_m};
     rp_status st;
+    if (d->edge_faces) /* water: an edge cell drains completely (grid.h) */
+        return rp_fail(err, RP_ERR_INPUT, "alg: invalid argument: a domain with edge faces "
+                       "(RP_EDGE_FACES is for sand; water's open edge is its outlet cells)");
     if ((st = rp_al_check("alg", &ap, err)) ||
         (st = rp_al_check_positive("alg", "r2", p->r2, NULL, err)) ||
         (st = rp_al_check_positive("alg", "r4", p->r4,

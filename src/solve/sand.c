@@ -263,7 +263,8 @@ static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
 static rp_sand *of(rp_al *al) { return (rp_sand *)al; }
 
 static int is_act(const rp_sand *s, size_t k) { return s->al.d->type[k] == RP_CELL_ACTIVE; }
-static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_open(s->al.d, fa); }
+/* A face that may carry flux: open, or an EDGE face (grid.h, section 1). */
+static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_flux(s->al.d, fa); }
 
 /* ---- the one-point problem (21) ------------------------------------------ */
 
@@ -307,7 +308,7 @@ static int cell_open_faces(const rp_domain *d, size_t k, size_t cf[4], double dc
     rp_mac_cell_faces(g, (int)(k % (size_t)g->nx), (int)(k / (size_t)g->nx), cf, dc);
     int n = 0;
     for (int e = 0; e < 4; e++)
-        n += open[e] = rp_mac_face_open(d, cf[e]);
+        n += open[e] = rp_mac_face_flux(d, cf[e]);
     return n;
 }
 
@@ -452,6 +453,42 @@ static void scale(rp_al *al)
     }
 }
 
+/* G u on the EDGE faces (section 1): h = h0 of the cell on the face, half
+ * a cell from its centre, so g = outward 2 (h0_k - u_k) / delta. */
+static void edge_gradients(const rp_sand *s, const double *u, double *g)
+{
+    const rp_domain *d = s->al.d;
+    if (!d->edge_faces)
+        return;
+    for (size_t fa = 0; fa < s->al.nf; fa++) {
+        size_t k;
+        double out;
+        if (rp_mac_edge_face(d, fa, &k, &out))
+            g[fa] = out * 2.0 * (d->h0[k] - u[k]) / (fa < s->al.nfx ? d->g.dx : d->g.dy);
+    }
+}
+
+/* The energy's boundary term on the EDGE faces: each is an outlet at
+ * h = h0 of its cell, -A h0 (D q) of that virtual outlet cell in (S10),
+ * whose D coefficient is -outward / delta.  Adds it to L (when L is not
+ * NULL) and its gradient's negative to b (when b is not NULL). */
+static double edge_energy(const rp_sand *s, double *b)
+{
+    const rp_domain *d = s->al.d;
+    double L = 0.0;
+    for (size_t fa = 0; d->edge_faces && fa < s->al.nf; fa++) {
+        size_t k;
+        double out;
+        if (!rp_mac_edge_face(d, fa, &k, &out))
+            continue;
+        double dv = -out / (fa < s->al.nfx ? d->g.dx : d->g.dy);
+        L -= s->al.area * d->h0[k] * dv * s->al.q[fa];
+        if (b)
+            b[fa] += s->al.area * d->h0[k] * dv;
+    }
+    return L;
+}
+
 /* g = G h^, div = D q; in the reduced formulation h = f - dt Dq first. */
 static void derive(rp_sand *s)
 {
@@ -461,6 +498,7 @@ static void derive(rp_sand *s)
         for (size_t k = 0; k < s->al.nc; k++)
             s->al.h[k] = is_act(s, k) ? s->al.f[k] - s->al.dt * s->al.div[k] : d->h0[k];
     rp_stencil_grad(d, s->al.h, s->al.g, s->al.g + s->al.nfx);
+    edge_gradients(s, s->al.h, s->al.g);
 }
 
 /* The pieces of (S12)-(S14) at cell k from the current q, g, p. */
@@ -536,6 +574,7 @@ double rp_sand_lagrangian(rp_sand *s)
         }
         L += A * e;
     }
+    L += edge_energy(s, NULL);
     return L;
 }
 
@@ -601,6 +640,7 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             b[e[u]] += A * (r3 * s->pp[4 * k + slot[u]] - 0.5 * s->nu[4 * k + slot[u]]);
         }
     }
+    edge_energy(s, b);
     for (size_t fa = 0; fa < s->al.nf; fa++)
         if (!face_open(s, fa)) {
             M->val[M->diag[fa]] = 1.0;
@@ -668,7 +708,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
          * |dc| = 1/delta, sign(dc) = +1 on E/N */
         double Qx = 0.5 * (t.q[0] + t.q[1]), Qy = 0.5 * (t.q[2] + t.q[3]);
         size_t cell2[5], cell3[5];
-        double c2c[5], c3c[5];
+        double c2c[5], c3c[5], e2 = 0.0, e3 = 0.0;
         int n2 = 0, n3 = 0;
         for (int u = 0; u < 4; u++) {
             if (!op[u])
@@ -677,14 +717,21 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
             /* g_u = sg * inv * (h_nb - h_k) */
             double w2 = 0.5 * t.q[u];                 /* phi2: <q, g>_k */
             double w3 = u < 2 ? -0.5 * Qy : 0.5 * Qx; /* phi3: Qx Gy - Qy Gx */
-            rp_mac_push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
+            if (rp_mac_edge_face(d, cf[u], NULL, NULL)) {
+                /* an EDGE face: h0_k on the face, half a cell away */
+                inv *= 2.0;
+                e2 += w2 * sg * inv * d->h0[k];
+                e3 += w3 * sg * inv * d->h0[k];
+            } else {
+                rp_mac_push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
+                rp_mac_push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
+            }
             rp_mac_push_term(cell2, c2c, &n2, k, -w2 * sg * inv);
-            rp_mac_push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
             rp_mac_push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
         }
-        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k], s->mu1[k],
+        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k] + e2, s->mu1[k],
                                       s->r2k[k]);
-        miss |= add_height_constraint(s, cell3, c3c, n3, 0.0, s->mu2[k], s->r2k[k]);
+        miss |= add_height_constraint(s, cell3, c3c, n3, e3, s->mu2[k], s->r2k[k]);
     }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "sand: h-step entry outside its sparse pattern");
@@ -801,8 +848,8 @@ static int classify(rp_sand *s, const double *hh)
     memset(s->cap_new, 0, al->nc);
     for (size_t fa = 0; fa < al->nf; fa++) {
         s->mf_new[fa] = 0.0;
-        if (!face_open(s, fa) || !(fabs(al->g[fa]) > gam))
-            continue;
+        if (!rp_mac_face_open(d, fa) || !(fabs(al->g[fa]) > gam))
+            continue; /* EDGE faces never: the support's step to h0_k is 0 */
         size_t L, R;
         double delta;
         rp_mac_face_cells(&d->g, fa, &L, &R, &delta);
@@ -858,8 +905,12 @@ static int next_to_wall(const rp_sand *s, size_t k)
     const int di[4] = {-1, 1, 0, 0}, dj[4] = {0, 0, -1, 1};
     for (int u = 0; u < 4; u++) {
         int ii = i + di[u], jj = j + dj[u];
-        if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny ||
-            s->al.d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
+        if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny) {
+            if (!s->al.d->edge_faces) /* the grid's edge is a wall, unless it is open */
+                return 1;
+            continue;
+        }
+        if (s->al.d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
             return 1;
     }
     return 0;
@@ -880,9 +931,16 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
         for (int u = 2 * ax; u < 2 * ax + 2; u++) {
             if (t->g[u] == 0.0)
                 continue; /* closed, or level */
-            size_t m = nb[u];
-            int sand = s->al.h[m] - s->al.d->h0[m] > s->al.p.flat_threshold_m;
-            if (sand || s->al.h[m] < s->al.h[k]) {
+            size_t cf[4];
+            double dc[4];
+            rp_mac_cell_faces(gr, (int)(k % (size_t)gr->nx), (int)(k / (size_t)gr->nx), cf, dc);
+            int edge = rp_mac_edge_face(s->al.d, cf[u], NULL, NULL), sand = 0;
+            if (!edge) {
+                size_t m = nb[u];
+                sand = s->al.h[m] - s->al.d->h0[m] > s->al.p.flat_threshold_m ||
+                       s->al.h[m] < s->al.h[k];
+            }
+            if (edge || sand) { /* an EDGE face's h0 lies below the pile */
                 sum += t->g[u];
                 cnt++;
             }

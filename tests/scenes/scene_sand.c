@@ -311,6 +311,74 @@ static void test_disk_table_open_edge(void **state)
     table(1);
 }
 
+/* ---- the table where the DEM ends (issue 11) --------------------------- */
+
+/* The unit square in N x N cells, the whole DEM, its open edge as EDGE
+ * faces (grid.h: h = h0 on the DEM's outer faces), uniform w = 1, gamma =
+ * 1, one step to t = 1 > gamma L / w (L = 1/2): the steady roof h = gamma d,
+ * d the distance from a cell's centre to the DEM's edge; one more step of
+ * 0.25 must pass what falls (out = in).  Writes the largest error and the
+ * centre's, both in units of the roof's height gamma L. */
+static void roof_to_edge(int N, double *worst, double *centre, double *outin, int *iters)
+{
+    scene s;
+    double dx = 1.0 / N, gamma = 1.0, L = 0.5;
+    scene_init(&s, N, N, dx);
+    rp_error err;
+    assert_int_equal(rp_domain_init(&s.d, &s.g, s.h0, s.valid, RP_EDGE_FACES, 0, &err), RP_OK);
+    assert_int_equal(s.d.n_outlet, 0);
+    memcpy(s.h, s.d.h0, s.n * sizeof *s.h);
+    for (size_t k = 0; k < s.n; k++)
+        s.w[k] = 1.0;
+    rp_sand_params p = params(gamma, RP_SAND_AUTO, 50000);
+    rp_sand *a;
+    assert_int_equal(rp_sand_create(&a, &s.d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_REDUCED);
+    double out;
+    int it;
+    assert_int_equal(run(&s, a, 1.0, 1, &out, &it), 0);
+    *iters = it;
+    *worst = 0.0;
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            double x = (i + 0.5) * dx, y = (j + 0.5) * dx;
+            double dist = fmin(fmin(x, 1.0 - x), fmin(y, 1.0 - y));
+            double e = fabs(s.h[rp_idx(&s.g, i, j)] - gamma * dist) / (gamma * L);
+            *worst = fmax(*worst, e);
+            if (i == N / 2 && j == N / 2)
+                *centre = e;
+        }
+    double v0 = stored(&s);
+    assert_int_equal(run(&s, a, 0.25, 1, &out, &it), 0);
+    *outin = out / (1.0 * 0.25) - 1.0 + (stored(&s) - v0) / 0.25;
+    rp_sand_free(a);
+    scene_free(&s);
+}
+
+/* Within 1 % at 81 cells, first order under refinement (the largest error
+ * is at the roof's creases, where the cell norm rounds the kink). */
+static void test_square_table_to_the_dems_edge(void **state)
+{
+    (void)state;
+    const int n[3] = {21, 41, 81};
+    double w[3], c[3], oi[3];
+    int it[3], m = quick() ? 2 : 3;
+    for (int r = 0; r < m; r++) {
+        roof_to_edge(n[r], &w[r], &c[r], &oi[r], &it[r]);
+        print_message("square table to the DEM's edge, %d cells: max |h - gamma d| = %.3f%% of "
+                      "the roof, centre %.3f%%; steady step (out + stored change)/in - 1 = %.1e; "
+                      "%d iterations\n", n[r], 100 * w[r], 100 * c[r], oi[r], it[r]);
+        assert_true(fabs(oi[r]) < 1e-3);
+    }
+    for (int r = 1; r < m; r++) {
+        double order = log(w[r - 1] / w[r]) / log((double)n[r] / n[r - 1]);
+        print_message("  observed order %d -> %d cells: %.2f\n", n[r - 1], n[r], order);
+        assert_true(order > 0.8);
+    }
+    if (m == 3)
+        assert_true(w[2] < 0.01);
+}
+
 /* ---- inclines steeper than gamma (obstacle and full formulations) ------ */
 
 /* h0 = alpha x for x > 0, flat floor for x < 0 (closed west wall at
@@ -692,6 +760,7 @@ int main(void)
         cmocka_unit_test(test_grid_convergence_of_the_cone),
         cmocka_unit_test(test_square_table_open_edges),
         cmocka_unit_test(test_disk_table_open_edge),
+        cmocka_unit_test(test_square_table_to_the_dems_edge),
         cmocka_unit_test(test_incline_meets_floor_obstacle),
         cmocka_unit_test(test_incline_meets_floor_full_reports),
         cmocka_unit_test(test_incline_meets_floor_qvi),

@@ -547,6 +547,12 @@ static void test_bad_input_and_nonfinite_are_reported(void **state)
     assert_int_equal(rp_alg_create(&a, &d, &bad, &err), RP_ERR_INPUT);
     assert_non_null(strstr(err.msg, "r4"));
     rp_alg_params p = params(4.0, 4.0, 10);
+    /* edge faces are sand's open edge; water's is its outlet cells (grid.h) */
+    rp_domain de;
+    assert_int_equal(rp_domain_init(&de, &g, dem, valid, RP_EDGE_FACES, 0, &err), RP_OK);
+    assert_int_equal(rp_alg_create(&a, &de, &p, &err), RP_ERR_INPUT);
+    assert_non_null(strstr(err.msg, "edge faces"));
+    rp_domain_free(&de);
     assert_int_equal(rp_alg_create(&a, &d, &p, &err), RP_OK);
     rp_step_report rep;
     memcpy(hp, d.h0, sizeof hp);

@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "../../src/solve/sand_internal.h"
+#include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
 static double urand(unsigned *s)
@@ -27,11 +28,8 @@ static double urand(unsigned *s)
     return (double)((*s >> 8) & 0xffffff) / 16777216.0;
 }
 
-static int face_is_open(const rp_domain *d, size_t fa)
-{
-    size_t nfx = rp_nfx(&d->g);
-    return fa < nfx ? d->open_fx[fa] : d->open_fy[fa - nfx];
-}
+/* open, or an EDGE face (grid.h): the faces that may carry flux */
+static int face_is_open(const rp_domain *d, size_t fa) { return rp_mac_face_flux(d, fa); }
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
@@ -131,7 +129,7 @@ static void test_paper_edge_formula_slips(void **state)
 
 /* ---- 2. Euler equations vs finite differences of L ----------------------- */
 
-static void fd_check(rp_sand_formulation form)
+static void fd_check_on(rp_sand_formulation form, int open_edge)
 {
     rp_grid g = {7, 6, 3.0, 2.0};
     enum { NC = 42 };
@@ -145,7 +143,7 @@ static void fd_check(rp_sand_formulation form)
     valid[rp_idx(&g, 3, 2)] = 0; /* a WALL inside */
     rp_domain d;
     rp_error err;
-    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, open_edge, 0, &err), RP_OK);
     rp_sand_params p = params(0.7, form, 10);
     rp_sand *a;
     assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
@@ -208,13 +206,22 @@ static void fd_check(rp_sand_formulation form)
         }
     }
     static const char *names[] = {"auto", "reduced", "full", "obstacle", "qvi"};
-    print_message("FD check (%s): %d faces, max rel err dL/dq %.2e; %d cells, dL/dh %.2e\n",
-                  names[form], nq, worst_q, nh, worst_h);
+    print_message("FD check (%s%s): %d faces, max rel err dL/dq %.2e; %d cells, dL/dh %.2e\n",
+                  names[form], open_edge == RP_EDGE_FACES ? ", edge faces" : "", nq, worst_q, nh,
+                  worst_h);
     assert_true(nq > 20);
     assert_true(worst_q < 1e-6);
-    assert_true(!a->full || (nh == 19 && worst_h < 1e-6));
+    /* 41 cells less the WALL; with outlet cells on the edge, 19 active */
+    int n_act = open_edge == RP_EDGE_FACES ? 41 : 19;
+    assert_true(!a->full || (nh == n_act && worst_h < 1e-6));
     rp_sand_free(a);
     rp_domain_free(&d);
+}
+
+static void fd_check(rp_sand_formulation form)
+{
+    fd_check_on(form, RP_EDGE_OUTLET_CELLS);
+    fd_check_on(form, RP_EDGE_FACES);
 }
 
 static void test_euler_equations_full(void **state)

@@ -18,8 +18,16 @@
  * `nodata: outlet`); WALL cells are outside the domain (nodata under
  * `nodata: wall`).  A face is open (may carry flux) iff it lies inside the
  * grid, neither side is a WALL, and not both sides are OUTLETs: the outer
- * edge of the grid is therefore always no-flux (eq. 15), and an open edge
- * drains through its perimeter OUTLET cells.
+ * edge of the grid is therefore no-flux (eq. 15), and an open edge drains
+ * through its perimeter OUTLET cells.
+ *
+ * Edge faces (open_edge = RP_EDGE_FACES, for sand): the open boundary is
+ * where the DEM ends instead.  The perimeter cells stay ACTIVE, and the
+ * grid's outer faces of ACTIVE cells are EDGE faces: flux may leave
+ * through them (never enter), and h = h0 of the cell holds on the face
+ * itself, half a cell from the cell's centre.  They are not in open_fx /
+ * open_fy (the water solvers and the stencil never see them); mac.h says
+ * how the sand solver reads them.
  */
 #ifndef REPOSE_GRID_H
 #define REPOSE_GRID_H
@@ -73,10 +81,18 @@ typedef struct {
     uint8_t *open_fx;  /* 1 where the x-face may carry flux, see above */
     uint8_t *open_fy;
     size_t n_active, n_outlet, n_wall;
+    int edge_faces;    /* the outer faces of ACTIVE cells are EDGE faces */
 } rp_domain;
 
+/* open_edge of rp_domain_init: no-flux, perimeter OUTLET cells (water),
+ * or EDGE faces (sand: h = h0 where the DEM ends). */
+enum { RP_EDGE_CLOSED = 0, RP_EDGE_OUTLET_CELLS = 1, RP_EDGE_FACES = 2 };
+
 /* Build the domain from a DEM given in this order.  valid[k] = 0 marks a
- * nodata cell.  open_edge: perimeter valid cells become OUTLETs.
+ * nodata cell.  open_edge: RP_EDGE_OUTLET_CELLS (or any other nonzero
+ * value but RP_EDGE_FACES): perimeter valid cells become OUTLETs;
+ * RP_EDGE_FACES: they stay ACTIVE and the grid's outer faces are EDGE
+ * faces (above).
  * nodata_is_outlet: nodata cells become OUTLETs (else WALLs).
  * Fails with RP_ERR_INPUT when no cell is valid. */
 rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,

@@ -21,6 +21,44 @@ static inline int rp_mac_face_open(const rp_domain *d, size_t fa)
     return fa < nfx ? d->open_fx[fa] : d->open_fy[fa - nfx];
 }
 
+/* An EDGE face (grid.h): an outer face of the grid beside an ACTIVE cell,
+ * in a domain with edge_faces.  Writes that cell and the sign of the
+ * face's outward normal (+1 east or north, -1 west or south). */
+static inline int rp_mac_edge_face(const rp_domain *d, size_t fa, size_t *k, double *outward)
+{
+    if (!d->edge_faces)
+        return 0;
+    const rp_grid *g = &d->g;
+    size_t nfx = rp_nfx(g), c;
+    double o;
+    if (fa < nfx) {
+        size_t i = fa % (size_t)(g->nx + 1), j = fa / (size_t)(g->nx + 1);
+        if (i != 0 && i != (size_t)g->nx)
+            return 0;
+        c = rp_idx(g, i == 0 ? 0 : g->nx - 1, (int)j);
+        o = i == 0 ? -1.0 : 1.0;
+    } else {
+        size_t f = fa - nfx, i = f % (size_t)g->nx, j = f / (size_t)g->nx;
+        if (j != 0 && j != (size_t)g->ny)
+            return 0;
+        c = rp_idx(g, (int)i, j == 0 ? 0 : g->ny - 1);
+        o = j == 0 ? -1.0 : 1.0;
+    }
+    if (d->type[c] != RP_CELL_ACTIVE)
+        return 0;
+    if (k)
+        *k = c;
+    if (outward)
+        *outward = o;
+    return 1;
+}
+
+/* Face fa may carry flux: open, or an EDGE face. */
+static inline int rp_mac_face_flux(const rp_domain *d, size_t fa)
+{
+    return rp_mac_face_open(d, fa) || rp_mac_edge_face(d, fa, NULL, NULL);
+}
+
 /* Face fa: its two cells L (west/south) and R (east/north), and its
  * spacing dx or dy.  L is only meaningful on open faces. */
 static inline void rp_mac_face_cells(const rp_grid *g, size_t fa, size_t *L, size_t *R,
@@ -55,9 +93,9 @@ static inline void rp_mac_cell_faces(const rp_grid *g, int i, int j, size_t fa[4
     dc[3] = 1.0 / g->dy;
 }
 
-/* Pattern of the q step: each open face couples to every open face of
- * its ACTIVE neighbour cells (grad-div and any per-cell rank-one term);
- * closed faces hold only their diagonal. */
+/* Pattern of the q step: each face that may carry flux (open or EDGE)
+ * couples to every such face of its ACTIVE neighbour cells (grad-div and
+ * any per-cell rank-one term); closed faces hold only their diagonal. */
 rp_status rp_mac_q_pattern(const rp_domain *d, rp_csr *m, rp_error *err);
 
 /* Pattern of the h step on the cells: ACTIVE cells couple to the ACTIVE
@@ -66,10 +104,10 @@ rp_status rp_mac_q_pattern(const rp_domain *d, rp_csr *m, rp_error *err);
  * cell's four faces); other cells hold only their diagonal. */
 rp_status rp_mac_h_pattern(const rp_domain *d, rp_csr *m, rp_error *err);
 
-/* Bounds of q (flux only INTO outlet cells; 0 on closed faces) and the
- * line blocks of the q step: maximal runs of consecutive faces between
- * two ACTIVE cells along x-face rows and y-face columns.  start has
- * nf + 1 entries, idx and member nf. */
+/* Bounds of q (flux only INTO outlet cells and OUT through EDGE faces; 0
+ * on closed faces) and the line blocks of the q step: maximal runs of
+ * consecutive faces between two ACTIVE cells along x-face rows and y-face
+ * columns.  start has nf + 1 entries, idx and member nf. */
 void rp_mac_q_bounds_lines(const rp_domain *d, double *qlo, double *qhi, size_t *start,
                            size_t *idx, uint8_t *member, rp_lines *lines);
 
@@ -90,6 +128,10 @@ void rp_mac_push_term(size_t *idx, double *c, int *n, size_t cell, double v);
 rp_status rp_mac_step_input(const rp_domain *d, const char *who, double dt, const double *h_prev,
                             const double *w, double *wout, double *f, double *qin, rp_error *err);
 
+/* q = 0 on the faces that cannot carry flux (eq. 15; EDGE faces keep
+ * theirs). */
+void rp_mac_mask(const rp_domain *d, double *q);
+
 static inline int rp_mac_all_finite(const double *x, size_t n)
 {
     for (size_t i = 0; i < n; i++)
@@ -108,8 +150,9 @@ static inline double rp_mac_max_change(const double *x, const double *y, size_t 
 }
 
 /* Volume that leaves in a step of dt seconds: the flux q (faces) from
- * ACTIVE into OUTLET cells times face length times dt, plus the input w
- * (m/s) that falls on OUTLET cells (it leaves at once). */
+ * ACTIVE into OUTLET cells and out through EDGE faces times face length
+ * times dt, plus the input w (m/s) that falls on OUTLET cells (it leaves
+ * at once). */
 double rp_mac_volume_out(const rp_domain *d, const double *q, const double *w, double dt);
 
 #endif
