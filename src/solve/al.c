@@ -135,6 +135,7 @@ void *rp_al_new(size_t size, const rp_domain *d, const rp_al_ops *ops, const rp_
     al->ql_idx = calloc(nf, sizeof *al->ql_idx);
     al->ql_member = calloc(nf, 1);
     oom |= !al->ql_start || !al->ql_idx || !al->ql_member;
+    oom |= !(al->backup = malloc(rp_al_state_size(al) * sizeof *al->backup));
     if (oom) {
         rp_al_free(al);
         rp_fail(err, RP_ERR_INTERNAL, "out of memory for the %s solver on %d x %d cells",
@@ -165,6 +166,7 @@ void rp_al_free(rp_al *al)
     free(al->ql_start);
     free(al->ql_idx);
     free(al->ql_member);
+    free(al->backup);
     rp_csr_free(&al->Aq);
     rp_csr_free(&al->Ah);
     rp_inner_destroy(al->inner);
@@ -247,6 +249,7 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
 {
     const rp_domain *d = al->d;
     memset(rep, 0, sizeof *rep);
+    rp_al_state_get(al, al->backup);
     rp_status st = rp_al_prepare(al, dt, h_prev, w, err);
     if (st)
         return st;
@@ -257,6 +260,12 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
                                                 : d->h0[k];
     int n;
     for (n = 1; n <= al->p.max_iterations; n++) {
+        if (al->p.cancel && *al->p.cancel) {
+            rp_al_state_set(al, al->backup, NULL); /* finite: it was the state before */
+            rep->iterations = n - 1;
+            return rp_fail(err, RP_ERR_INTERRUPTED, "%s step: cancelled at outer iteration %d",
+                           al->ops->name, n);
+        }
         memcpy(al->qbar, al->q, al->nf * sizeof *al->q);
         al->ops->begin(al);
         if ((st = inner_cycles(al, rep, err)))

@@ -20,6 +20,9 @@
  *     test(): the solver's criterion and residuals into the report;
  *       stop when it says all pass
  *   report: iterations, converged, outflow, h and q.
+ * A non-zero *p.cancel, checked at every outer iteration, abandons the
+ * step with RP_ERR_INTERRUPTED and puts the warm start back as it was
+ * when the step began, so that a checkpoint written then resumes exactly.
  *
  * Arrays: the driver allocates the core arrays below and every array of
  * the solver's own table (rp_al_array), frees both from the same tables,
@@ -30,6 +33,7 @@
 #ifndef REPOSE_SOLVE_AL_INTERNAL_H
 #define REPOSE_SOLVE_AL_INTERNAL_H
 
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -70,6 +74,7 @@ typedef struct {
     int max_iterations;    /* outer iterations per step, >= 1 */
     double flat_threshold_m; /* h - h0 above this is material; a face whose
                                 height step is below it is flat; >= 0 */
+    volatile sig_atomic_t *cancel; /* checked every outer iteration; may be NULL */
 } rp_al_params;
 
 typedef struct rp_al rp_al;
@@ -126,6 +131,7 @@ struct rp_al {
     size_t *ql_start, *ql_idx;
     uint8_t *ql_member;
     rp_inner *inner;
+    double *backup;        /* the warm start at the step's start (cancel) */
 };
 
 /* The common parameters: RP_ERR_INPUT naming the parameter when one is

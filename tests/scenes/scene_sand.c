@@ -1,4 +1,4 @@
-/* scene_sand.c - the sand solver against the exact solutions of MATH.md
+/* scene_sand.c - the sand solver against the exact solutions of docs/MATH.md
  * section 2, through the library (sand.h) on grids built here.
  *
  * One implicit step of any dt reproduces the exact growth solutions at
@@ -78,7 +78,7 @@ static void scene_free(scene *s)
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 4.0, 1.0, 1.4, 1e-3, max_it, f, 1e-4};
+    rp_sand_params p = {gamma, 4.0, 4.0, 4.0, 1.0, 1.4, 1e-3, max_it, f, 1e-4, NULL};
     return p;
 }
 
@@ -169,7 +169,7 @@ static cone_result cone(int N, int half)
         }
     c.H = hmax;
     /* R where the flank's fitted line h = a - b r meets the table (the
-     * foot itself is a thin tail of a cell or two: MATH.md 3.7, compare
+     * foot itself is a thin tail of a cell or two: docs/MATH.md 3.7, compare
      * integrated quantities); the tail's extent is kept to check it */
     c.foot = rmax;
     c.dx = dx;

@@ -69,7 +69,15 @@ time: {end: 0.2, step: 0.1}
 solver: {max_iterations: 30}
 output: {dir: out-plat}
 Y
-rp run "$T/plat.yaml" 2>"$T/plat.log" || bad "platform run exit $?"
+rp run "$T/plat.yaml" 2>"$T/plat.log"; rc=$?
+# a run with a step that did not converge finishes with exit 12, never 0
+if grep -q "did not converge" "$T/plat.log"; then
+    [ $rc -eq 12 ] || bad "platform run with non-converged steps exit $rc, not 12"
+    json "$T/out-plat/summary.json" 's["status"]["name"] == "not_converged" and s["status"]["exit_code"] == 12' \
+        || bad "summary.json of a non-converged run does not say not_converged"
+else
+    [ $rc -eq 0 ] || bad "platform run exit $rc"
+fi
 grep -q "qvi formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
     || bad "the log does not say qvi"
 json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "qvi" and s["method"]["steep_cells"] > 0' \
@@ -95,7 +103,8 @@ time: {end: 0.3, step: 0.1}
 solver: {formulation: obstacle, max_iterations: 3000}
 output: {dir: out-obs}
 Y
-rp run "$T/obs.yaml" 2>"$T/obs.log" || bad "obstacle run exit $?"
+rp run "$T/obs.yaml" 2>"$T/obs.log"; rc=$?
+[ $rc -eq 12 ] || bad "obstacle run exit $rc, not 12 (finished; steps did not converge)"
 grep -q "obstacle formulation (asked for in the job)" "$T/obs.log" || bad "obstacle not reported"
 json "$T/out-obs/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "obstacle mass"
 json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] > 0' \
@@ -114,13 +123,15 @@ json "$T/out-qvi/summary.json" 's["iterations"]["steps_not_converged"] == 0' || 
 # uninterrupted run's pile exactly.
 sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-qvi/out-ref/' "$T/qvi.yaml" >"$T/ref.yaml"
 sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
-rp run "$T/ref.yaml" --quiet || bad "reference sand run"
+# (0, or 12 when a step did not converge: the pile is compared either way)
+ok012() { [ "$1" -eq 0 ] || [ "$1" -eq 12 ]; }
+rp run "$T/ref.yaml" --quiet; ok012 $? || bad "reference sand run"
 "$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!
 sleep 3
 kill -TERM $pid; wait $pid; rc=$?
 if [ $rc -eq 10 ]; then
     [ -f "$T/out-int/.repose-partial/checkpoint.h5" ] || bad "no checkpoint after SIGTERM"
-    rp run "$T/int.yaml" --quiet --resume || bad "sand resume"
+    rp run "$T/int.yaml" --quiet --resume; ok012 $? || bad "sand resume"
     d=$("$BUILD/rasterdiff" "$T/out-int/depth.tif" "$T/out-ref/depth.tif")
     [ "$d" = "0 0" ] && echo "resume: the pile equals the uninterrupted run's (max, rms diff: $d)" \
         || bad "resumed sand run differs: $d"

@@ -33,6 +33,8 @@ typedef struct {
     double target;    /* q* on every open face */
     int poison_at;    /* iteration at which the q step writes NaN (0: never) */
     int iteration, passes_after;
+    int cancel_at;    /* the test sets *cancel after this iteration (0: never) */
+    volatile sig_atomic_t *cancel;
 } toy;
 
 static const rp_al_array toy_arrays[] = {
@@ -86,6 +88,8 @@ static int toy_test(rp_al *al, int n, rp_step_report *rep)
     toy *t = (toy *)al;
     rep->criterion = rp_mac_max_change(al->q, al->qbar, al->nf);
     rep->failed_checks = n >= t->passes_after ? 0 : RP_CHECK_CRITERION;
+    if (t->cancel_at && n == t->cancel_at)
+        *t->cancel = 1;
     return rep->failed_checks == 0;
 }
 
@@ -109,7 +113,7 @@ static void make_domain(rp_domain *d)
     assert_int_equal(rp_domain_init(d, &g, dem, valid, 0, 0, &err), RP_OK); /* closed: q unbounded */
 }
 
-static const rp_al_params good = {4.0, 1.0, 1.4, 1e-3, 10, 1e-3};
+static const rp_al_params good = {4.0, 1.0, 1.4, 1e-3, 10, 1e-3, NULL};
 
 static void test_step_lands_on_the_minimizer_and_reports(void **state)
 {
@@ -140,7 +144,7 @@ static void test_step_lands_on_the_minimizer_and_reports(void **state)
     assert_false(rep.converged);
     assert_int_equal(rep.iterations, good.max_iterations);
     assert_int_equal(rep.failed_checks, RP_CHECK_CRITERION | RP_CHECK_ITERATIONS);
-    assert_string_equal(rp_step_check_name(RP_CHECK_CRITERION), "criterion");
+    assert_string_equal(rp_step_check_name(0), "criterion"); /* bit 0 */
     rp_al_free(&t->al);
     rp_domain_free(&d);
 }
@@ -215,6 +219,41 @@ static void test_nonfinite_drops_the_warm_start(void **state)
     rp_domain_free(&d);
 }
 
+/* A cancel request abandons the step at the next outer iteration and puts
+ * the warm start back as it was when the step began (a checkpoint
+ * written then resumes exactly). */
+static void test_cancel_restores_the_warm_start(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d);
+    rp_error err;
+    volatile sig_atomic_t stop = 0;
+    rp_al_params p = good;
+    p.cancel = &stop;
+    toy *t = rp_al_new(sizeof *t, &d, &toy_ops, &p, 0, &err);
+    assert_non_null(t);
+    t->target = 0.5;
+    t->passes_after = 1;
+    double hp[NC], w[NC] = {0}, h[NC], qx[(NX + 1) * NY], qy[NX * (NY + 1)];
+    memcpy(hp, d.h0, sizeof hp);
+    rp_step_report rep;
+    assert_int_equal(rp_al_step(&t->al, 3.0, hp, w, h, qx, qy, &rep, &err), RP_OK);
+    size_t n = rp_al_state_size(&t->al);
+    double before[2000], after[2000];
+    rp_al_state_get(&t->al, before);
+    t->target = 0.9; /* a step that would change q */
+    t->passes_after = 5;
+    t->cancel_at = 2;
+    t->cancel = &stop;
+    assert_int_equal(rp_al_step(&t->al, 5.0, hp, w, h, qx, qy, &rep, &err), RP_ERR_INTERRUPTED);
+    assert_int_equal(rep.iterations, 2);
+    rp_al_state_get(&t->al, after);
+    assert_memory_equal(before, after, n * sizeof *before);
+    rp_al_free(&t->al);
+    rp_domain_free(&d);
+}
+
 static void test_parameters_are_named_invalid_arguments(void **state)
 {
     (void)state;
@@ -243,6 +282,7 @@ int main(void)
         cmocka_unit_test(test_step_lands_on_the_minimizer_and_reports),
         cmocka_unit_test(test_warm_start_is_the_carried_arrays),
         cmocka_unit_test(test_nonfinite_drops_the_warm_start),
+        cmocka_unit_test(test_cancel_restores_the_warm_start),
         cmocka_unit_test(test_parameters_are_named_invalid_arguments),
     };
     return cmocka_run_group_tests_name("al", tests, NULL, NULL);

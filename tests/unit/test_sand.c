@@ -2,7 +2,7 @@
  *
  * White-box checks of the discrete Lagrangian of sand.c (Euler equations
  * against finite differences, the one-point problem (21) against brute
- * force in every branch), then exact solutions of MATH.md section 2 on
+ * force in every branch), then exact solutions of docs/MATH.md section 2 on
  * small grids; the larger scenes (80 cells across, grid convergence,
  * inclines) are in tests/scenes/scene_sand.c.  Figures are printed.
  */
@@ -33,7 +33,7 @@ static int face_is_open(const rp_domain *d, size_t fa) { return rp_mac_face_flux
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M};
+    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL};
     return p;
 }
 

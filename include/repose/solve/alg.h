@@ -9,11 +9,11 @@
 #ifndef REPOSE_ALG_H
 #define REPOSE_ALG_H
 
+#include <signal.h>
 #include <stddef.h>
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
-#include "repose/solve/al.h"
 #include "repose/solve/step.h"
 
 typedef struct {
@@ -26,7 +26,10 @@ typedef struct {
                                 by no more than this, and a cell is under
                                 standing water (Omega_1 of the criterion) when
                                 h - h0 exceeds it; the caller passes it
-                                (RP_FLAT_THRESHOLD_DEFAULT_M, al.h) */
+                                (RP_FLAT_THRESHOLD_DEFAULT_M, step.h) */
+    volatile sig_atomic_t *cancel; /* non-zero: abandon the step in progress
+                                      (RP_ERR_INTERRUPTED, the warm start as it
+                                      was before the step); may be NULL */
 } rp_alg_params;
 
 typedef struct rp_alg rp_alg;

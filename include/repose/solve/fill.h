@@ -2,7 +2,7 @@
  * DEM for water (Priority-Flood) and the steady pile of sand at the angle
  * of repose (an eikonal obstacle problem), and the lakes they hold.
  *
- * Water (gamma = 0, MATH.md section 2): under rain everywhere and open
+ * Water (gamma = 0, docs/MATH.md section 2): under rain everywhere and open
  * outlets every depression fills to its spill level.  The filled surface
  *     H(k) = min over paths P from k to an OUTLET of max over P of h0,
  * is unique, so every Priority-Flood variant below returns the same
@@ -39,6 +39,12 @@
 /* Depression-filled surface of d->h0 by Priority-Flood (Barnes et al. 2014), seeded from every OUTLET cell,
    connectivity 4 or 8; WALL cells never entered; filled[k] for ACTIVE cells >= h0, = h0 on OUTLET cells, h0 on WALL. */
 rp_status rp_fill_water(const rp_domain *d, int connectivity, double *filled, rp_error *err);
+/* The one rule of what a lake cell is, everywhere (lakes.tif, the lake
+ * counts, `repose compare`, `repose fill --threshold-m`): depth > threshold.
+ * The default threshold (output.lake_threshold_m, compare --threshold-m):
+ * 1 mm, a film of rain is not a lake anybody maps. */
+#define RP_LAKE_THRESHOLD_DEFAULT_M 1e-3
+
 /* Lake labels of a filled surface: connected (4- or 8-) components of cells with filled - h0 > threshold_m, 1..n, 0 = none. */
 rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m, int connectivity, int32_t *labels, int *n_lakes, rp_error *err);
 
@@ -57,7 +63,7 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
  *             traced through a second FIFO queue; only cells that still
  *             border a lower unvisited cell enter the priority queue.
  * rp_fill_water uses ZHOU, the fastest here on every DEM measured (fractal
- * and nested terrain of bench/fill.sh, and PEERS.md's richdem figures). */
+ * and nested terrain of bench/fill.sh, and docs/PEERS.md's richdem figures). */
 typedef enum {
     RP_FILL_ORIGINAL = 0,
     RP_FILL_IMPROVED = 1,

@@ -11,11 +11,11 @@
 #ifndef REPOSE_SAND_H
 #define REPOSE_SAND_H
 
+#include <signal.h>
 #include <stddef.h>
 
 #include "repose/core/grid.h"
 #include "repose/core/status.h"
-#include "repose/solve/al.h"
 #include "repose/solve/step.h"
 
 typedef enum {
@@ -39,7 +39,8 @@ typedef struct {
     rp_sand_formulation formulation;
     double flat_threshold_m; /* >= 0, m: h - h0 above this is sand (repose
                                 residual, the bare cells of qvi); the caller
-                                passes it (RP_FLAT_THRESHOLD_DEFAULT_M, al.h) */
+                                passes it (RP_FLAT_THRESHOLD_DEFAULT_M, step.h) */
+    volatile sig_atomic_t *cancel; /* as rp_alg_params.cancel (alg.h); may be NULL */
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;
