@@ -188,7 +188,15 @@
  *     cone's apex has one-sided slopes of opposite sign, the mean is the
  *     flank's; a bare support rising above the pile may be steeper);
  *     REPOSE_TOL says why 0.25;
- *   support residual max (h0 - h)^+ <= MASS_TOL d_c;
+ *   support residual max (h0 - h)^+ <= MASS_TOL d_c (qvi: also |h - h0| on
+ *     the cells (S16') holds bare);
+ *   bare-flux residual: the largest through-flow (the lesser of a cell's
+ *     inflow and outflow) of a cell whose surface is flatter than
+ *     FLAT_SLOPE gamma, over the largest of any cell, <= BARE_TOL (sand
+ *     crosses nothing flatter than its angle of repose: this is what the
+ *     obstacle formulation's jumps over bare ground fail);
+ *   qvi: the bare steep faces of the final h are those the last problem
+ *     was solved with (section 1);
  *   full only: mass residual max |phi1| <= MASS_TOL d_c and downhill
  *     residual max over cells with flux above FLUX_TINY d_c dx / dt of
  *     phi2 without the slack, (<q, G h>_k + gamma |q|_k)^+ / (|q|_k max(|G h|_k, gamma)),
@@ -227,11 +235,17 @@ enum { INNER_CYCLES = 5 };
  * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
 enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
 #define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
-/* Flux over bare support flatter than gamma: a bare gentle cell through
- * which more than BARE_TOL of the largest through-flow of any cell passes
- * fails the step (section 5).  A pile's toe takes sand in and keeps it
- * (no through-flow); a jump over bare ground carries the discharge. */
+/* Flux over ground flatter than gamma: a cell whose surface slope is
+ * below FLAT_SLOPE gamma and through which more than BARE_TOL of the
+ * largest through-flow of any cell passes fails the step (section 5).
+ * Sand moves only down a surface at its angle of repose: a pile's flank
+ * stands at gamma (to the repose residual's 25 %), a toe takes sand in
+ * and keeps it (no through-flow), and a jump over bare ground carries the
+ * discharge across the bare ground's own slope.  A thin layer on a pile's
+ * edge (thinner than the flat threshold, so "bare" by depth) passes sand
+ * legitimately: its surface is at gamma (a 1 m pile on 2 m cells). */
 #define BARE_TOL 1e-2
+#define FLAT_SLOPE 0.5
 /* qvi: convex projections per step before the classification of the bare
  * steep faces is given up as not settling (section 1). */
 enum { QVI_ROUNDS = 30 };
@@ -255,7 +269,6 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, mf, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, mf_new, RP_AL_FACES, 0),
     RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
-    RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -409,9 +422,6 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->n_steep = n_steep;
     s->max_slope = max_slope;
     s->slope_c = slope_c;
-    rp_stencil_grad(d, d->h0, s->al.g, s->al.g + s->al.nfx);
-    for (size_t k = 0; k < s->al.nc; k++)
-        s->steep[k] = is_act(s, k) && support_slope_cell(d, k, s->al.g) > p->gamma * (1.0 + 1e-9);
 
     *out = s;
     return RP_OK;
@@ -1006,7 +1016,9 @@ static void measure(rp_sand *s, residuals *r)
             r->below = fmax(r->below, fabs(s->al.h[k] - d->h0[k]));
         double qn = sqrt(norm2(t.q)), tf = through_flow(s, k);
         qmax = fmax(qmax, tf);
-        if (!s->steep[k] && s->al.h[k] - d->h0[k] <= thr)
+        /* sand does not cross a flat surface (a through-flow that moves
+         * less than FLUX_TINY d_c per cell and step is round-off) */
+        if (tf > qtiny * fmax(d->g.dx, d->g.dy) && sqrt(norm2(t.g)) < FLAT_SLOPE * gam)
             qbare = fmax(qbare, tf);
         if (s->al.h[k] - d->h0[k] > thr && !next_to_wall(s, k))
             r->repose = fmax(r->repose, (pile_slope(s, k, &t) - gam) / gam);

@@ -27,7 +27,6 @@ struct rp_sand {
     int qvi;             /* the bare steep faces have their own bounds: QVI */
     double slope_c;      /* S_c = max(gamma, RMS support slope) */
     size_t n_steep;      /* ACTIVE cells steeper than gamma */
-    uint8_t *steep;      /* cells: 1 where the support is steeper than gamma (S_k) */
     double max_slope;
 
     /* Carried from step to step (warm start), after q and lam. */
