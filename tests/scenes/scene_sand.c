@@ -3,10 +3,10 @@
  *
  * One implicit step of any dt reproduces the exact growth solutions at
  * t_k, so each growth scene takes few steps.  Every figure is printed
- * (cmocka's print_message), so the log says how close each came.  Under
- * a sanitizer build (BUILD contains "asan") or SCENE_QUICK=1 the grids are
- * halved: the point there is memory safety, and the 80-cell figures are
- * checked by the normal build.
+ * (cmocka's print_message), so the log says how close each came.  The
+ * grids are halved unless REPOSE_LONG=1 (make check-long: the 80-cell
+ * figures), and always under a sanitizer build (BUILD contains "asan") or
+ * SCENE_QUICK=1.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -23,10 +23,16 @@
 #include "repose/solve/sand.h"
 #include "repose/core/stencil.h"
 
+/* The full-size scenes (the figures the README quotes, minutes on two
+ * cores) run under REPOSE_LONG=1 (make check-long); make test, a
+ * sanitizer build (BUILD contains "asan") and SCENE_QUICK=1 run them on
+ * grids about half as fine. */
 static int quick(void)
 {
-    const char *b = getenv("BUILD"), *q = getenv("SCENE_QUICK");
-    return (q && *q == '1') || (b && strstr(b, "asan"));
+    const char *b = getenv("BUILD"), *q = getenv("SCENE_QUICK"), *l = getenv("REPOSE_LONG");
+    if ((q && *q == '1') || (b && strstr(b, "asan")))
+        return 1;
+    return !(l && *l == '1');
 }
 
 /* A scene: nx x ny cells of size dx on support h0; valid = 0 cells are
