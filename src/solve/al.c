@@ -51,10 +51,13 @@ static entry entry_at(const rp_al *al, size_t i)
     const rp_al_array *t = i < N_CORE ? &core_arrays[i] : &al->ops->arrays[i - N_CORE];
     entry e = {(char *)al + t->offset, 0, 0, t->flags};
     int bytes = t->extent == RP_AL_CELL_BYTES || t->extent == RP_AL_FACE_BYTES;
+    int slots = t->extent == RP_AL_SLOTS || t->extent == RP_AL_SLOT_INDICES;
     e.len = t->extent == RP_AL_FACES || t->extent == RP_AL_FACE_BYTES ? al->nf
-            : t->extent == RP_AL_SLOTS                               ? 4 * al->nc
+            : slots                                                  ? 4 * al->nc
                                                                       : al->nc;
-    e.bytes = e.len * (bytes ? 1 : sizeof(double));
+    e.bytes = e.len * (bytes                                   ? 1
+                       : t->extent == RP_AL_SLOT_INDICES ? sizeof(size_t)
+                                                         : sizeof(double));
     return e;
 }
 

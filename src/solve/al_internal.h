@@ -44,17 +44,17 @@
 #include "repose/solve/step.h"
 
 /* How long an array is: one double per cell, per face (x-faces first),
- * or per slot (four per cell: W, E, S, N); or one byte (uint8_t) per cell
- * or per face. */
+ * or per slot (four per cell: W, E, S, N); one byte (uint8_t) per cell or
+ * per face; or one size_t per slot (SLOT_INDICES). */
 enum { RP_AL_CELLS = 0, RP_AL_FACES = 1, RP_AL_SLOTS = 2, RP_AL_CELL_BYTES = 3,
-       RP_AL_FACE_BYTES = 4 };
+       RP_AL_FACE_BYTES = 4, RP_AL_SLOT_INDICES = 5 };
 /* CARRIED: part of the warm start (saved in checkpoints, zeroed when a
  * step meets NaN/Inf); NONNEG: a carried slack or inequality multiplier,
  * refused when negative in a restored state. */
 enum { RP_AL_CARRIED = 1, RP_AL_NONNEG = 2 };
 
 /* One array of a solver: the offset of its `double *` (`uint8_t *` for
- * the BYTES extents) member in the solver's struct, its extent and flags.  Only
+ * the BYTES extents, `size_t *` for SLOT_INDICES) member in the solver's struct, its extent and flags.  Only
  * arrays of doubles may be CARRIED. */
 typedef struct {
     size_t offset;

@@ -161,7 +161,11 @@
  * ----------------
  * Reduced (ADMM): per outer iteration, q = argmin L_red (line SOR on the
  * screened grad-div system, the paper's alternating directions), then p
- * by shrinkage, then nu.  Full: per outer iteration, up to INNER_CYCLES
+ * by shrinkage, then nu, both from the over-relaxed q^ = alpha q +
+ * (1 - alpha) p_prev (RELAX_ALPHA; qvi too, except on capped cells).  Aq
+ * does not change between iterations there: it is assembled again only
+ * when r3 or the capped cells do (mat_ok); and the constraints' residuals
+ * of section 5 are measured only once the iteration's are met.  Full: per outer iteration, up to INNER_CYCLES
  * cycles of q (A1), h (A2, projected point SOR), (p, zeta) (21), until q
  * and h stop moving; then the four multipliers.  The loop is the skeleton
  * shared with alg.c (al.c, al_internal.h); this file supplies the
@@ -245,6 +249,13 @@ enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 20
  * edge (thinner than the flat threshold, so "bare" by depth) passes sand
  * legitimately: its surface is at gamma (a 1 m pile on 2 m cells). */
 #define BARE_TOL 1e-2
+/* Over-relaxation of the split (section 4).  Measured (iterations of one
+ * step): the 41-cell cone 1,993 / 1,286 / 1,112 / 1,044 / 989 with alpha
+ * 1 / 1.5 / 1.7 / 1.8 / 1.9, the same pile to 1e-5; the 41-cell table to
+ * the DEM's edge 280 / 194 / 174 / 165 / 158; 1.9 took more sweeps per
+ * iteration and more time.  On capped cells (qvi) it stays 1: relaxed,
+ * the slope-3 hill stalled with 1.1e-3 of digging. */
+#define RELAX_ALPHA 1.8
 #define FLAT_SLOPE 0.5
 /* qvi: convex projections per step before the classification of the bare
  * steep faces is given up as not settling (section 1). */
@@ -269,6 +280,7 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, mf, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, mf_new, RP_AL_FACES, 0),
     RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -342,9 +354,31 @@ static void face_values(const rp_domain *d, const double *fv, size_t k, double o
         out[e] = op[e] ? fv[cf[e]] : 0.0;
 }
 
+/* cell_open_faces from the solver's tables (made once, at creation):
+ * the faces of cell k, their D coefficients and which carry flux. */
+static int slots(const rp_sand *s, size_t k, size_t cf[4], double dc[4], int open[4])
+{
+    const rp_grid *g = &s->al.d->g;
+    const size_t *c = s->cf + 4 * k;
+    const uint8_t m = s->cfo[k];
+    int n = 0;
+    for (int e = 0; e < 4; e++) {
+        cf[e] = c[e];
+        n += open[e] = (m >> e) & 1;
+    }
+    dc[0] = -1.0 / g->dx;
+    dc[1] = 1.0 / g->dx;
+    dc[2] = -1.0 / g->dy;
+    dc[3] = 1.0 / g->dy;
+    return n;
+}
+
 static void at_cell(const rp_sand *s, const double *fv, size_t k, double out[4])
 {
-    face_values(s->al.d, fv, k, out);
+    const size_t *c = s->cf + 4 * k;
+    const uint8_t m = s->cfo[k];
+    for (int e = 0; e < 4; e++)
+        out[e] = (m >> e) & 1 ? fv[c[e]] : 0.0;
 }
 
 /* S_k of section 1 from the support's face gradients g0. */
@@ -421,7 +455,14 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->al.inner_cycles = full ? INNER_CYCLES : 1;
     s->n_steep = n_steep;
     s->max_slope = max_slope;
+    s->alpha = RELAX_ALPHA;
     s->slope_c = slope_c;
+    for (size_t k = 0; k < s->al.nc; k++) {
+        double dc[4];
+        int op[4];
+        cell_open_faces(d, k, s->cf + 4 * k, dc, op);
+        s->cfo[k] = (uint8_t)(op[0] | op[1] << 1 | op[2] << 2 | op[3] << 3);
+    }
 
     *out = s;
     return RP_OK;
@@ -457,6 +498,7 @@ static void scale(rp_al *al)
     s->rounds = 0;
     s->hist_start = 0;
     s->started = 0;
+    s->mat_ok = 0;
     if (s->qvi) { /* a step's classification depends on h_prev alone (resume) */
         memset(s->mf, 0, al->nf * sizeof *s->mf);
         memset(s->cap, 0, al->nc);
@@ -535,7 +577,7 @@ static void terms(const rp_sand *s, size_t k, cell_terms *t)
         size_t cf[4];
         double dc[4], pg[4];
         int op[4];
-        cell_open_faces(s->al.d, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         t->fric = 0.0;
         for (int u = 0; u < 4; u++) {
             int b = (s->bare[k] >> u) & 1;
@@ -598,8 +640,13 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
     rp_csr *M = &s->al.Aq;
     double *b = s->al.bq;
     int miss = 0;
-    derive(s);
-    rp_csr_zero(M);
+    /* Without (12)-(13) Aq does not depend on the iterate: it is made again
+     * only when the step, r3 or the capped cells (S16') change (mat_ok). */
+    const int build = s->downhill || !s->mat_ok;
+    if (s->full)
+        derive(s);
+    if (build)
+        rp_csr_zero(M);
     memset(b, 0, s->al.nf * sizeof *b);
     for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
@@ -607,16 +654,16 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
         size_t cf[4], e[4];
         double dc[4], de[4], ae[4], te[4];
         int op[4], n = 0, slot[4];
-        cell_open_faces(s->al.d, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         cell_terms t;
-        if (is_act(s, k))
+        if (s->downhill && is_act(s, k))
             terms(s, k, &t);
         for (int u = 0; u < 4; u++)
             if (op[u]) {
                 e[n] = cf[u];
                 de[n] = dc[u];
                 slot[n] = u;
-                if (is_act(s, k)) {
+                if (s->downhill && is_act(s, k)) {
                     double Gx = 0.5 * (t.g[0] + t.g[1]), Gy = 0.5 * (t.g[2] + t.g[3]);
                     ae[n] = 0.5 * t.g[u];
                     te[n] = u < 2 ? 0.5 * Gy : -0.5 * Gx;
@@ -629,7 +676,8 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             continue;
         }
         double r5 = s->qvi && s->cap[k] ? s->al.r1 : 0.0; /* (S16') */
-        miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * (r1 + r5) * dt));
+        if (build)
+            miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * (r1 + r5) * dt));
         double c = s->al.f[k];
         if (s->full)
             c += -dt * s->al.lam[k] - 2.0 * r1 * dt * (s->al.h[k] - s->al.f[k]);
@@ -646,7 +694,8 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
                 b[e[u]] -= A * ((s->mu1[k] + 2.0 * r2 * c2) * ae[u] + s->mu2[k] * te[u]);
         }
         for (int u = 0; u < n; u++) {
-            miss |= rp_csr_add(M, e[u], e[u], A * r3);
+            if (build)
+                miss |= rp_csr_add(M, e[u], e[u], A * r3);
             b[e[u]] += A * (r3 * s->pp[4 * k + slot[u]] - 0.5 * s->nu[4 * k + slot[u]]);
         }
     }
@@ -658,6 +707,7 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
         }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "sand: q-step entry outside its sparse pattern");
+    s->mat_ok = 1;
     return RP_OK;
 }
 
@@ -710,7 +760,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
         size_t cf[4];
         double dc[4];
         int op[4];
-        cell_open_faces(s->al.d, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         cell_terms t;
         terms(s, k, &t);
         const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
@@ -748,6 +798,16 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
     return RP_OK;
 }
 
+/* Over-relaxed ADMM (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
+ * section 3.4.3) where the q step is exact enough for it (one cycle, no
+ * h step): the p and nu steps see q^ = alpha q + (1 - alpha) p_prev. */
+static double relaxed(const rp_sand *s, double q, size_t k, int u)
+{
+    if (s->full || (s->qvi && s->cap[k])) /* (S16') is a third block: not relaxed */
+        return q;
+    return s->alpha * q + (1.0 - s->alpha) * s->pprev[4 * k + u];
+}
+
 /* qvi, a cell with bare steep slots (section 1): minimize over p
  *   gamma |p_g|_k + sum_bare (M_f / 2) |p_s| + r3 |p|_k^2 - <P, p>_k,
  * p_g the other slots: a shrinkage of the group by gamma and a soft
@@ -758,7 +818,7 @@ static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4
     size_t cf[4];
     double dc[4], Pg[4];
     int op[4];
-    cell_open_faces(s->al.d, k, cf, dc, op);
+    slots(s, k, cf, dc, op);
     for (int u = 0; u < 4; u++)
         Pg[u] = (s->bare[k] >> u) & 1 ? 0.0 : P[u];
     double Pn = sqrt(norm2(Pg)), m = fmax(0.0, (Pn - gam) / (2.0 * r3));
@@ -774,7 +834,8 @@ static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4
 
 void rp_sand_update_pz(rp_sand *s)
 {
-    derive(s);
+    if (s->downhill) /* (21) needs <q, G h>_k; shrinkage only q */
+        derive(s);
     const double gam = s->p.gamma, r3 = s->r3;
     for (size_t k = 0; k < s->al.nc; k++) {
         double *p = s->pp + 4 * k;
@@ -786,7 +847,7 @@ void rp_sand_update_pz(rp_sand *s)
         terms(s, k, &t);
         double P[4];
         for (int u = 0; u < 4; u++)
-            P[u] = 2.0 * r3 * t.q[u] + s->nu[4 * k + u];
+            P[u] = 2.0 * r3 * relaxed(s, t.q[u], k, u) + s->nu[4 * k + u];
         if (s->qvi && s->bare[k]) {
             shrink_qvi(s, k, P, p);
             continue;
@@ -815,7 +876,7 @@ static void update_multipliers(rp_al *al)
         cell_terms t;
         terms(s, k, &t);
         for (int u = 0; u < 4; u++)
-            s->nu[4 * k + u] += 2.0 * th * s->r3 * (t.q[u] - t.p[u]);
+            s->nu[4 * k + u] += 2.0 * th * s->r3 * (relaxed(s, t.q[u], k, u) - t.p[u]);
         if (s->qvi && s->cap[k]) /* (S16') */
             s->mu2[k] += 2.0 * th * s->al.r1 * (s->al.h[k] - s->al.d->h0[k]);
         if (s->full) {
@@ -887,6 +948,8 @@ static void apply_classification(rp_sand *s)
 {
     const rp_al *al = &s->al;
     memcpy(s->mf, s->mf_new, al->nf * sizeof *s->mf);
+    if (memcmp(s->cap, s->cap_new, al->nc))
+        s->mat_ok = 0;
     memcpy(s->cap, s->cap_new, al->nc);
     for (size_t k = 0; k < al->nc; k++) {
         s->bare[k] = 0;
@@ -897,7 +960,7 @@ static void apply_classification(rp_sand *s)
         size_t cf[4];
         double dc[4];
         int op[4];
-        cell_open_faces(al->d, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         for (int u = 0; u < 4; u++)
             if (op[u] && s->mf[cf[u]] > 0.0)
                 s->bare[k] |= (uint8_t)(1u << u);
@@ -969,7 +1032,7 @@ static double through_flow(const rp_sand *s, size_t k)
     size_t cf[4];
     double dc[4], in = 0.0, out = 0.0;
     int op[4];
-    cell_open_faces(s->al.d, k, cf, dc, op);
+    slots(s, k, cf, dc, op);
     for (int u = 0; u < 4; u++) {
         if (!op[u])
             continue;
@@ -985,7 +1048,10 @@ static double through_flow(const rp_sand *s, size_t k)
 
 /* The residuals of section 5 at the current state; g and div must be
  * current (update_multipliers leaves them so). */
-static void measure(rp_sand *s, residuals *r)
+/* The residuals of section 5: the iteration's (crit, split) always, the
+ * constraints' (repose, support, bare flux, mass, downhill) when physics
+ * is set (they decide nothing while the iterates still move). */
+static void measure(rp_sand *s, residuals *r, int physics)
 {
     const rp_domain *d = s->al.d;
     const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
@@ -1005,12 +1071,14 @@ static void measure(rp_sand *s, residuals *r)
         sq += norm2(dq);
         if (!is_act(s, k))
             continue;
-        cell_terms t;
-        terms(s, k, &t);
         double p4[4];
         for (int u = 0; u < 4; u++)
-            p4[u] = t.q[u] - t.p[u];
+            p4[u] = qk[u] - s->pp[4 * k + u];
         s4 += norm2(p4);
+        if (!physics)
+            continue;
+        cell_terms t;
+        terms(s, k, &t);
         r->below = fmax(r->below, d->h0[k] - s->al.h[k]);
         if (s->qvi && s->cap[k]) /* (S16'): bare steep support keeps no sand */
             r->below = fmax(r->below, fabs(s->al.h[k] - d->h0[k]));
@@ -1058,10 +1126,13 @@ static void balance_r3(rp_sand *s, const residuals *r)
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
     double primal = r->split;
     double base = s->p.r3 * s->al.dt / (sqrt(s->al.area) * sqrt(s->al.omega_area));
-    if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base)
+    if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base) {
         s->r3 *= BALANCE_STEP;
-    else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE)
+        s->mat_ok = 0;
+    } else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE) {
         s->r3 /= BALANCE_STEP;
+        s->mat_ok = 0;
+    }
 }
 
 /* The checks of section 5 that r fails (RP_CHECK_* bits). */
@@ -1086,7 +1157,7 @@ static int test(rp_al *al, int n, rp_step_report *rep)
 {
     rp_sand *s = of(al);
     residuals res;
-    measure(s, &res);
+    measure(s, &res, 0);
     if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
         balance_r3(s, &res);
     /* how far the iterates still have to go: C rho / (1 - rho), rho the
@@ -1102,6 +1173,13 @@ static int test(rp_al *al, int n, rp_step_report *rep)
     /* iterates that have stopped moving (round-off) have no rate */
     if (res.crit <= STILL * al->p.tolerance)
         res.remaining = res.crit;
+    const double tol = al->p.tolerance;
+    if ((res.crit <= tol && res.remaining <= tol && res.split <= tol) ||
+        n == al->p.max_iterations) {
+        double remaining = res.remaining;
+        measure(s, &res, 1);
+        res.remaining = remaining;
+    }
     rep->criterion = res.crit;
     rep->mass_residual_m = s->full ? res.mass : 0.0;
     rep->downhill_residual = res.downhill;

@@ -41,8 +41,13 @@ struct rp_sand {
     double *mf_new;      /* faces: the bounds of the h being tested */
     uint8_t *bare;       /* cells: bit s when face s of the cell is bare steep */
     uint8_t *cap, *cap_new; /* cells: upper cells of bare steep faces, kept bare (S16') */
+    size_t *cf;          /* slots: the index of face s of cell k, at 4 k + s */
+    uint8_t *cfo;        /* cells: bit s when face s carries flux (open or EDGE) */
     int rounds;          /* convex projections solved in this step */
     int started;         /* the step's first outer iteration has begun */
+    double alpha;        /* over-relaxation of the split (sand.c, section 4) */
+    int mat_ok;          /* Aq is current (without (12)-(13) it depends on the
+                            step, r3 and the capped cells only) */
 
     /* The step being solved. */
     double r2, r3;       /* dimensional penalties (sand.c, section 3) */
