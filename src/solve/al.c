@@ -162,6 +162,8 @@ void rp_al_free(rp_al *al)
 {
     if (!al)
         return;
+    if (al->ops->release)
+        al->ops->release(al);
     for (size_t i = 0; i < n_arrays(al); i++) {
         entry e = entry_at(al, i);
         free(get_ptr(&e));
@@ -200,14 +202,25 @@ rp_status rp_al_prepare(rp_al *al, double dt, const double *h_prev, const double
 
 /* ---- the loop ---------------------------------------------------------------- */
 
+rp_status rp_al_solve_q_inner(rp_al *al, long *work, rp_error *err)
+{
+    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * al->flux_c, al->p.omega};
+    const rp_inner_problem pq = {&al->Aq, al->bq, al->qlo, al->qhi, &al->qlines, &al->d->g,
+                                 RP_INNER_FACES};
+    rp_inner_result r;
+    rp_status st;
+    if ((st = al->ops->assemble_q(al, err)) ||
+        (st = rp_inner_solve(al->inner, &pq, &cq, al->q, &r, err)))
+        return st;
+    *work += r.sweeps;
+    return RP_OK;
+}
+
 /* The inner cycles of one outer iteration (al_internal.h). */
 static rp_status inner_cycles(rp_al *al, rp_step_report *rep, rp_error *err)
 {
     const rp_domain *d = al->d;
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * al->flux_c, al->p.omega};
     const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * al->depth_c, al->p.omega};
-    const rp_inner_problem pq = {&al->Aq, al->bq, al->qlo, al->qhi, &al->qlines, &d->g,
-                                 RP_INNER_FACES};
     const rp_inner_problem ph = {&al->Ah, al->bh, al->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
     rp_status st;
     for (int cyc = 0; cyc < al->inner_cycles; cyc++) {
@@ -217,10 +230,9 @@ static rp_status inner_cycles(rp_al *al, rp_step_report *rep, rp_error *err)
             memcpy(al->tq, al->q, al->nf * sizeof *al->q);
             memcpy(al->th, al->h, al->nc * sizeof *al->h);
         }
-        if ((st = al->ops->assemble_q(al, err)) ||
-            (st = rp_inner_solve(al->inner, &pq, &cq, al->q, &r, err)))
+        if ((st = (al->ops->solve_q ? al->ops->solve_q : rp_al_solve_q_inner)(
+                 al, &rep->inner_iterations, err)))
             return st;
-        rep->inner_iterations += r.sweeps;
         if (al->h_variable) {
             if ((st = al->ops->assemble_h(al, err)) ||
                 (st = rp_inner_solve(al->inner, &ph, &ch, al->h, &r, err)))

@@ -89,6 +89,9 @@ typedef struct {
     /* Start of an outer iteration, after qbar = q. */
     void (*begin)(rp_al *al);
     rp_status (*assemble_q)(rp_al *al, rp_error *err);
+    /* When not NULL, the whole q step (19) instead of assemble_q and the
+     * inner solver: it adds the work it did (solves) to *work. */
+    rp_status (*solve_q)(rp_al *al, long *work, rp_error *err);
     rp_status (*assemble_h)(rp_al *al, rp_error *err); /* used when al->h_variable */
     void (*local)(rp_al *al);
     void (*multipliers)(rp_al *al);
@@ -96,6 +99,8 @@ typedef struct {
      * criterion, the residuals and the failed checks (RP_CHECK_*) into rep,
      * return 1 when every check passes. */
     int (*test)(rp_al *al, int n, rp_step_report *rep);
+    /* When not NULL, frees what the solver holds beside its table. */
+    void (*release)(rp_al *al);
 } rp_al_ops;
 
 struct rp_al {
@@ -155,6 +160,10 @@ void rp_al_free(rp_al *al);
  * by dt_prev / dt when the step length changed; then ops->scale. */
 rp_status rp_al_prepare(rp_al *al, double dt, const double *h_prev, const double *w,
                         rp_error *err);
+
+/* The q step by assemble_q and the inner solver of inner.h (SOR), the
+ * default when ops->solve_q is NULL; adds the sweeps to *work. */
+rp_status rp_al_solve_q_inner(rp_al *al, long *work, rp_error *err);
 
 /* One step (the loop at the top of this file). */
 rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w, double *h,

@@ -212,6 +212,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "repose/core/graddiv.h"
 #include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
@@ -281,6 +282,7 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, gd_lam, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, gd_c, RP_AL_CELLS, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -456,6 +458,10 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->n_steep = n_steep;
     s->max_slope = max_slope;
     s->alpha = RELAX_ALPHA;
+    if (!s->downhill && (st = rp_graddiv_create(&s->gd, d, err))) {
+        rp_sand_free(s);
+        return st;
+    }
     s->slope_c = slope_c;
     for (size_t k = 0; k < s->al.nc; k++) {
         double dc[4];
@@ -1245,6 +1251,44 @@ static void begin(rp_al *al)
 }
 
 static rp_status assemble_q(rp_al *al, rp_error *err) { return rp_sand_assemble_q(of(al), err); }
+
+/* The q step (19) of the formulations without (12)-(13), solved exactly:
+ * Aq = Lam + D^T C D with Lam = A r3 (slots of the face) and C = A dt
+ * (1 + 2 (r1 + r5) dt) (rp_sand_assemble_q), by core/graddiv.h; S is
+ * factored when Aq changes (mat_ok).  With (12)-(13), SOR. */
+static rp_status solve_q(rp_al *al, long *work, rp_error *err)
+{
+    rp_sand *s = of(al);
+    rp_status st;
+    if (!s->gd)
+        return rp_al_solve_q_inner(al, work, err);
+    int fresh = !s->mat_ok;
+    if ((st = rp_sand_assemble_q(s, err)))
+        return st;
+    if (fresh) {
+        const double r1 = s->full ? al->r1 : 0.0;
+        for (size_t fa = 0; fa < al->nf; fa++)
+            s->gd_lam[fa] = 0.0;
+        for (size_t k = 0; k < al->nc; k++) {
+            if (!is_act(s, k))
+                continue;
+            double r5 = s->qvi && s->cap[k] ? al->r1 : 0.0;
+            s->gd_c[k] = al->area * al->dt * (1.0 + 2.0 * (r1 + r5) * al->dt);
+            for (int u = 0; u < 4; u++)
+                if ((s->cfo[k] >> u) & 1)
+                    s->gd_lam[s->cf[4 * k + u]] += al->area * s->r3;
+        }
+        if ((st = rp_graddiv_factor(s->gd, s->gd_lam, s->gd_c, err)))
+            return st;
+    }
+    int nf = 0;
+    if ((st = rp_graddiv_solve(s->gd, al->bq, al->qlo, al->qhi, al->q, &nf, err)))
+        return st;
+    *work += 1;
+    return RP_OK;
+}
+
+static void release(rp_al *al) { rp_graddiv_free(of(al)->gd); }
 static rp_status assemble_h(rp_al *al, rp_error *err) { return rp_sand_assemble_h(of(al), err); }
 static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
 
@@ -1252,7 +1296,7 @@ static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
 
 static const rp_al_ops sand_ops = {
     "sand", sand_arrays, sizeof sand_arrays / sizeof *sand_arrays, scale, begin, assemble_q,
-    assemble_h, local, update_multipliers, test,
+    solve_q, assemble_h, local, update_multipliers, test, release,
 };
 
 /* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */

@@ -46,6 +46,8 @@ struct rp_sand {
     int rounds;          /* convex projections solved in this step */
     int started;         /* the step's first outer iteration has begun */
     double alpha;        /* over-relaxation of the split (sand.c, section 4) */
+    struct rp_graddiv *gd; /* the exact q step without (12)-(13) (sand.c, section 4) */
+    double *gd_lam, *gd_c; /* its operator: faces, cells */
     int mat_ok;          /* Aq is current (without (12)-(13) it depends on the
                             step, r3 and the capped cells only) */
 

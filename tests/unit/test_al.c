@@ -94,8 +94,8 @@ static int toy_test(rp_al *al, int n, rp_step_report *rep)
 }
 
 static const rp_al_ops toy_ops = {
-    "toy", toy_arrays, sizeof toy_arrays / sizeof *toy_arrays, toy_scale, toy_begin, toy_q, toy_h,
-    toy_local, toy_multipliers, toy_test,
+    "toy", toy_arrays, sizeof toy_arrays / sizeof *toy_arrays, toy_scale, toy_begin, toy_q, NULL,
+    toy_h, toy_local, toy_multipliers, toy_test, NULL,
 };
 
 enum { NX = 5, NY = 4, NC = NX * NY };
