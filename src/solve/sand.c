@@ -71,6 +71,13 @@
  *     |p_k|_k over its other slots plus (M_f / 2) |p_{k,s}| for each bare
  *     steep slot s (the slot's half of M_f |q_f|, the dual of
  *     |G v|_f <= M_f);
+ *   (S16'') a cell on steep support that is not capped stays on it,
+ *     h_k >= h0_k: phi6_k = h0_k - h_k + zeta_k = 0, slack zeta_k >= 0,
+ *     multiplier mu1_k >= 0, penalty r1 (zeta and mu1 are free here: no
+ *     (12)).  Only on steep support: on gentle support h >= h0 comes out
+ *     of the projection (docs/MATH.md 1), and an obstacle there is what
+ *     lets the obstacle formulation jump; without it the platform of the
+ *     paper's Fig. 1 was dug 3.7 mm deep at the foot of its flank.
  *   (S16') the upper cell of a bare steep face stays bare: h_k = h0_k,
  *     imposed like (S11), phi5_k = h_k - h0_k = 0 with the multiplier
  *     mu2_k and the penalty r1 (mu2 is free in this formulation: no (13)).
@@ -283,6 +290,7 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, gd_lam, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, gd_c, RP_AL_CELLS, 0),
+    RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -463,7 +471,9 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
         return st;
     }
     s->slope_c = slope_c;
+    rp_stencil_grad(d, d->h0, s->al.g, s->al.g + s->al.nfx);
     for (size_t k = 0; k < s->al.nc; k++) {
+        s->steep[k] = is_act(s, k) && support_slope_cell(d, k, s->al.g) > p->gamma * (1.0 + 1e-9);
         double dc[4];
         int op[4];
         cell_open_faces(d, k, s->cf + 4 * k, dc, op);
@@ -595,6 +605,9 @@ static void terms(const rp_sand *s, size_t k, cell_terms *t)
     }
 }
 
+/* qvi: a cell held above its support by (S16''): steep support, not capped. */
+static int floored(const rp_sand *s, size_t k) { return s->qvi && s->steep[k] && !s->cap[k]; }
+
 /* ---- the Lagrangian (S18) ---------------------------------------------------------- */
 
 double rp_sand_lagrangian(rp_sand *s)
@@ -621,6 +634,10 @@ double rp_sand_lagrangian(rp_sand *s)
         if (s->qvi && s->cap[k]) { /* (S16') */
             double p5 = s->al.h[k] - d->h0[k];
             e += s->mu2[k] * p5 + s->al.r1 * p5 * p5;
+        }
+        if (floored(s, k)) { /* (S16''): h0 - h + zeta = 0, zeta >= 0 */
+            double p6 = d->h0[k] - s->al.h[k] + s->zeta[k];
+            e += s->mu1[k] * p6 + s->al.r1 * p6 * p6;
         }
         if (s->full) {
             double p1 = s->al.h[k] - s->al.f[k] + dt * s->al.div[k];
@@ -681,14 +698,16 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
                 b[e[u]] += A * s->al.f[k] * de[u];
             continue;
         }
-        double r5 = s->qvi && s->cap[k] ? s->al.r1 : 0.0; /* (S16') */
+        double r5 = s->qvi && (s->cap[k] || floored(s, k)) ? s->al.r1 : 0.0; /* (S16'), (S16'') */
         if (build)
             miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * (r1 + r5) * dt));
         double c = s->al.f[k];
         if (s->full)
             c += -dt * s->al.lam[k] - 2.0 * r1 * dt * (s->al.h[k] - s->al.f[k]);
-        if (r5 > 0.0)
+        if (r5 > 0.0 && s->cap[k])
             c += dt * (s->mu2[k] + 2.0 * r5 * (s->al.f[k] - d->h0[k]));
+        else if (r5 > 0.0) /* floored */
+            c += dt * (-s->mu1[k] + 2.0 * r5 * (s->al.f[k] - d->h0[k] - s->zeta[k]));
         for (int u = 0; u < n; u++)
             b[e[u]] += A * c * de[u];
         if (s->downhill) {
@@ -809,7 +828,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
  * h step): the p and nu steps see q^ = alpha q + (1 - alpha) p_prev. */
 static double relaxed(const rp_sand *s, double q, size_t k, int u)
 {
-    if (s->full || (s->qvi && s->cap[k])) /* (S16') is a third block: not relaxed */
+    if (s->full || (s->qvi && (s->cap[k] || floored(s, k)))) /* (S16'), (S16''): not relaxed */
         return q;
     return s->alpha * q + (1.0 - s->alpha) * s->pprev[4 * k + u];
 }
@@ -840,7 +859,7 @@ static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4
 
 void rp_sand_update_pz(rp_sand *s)
 {
-    if (s->downhill) /* (21) needs <q, G h>_k; shrinkage only q */
+    if (s->downhill || s->qvi) /* (21) needs <q, G h>_k, (S16'') h; shrinkage only q */
         derive(s);
     const double gam = s->p.gamma, r3 = s->r3;
     for (size_t k = 0; k < s->al.nc; k++) {
@@ -854,6 +873,10 @@ void rp_sand_update_pz(rp_sand *s)
         double P[4];
         for (int u = 0; u < 4; u++)
             P[u] = 2.0 * r3 * relaxed(s, t.q[u], k, u) + s->nu[4 * k + u];
+        if (s->qvi) /* the slack of (S16''): argmin mu1 phi6 + r1 phi6^2 over zeta >= 0 */
+            s->zeta[k] = floored(s, k) ? fmax(0.0, s->al.h[k] - s->al.d->h0[k] -
+                                                       s->mu1[k] / (2.0 * s->al.r1))
+                                       : 0.0;
         if (s->qvi && s->bare[k]) {
             shrink_qvi(s, k, P, p);
             continue;
@@ -885,6 +908,9 @@ static void update_multipliers(rp_al *al)
             s->nu[4 * k + u] += 2.0 * th * s->r3 * (relaxed(s, t.q[u], k, u) - t.p[u]);
         if (s->qvi && s->cap[k]) /* (S16') */
             s->mu2[k] += 2.0 * th * s->al.r1 * (s->al.h[k] - s->al.d->h0[k]);
+        if (floored(s, k)) /* (S16'') */
+            s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->al.r1 *
+                                                  (s->al.d->h0[k] - s->al.h[k] + s->zeta[k]));
         if (s->full) {
             double p1 = s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k];
             s->al.lam[k] += 2.0 * th * s->al.r1 * p1;
@@ -961,6 +987,8 @@ static void apply_classification(rp_sand *s)
         s->bare[k] = 0;
         if (!s->cap[k])
             s->mu2[k] = 0.0;
+        if (!(s->steep[k] && !s->cap_new[k]))
+            s->mu1[k] = s->zeta[k] = 0.0;
         if (!is_act(s, k))
             continue;
         size_t cf[4];
@@ -1272,7 +1300,7 @@ static rp_status solve_q(rp_al *al, long *work, rp_error *err)
         for (size_t k = 0; k < al->nc; k++) {
             if (!is_act(s, k))
                 continue;
-            double r5 = s->qvi && s->cap[k] ? al->r1 : 0.0;
+            double r5 = s->qvi && (s->cap[k] || floored(s, k)) ? al->r1 : 0.0;
             s->gd_c[k] = al->area * al->dt * (1.0 + 2.0 * (r1 + r5) * al->dt);
             for (int u = 0; u < 4; u++)
                 if ((s->cfo[k] >> u) & 1)

@@ -32,8 +32,8 @@ struct rp_sand {
     /* Carried from step to step (warm start), after q and lam. */
     double *pp;          /* slots, m^2/s: p of (14) */
     double *nu;          /* slots: multiplier of (14) */
-    double *zeta;        /* cells: slack of (12), >= 0 (full) */
-    double *mu1;         /* cells: multiplier of (12), >= 0 (full) */
+    double *zeta;        /* cells: slack of (12), >= 0 (full); of (S16'') (qvi) */
+    double *mu1;         /* cells: multiplier of (12), >= 0 (full); of (S16'') (qvi) */
     double *mu2;         /* cells: multiplier of (13) (full); of (S16') (qvi) */
 
     /* qvi (sand.c, section 1): the bare steep faces and their bounds. */
@@ -42,6 +42,7 @@ struct rp_sand {
     uint8_t *bare;       /* cells: bit s when face s of the cell is bare steep */
     uint8_t *cap, *cap_new; /* cells: upper cells of bare steep faces, kept bare (S16') */
     size_t *cf;          /* slots: the index of face s of cell k, at 4 k + s */
+    uint8_t *steep;      /* cells: the support is steeper than gamma (S_k, section 1) */
     uint8_t *cfo;        /* cells: bit s when face s carries flux (open or EDGE) */
     int rounds;          /* convex projections solved in this step */
     int started;         /* the step's first outer iteration has begun */
