@@ -24,6 +24,7 @@
 
 #include "repose/cli/cmd.h"
 #include "repose/io/crs.h"
+#include "repose/io/digest.h"
 #include "repose/io/hyetograph.h"
 #include "repose/io/quicklook.h"
 #include "repose/io/raster.h"
@@ -180,12 +181,12 @@ static rp_status open_inputs(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     rp_status st;
-    if (!rp_raster_driver_ok(job->format))
-        return rp_fail(err, RP_ERR_JOB, "%s: output.format: GDAL has no writable driver <%s>",
-                       job->job_path, job->format);
+    if ((st = run_check_format(r, 0, err)) || (st = run_check_memory(r, err)))
+        return st;
     if ((st = rp_raster_read_dem(r->dem, job->band, r->o->max_cells, &r->dem_v, &r->valid,
                                  &r->ref, err)))
         return st;
+    run_dem_digest(r);
     if (r->ref.note[0])
         tell(r, "note: %s", r->ref.note);
     /* an open edge: sand's boundary is where the DEM ends (h = h0 on the
@@ -198,11 +199,37 @@ static rp_status open_inputs(run_state *r, rp_error *err)
         rp_error_prefix(err, "DEM <%s>", r->dem);
         return st;
     }
+    if (job->solver.connectivity == 8)
+        rp_domain_outlets_8(&r->dom, r->valid); /* corner cells drain into nodata too */
     if ((st = lay_sources(r, err)) || (st = open_reference(r, err)))
         return st;
     const rp_grid *g = &r->dom.g;
     run_log(r->o, 0, "DEM <%s> %d x %d cells of %g x %g m (%zu active, %zu outlet, %zu wall)",
             r->dem, g->nx, g->ny, g->dx, g->dy, r->dom.n_active, r->dom.n_outlet, r->dom.n_wall);
+    return RP_OK;
+}
+
+/* The output folder: its lock and staging folder; then the output format
+ * tried there, the folder's complete outputs looked at (--resume,
+ * --skip-done), the series' size against the free disk. */
+static rp_status open_outputs(run_state *r, rp_error *err)
+{
+    const run_opts *o = r->o;
+    int flags = (o->resume ? RP_OUTDIR_KEEP : 0) | (o->tile_folder ? RP_OUTDIR_OURS : 0);
+    rp_status st = rp_outdir_open(&r->out, r->job->output_dir, flags, err);
+    if (st != RP_OK)
+        return st;
+    if (r->out.rolled_forward)
+        tell(r, "note: a run killed while putting its outputs in place left them half moved in "
+             "<%s>; its move was finished first", r->job->output_dir);
+    if (!(r->yaml = rp_job_to_yaml(r->job)))
+        return rp_fail(err, RP_ERR_INTERNAL, "cannot print the resolved job");
+    if (rp_sha256_buffer(r->yaml, strlen(r->yaml), r->job_sha256) != 0)
+        r->job_sha256[0] = 0;
+    if ((st = run_check_format(r, 1, err)) || (st = run_already_done(r, err)))
+        return st;
+    if (!r->skipped)
+        run_warn_series_disk(r);
     return RP_OK;
 }
 
@@ -268,7 +295,9 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .r1 = so->r1, .r2 = so->r2, .r3 = so->r3, .r4 = so->r4,
                         .theta = so->theta, .omega = so->omega, .tolerance = so->tolerance,
                         .max_iterations = so->max_iterations, .formulation = so->formulation,
-                        .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop};
+                        .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
+                        .connectivity = so->connectivity, .routing = so->routing,
+                        .no_flux = !job->flux};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         /* a method's invalid argument is a solver value of the job (or one
          * this DEM cannot take, as formulation: reduced on a steep support) */
@@ -295,14 +324,19 @@ static rp_status start_or_resume(run_state *r, rp_error *err)
     const rp_job *job = r->job;
     size_t n = rp_ncells(&r->dom.g);
     rp_status st;
-    if (!(r->yaml = rp_job_to_yaml(job)))
-        return rp_fail(err, RP_ERR_INTERNAL, "cannot print the resolved job");
     rp_outdir_path(&r->out, "series.h5", r->series_path, sizeof r->series_path);
     rp_outdir_path(&r->out, "checkpoint.h5", r->ckpt_path, sizeof r->ckpt_path);
+    rp_outdir_shown(&r->out, "checkpoint.h5", r->ckpt_shown, sizeof r->ckpt_shown);
     memset(&r->cm, 0, sizeof r->cm);
     r->cm.next_out_s = job->output_every_s;
     r->nsteps = (long)ceil(job->end_s / job->step_s - 1e-9);
-    if (!r->o->resume) {
+    r->ckpt_wall = run_now_s();
+    int resume = r->o->resume && rp_outdir_has(&r->out, "checkpoint.h5", 1);
+    if (r->o->resume && !resume) {
+        run_log(r->o, 0, "no checkpoint in <%s>: starting from the beginning", r->out.stage);
+        rp_outdir_clear(&r->out);
+    }
+    if (!resume) {
         char start[32];
         rp_job_format_time(job->time_start_unix, start, sizeof start);
         rp_series_opts so = {.ref = &r->ref, .job_yaml = r->yaml, .method = r->desc.method,
@@ -318,13 +352,14 @@ static rp_status start_or_resume(run_state *r, rp_error *err)
     if ((st = rp_checkpoint_read(r->ckpt_path, r->yaml, r->desc.method, &r->cm, r->h, n,
                                  r->state, r->n_state, err)) ||
         (r->n_state && (st = r->method->state_set(r->self, r->state, err))) ||
+        (st = run_series_as_checkpointed(r, err)) ||
         (st = rp_series_reopen(&r->series, r->series_path, &r->ref, run_series_flux(r),
                                r->cm.step, r->cm.snapshots, err)))
         return st;
     r->wall_before = r->cm.wall_seconds;
     r->t = r->cm.t_s;
     run_log(r->o, 0, "resuming at step %ld (t = %g s) from <%s>", r->cm.step, r->cm.t_s,
-            r->ckpt_path);
+            r->ckpt_shown);
     return RP_OK;
 }
 
@@ -339,7 +374,8 @@ static rp_status lakes_of(run_state *r, rp_error *err)
     if (r->job->material == RP_MATERIAL_SAND) /* a pile has no lakes */
         return RP_OK;
     int nl = 0;
-    rp_status st = rp_label_lakes(d, r->depth, r->job->lake_threshold_m, 4, r->labels, &nl, err);
+    rp_status st = rp_label_lakes(d, r->depth, r->job->lake_threshold_m,
+                                  r->job->solver.connectivity, r->labels, &nl, err);
     if (st != RP_OK)
         return st;
     r->ls.count = nl;
@@ -422,6 +458,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
+    if (r->n_state) /* the warm start before the step: what a stop inside it keeps */
+        r->method->state_get(r->self, r->state);
     rp_status st = r->method->step(r->self, dt, r->h_prev, r->w, r->h, &rep, err);
     if (st == RP_ERR_NUMERIC || rep.nonfinite)
         return rp_fail(err, RP_ERR_NUMERIC,
@@ -429,6 +467,7 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                        t1, rep.nonfinite_iteration, err->msg);
     if (st == RP_ERR_INTERRUPTED) {
         memcpy(r->h, r->h_prev, n * sizeof *r->h); /* the step in progress is abandoned */
+        r->mid_step = 1;
         return st;
     }
     if (st != RP_OK)
@@ -499,32 +538,30 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
     return RP_OK;
 }
 
-/* Stop here, at the end of a step: the checkpoint holds all a resumed run
- * needs to continue as if never stopped. */
+/* Stop here, after the last whole step: the checkpoint holds all a resumed
+ * run needs to continue as if never stopped; the message says why it
+ * stopped and the full command that resumes it. */
 static rp_status stop_with_checkpoint(run_state *r, rp_error *err)
 {
-    size_t n = rp_ncells(&r->dom.g);
-    r->cm.wall_seconds = r->wall_before + run_now_s() - r->t_start;
-    if (r->n_state)
-        r->method->state_get(r->self, r->state);
-    rp_status st = rp_series_close(r->series, err);
-    r->series = NULL;
-    if (st == RP_OK)
-        st = rp_checkpoint_write(r->ckpt_path, &r->cm, r->yaml, r->desc.method, r->h, n,
-                                 r->state, r->n_state, err);
+    rp_status st = run_checkpoint(r, 0, err);
     if (st != RP_OK)
         return st;
     r->keep_stage = 1;
-    return rp_fail(err, RP_ERR_INTERRUPTED,
-                   "stopped by signal %d after step %ld of %ld (t = %g s); checkpoint written; "
-                   "`repose run %s --resume` continues",
-                   (int)*r->o->stop, r->cm.step, r->nsteps, r->t, r->job->job_path);
+    char why[128];
+    run_stop_reason(r->o, why, sizeof why);
+    return rp_fail(err, RP_ERR_INTERRUPTED, "%s after step %ld of %ld (t = %g s)%s; checkpoint "
+                   "written; `%s` continues", why, r->cm.step, r->nsteps, r->t,
+                   r->mid_step ? ", the step in progress abandoned" : "",
+                   r->o->command ? r->o->command : "repose run JOB --resume");
 }
 
 static rp_status time_loop(run_state *r, rp_error *err)
 {
     rp_status st = RP_OK;
+    double every = r->job->checkpoint_every_s;
     for (long k = r->cm.step + 1; k <= r->nsteps && st == RP_OK; k++) {
+        if (*r->o->stop)
+            return stop_with_checkpoint(r, err);
         st = step_once(r, k, err);
         if (st == RP_ERR_INTERRUPTED) /* abandoned mid-step: the last whole step is kept */
             return stop_with_checkpoint(r, err);
@@ -533,6 +570,9 @@ static rp_status time_loop(run_state *r, rp_error *err)
         run_progress(r->o, k, r->nsteps, run_now_s() - r->t_start);
         if (st == RP_OK && *r->o->stop && k < r->nsteps)
             return stop_with_checkpoint(r, err);
+        /* output.checkpoint_every: a SIGKILL or an OOM kill loses at most that much */
+        if (st == RP_OK && k < r->nsteps && every > 0.0 && run_now_s() - r->ckpt_wall >= every)
+            st = run_checkpoint(r, 1, err);
     }
     return st;
 }
@@ -548,7 +588,8 @@ static rp_status compare_final(run_state *r, char **json, rp_error *err)
     size_t n = rp_ncells(&r->dom.g);
     rp_compare_input cand;
     rp_compare_report rep;
-    rp_compare_opts co = {.threshold_m = r->job->lake_threshold_m, .connectivity = 4};
+    rp_compare_opts co = {.threshold_m = r->job->lake_threshold_m,
+                          .connectivity = r->job->solver.connectivity};
     for (size_t c = 0; c < n; c++)
         r->depth[c] = r->valid[c] ? r->h[c] - r->dom.h0[c] : NAN;
     rp_status st = rp_compare_input_from_arrays("this run's depth", &r->ref, r->depth, r->valid,
@@ -566,7 +607,7 @@ static rp_status compare_final(run_state *r, char **json, rp_error *err)
     return st;
 }
 
-static rp_status finish(run_state *r, char **cmp_json, rp_error *err)
+static rp_status finish(run_state *r, rp_error *err)
 {
     rp_status st = rp_series_close(r->series, err);
     r->series = NULL;
@@ -575,7 +616,7 @@ static rp_status finish(run_state *r, char **cmp_json, rp_error *err)
     if (st == RP_OK)
         st = run_write_story(r, err);
     if (st == RP_OK)
-        st = compare_final(r, cmp_json, err);
+        st = compare_final(r, &r->cmp_json, err);
     return st;
 }
 
@@ -716,24 +757,48 @@ static rp_status fill_audit(const run_state *r, rp_summary *sm, summary_audit *a
     return st;
 }
 
-static rp_status summarize(run_state *r, char *cmp_json, rp_error *err)
+/* The staged files (not the checkpoint's), each fsync'ed, with size and
+ * SHA-256, as summary.json lists them. */
+static rp_status list_files(run_state *r, rp_output_file **files, rp_summary_file **list,
+                            size_t *n, rp_error *err)
+{
+    *list = NULL;
+    rp_status st = run_drop_checkpoint(r, err);
+    if (st == RP_OK)
+        st = rp_outdir_list(&r->out, NULL, 0, files, n, err);
+    if (st == RP_OK && !(*list = calloc(*n ? *n : 1, sizeof **list)))
+        st = rp_fail(err, RP_ERR_INTERNAL, "out of memory listing the outputs");
+    for (size_t k = 0; st == RP_OK && k < *n; k++)
+        (*list)[k] = (rp_summary_file){(*files)[k].name, (*files)[k].bytes, (*files)[k].sha256};
+    return st;
+}
+
+/* summary.json (with every other file, its size and SHA-256), then the
+ * whole set put in place. */
+static rp_status summarize(run_state *r, rp_error *err)
 {
     rp_summary sm;
     summary_audit audit;
+    rp_output_file *files = NULL;
+    rp_summary_file *list = NULL;
     fill_summary(r, &sm);
     rp_status st = fill_audit(r, &sm, &audit, err);
     if (st != RP_OK)
         return st;
-    sm.compare_json = cmp_json;
-    char path[4400];
-    rp_outdir_path(&r->out, "summary.json", path, sizeof path);
-    st = rp_summary_write(path, r->job, &sm, err);
+    if ((st = list_files(r, &files, &list, &sm.n_files, err)) == RP_OK) {
+        sm.files = list;
+        sm.compare_json = r->cmp_json;
+        sm.job_sha256 = r->job_sha256;
+        sm.dem_sha256 = r->dem_sha256;
+        sm.resume_command = r->o->command;
+        char path[4400];
+        rp_outdir_path(&r->out, "summary.json", path, sizeof path);
+        st = rp_summary_write(path, r->job, &sm, err);
+    }
     free(audit.lakes);
-    if (st != RP_OK)
-        return st;
-    if (r->o->resume)
-        unlink(r->ckpt_path);
-    if ((st = rp_outdir_commit(&r->out, err)))
+    free(files);
+    free(list);
+    if (st != RP_OK || (st = rp_outdir_commit(&r->out, err)))
         return st;
     struct rusage ru;
     getrusage(RUSAGE_SELF, &ru);
@@ -771,7 +836,7 @@ static void run_state_free(run_state *r, int keep_stage)
         free(r->notes[k]);
     free(r->notes);
     void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy, r->depth,
-                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml};
+                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml, r->cmp_json};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);
     if (r->have_cmp)
@@ -781,11 +846,19 @@ static void run_state_free(run_state *r, int keep_stage)
     rp_outdir_close(&r->out);
 }
 
-static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_result *res)
+static rp_status run_end(run_state *r, rp_status st, rp_error *err, tile_result *res)
 {
     const run_opts *o = r->o;
+    run_timer(o, 0);
+    rp_outdir_unmask(&r->out, err->msg, sizeof err->msg);
     res->status = st;
     res->wall_seconds = r->wall_before + run_now_s() - r->t_start;
+    if (st == RP_OK && r->skipped) {
+        res->skipped = 1;
+        snprintf(res->message, sizeof res->message, "skipped: the outputs were complete");
+        run_state_free(r, 0);
+        return st;
+    }
     if (st == RP_OK || st == RP_DONE_NOT_CONVERGED) {
         res->lake_count = r->ls.count;
         res->lake_area_m2 = r->ls.area;
@@ -801,7 +874,8 @@ static rp_status run_end(run_state *r, rp_status st, const rp_error *err, tile_r
     }
     run_log(o, 1, "error: %s", err->msg);
     if (st == RP_ERR_INTERRUPTED)
-        run_log(o, 1, "interrupted (exit %d); the previous outputs are untouched", st);
+        run_log(o, 1, "interrupted (exit %d); the previous outputs are untouched; resume with: %s",
+                st, o->command ? o->command : "repose run JOB --resume");
     else
         run_log(o, 1, "run failed (exit %d, %s); no output of this run was put in place", st,
                 rp_status_name(st));
@@ -822,12 +896,18 @@ static void absolute_path(const char *path, char *buf, size_t size)
         snprintf(buf, size, "%s/%s", cwd, path[0] == '.' && path[1] == '/' ? path + 2 : path);
 }
 
+typedef rp_status (*run_phase)(run_state *r, rp_error *err);
+
 rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
 {
+    static const run_phase recipe[] = {
+        choose_method, open_inputs, open_outputs, make_stepper, start_or_resume, time_loop,
+        finish, summarize,
+    };
     run_state r;
     memset(&r, 0, sizeof r);
     memset(res, 0, sizeof *res);
-    r.out.lock_fd = -1;
+    rp_outdir_init(&r.out);
     r.job = job;
     r.o = o;
     r.dem = job->dem;
@@ -839,17 +919,10 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
         snprintf(line, sizeof line, "warning: %s", job->warnings[k]);
         keep_note(&r, line);
     }
+    run_timer(o, 1);
     rp_error err = {RP_OK, ""};
-    char *cmp_json = NULL;
-    rp_status st;
-    if ((st = open_inputs(&r, &err)) == RP_OK &&
-        (st = rp_outdir_open(&r.out, job->output_dir, o->resume, &err)) == RP_OK &&
-        (st = choose_method(&r, &err)) == RP_OK &&
-        (st = make_stepper(&r, &err)) == RP_OK &&
-        (st = start_or_resume(&r, &err)) == RP_OK &&
-        (st = time_loop(&r, &err)) == RP_OK &&
-        (st = finish(&r, &cmp_json, &err)) == RP_OK)
-        st = summarize(&r, cmp_json, &err);
-    free(cmp_json);
+    rp_status st = RP_OK;
+    for (size_t k = 0; k < sizeof recipe / sizeof *recipe && st == RP_OK && !r.skipped; k++)
+        st = recipe[k](&r, &err);
     return run_end(&r, st, &err, res);
 }

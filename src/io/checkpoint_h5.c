@@ -6,10 +6,14 @@
  * the numbers the interrupted one had. */
 #include "repose/io/checkpoint.h"
 
+#include <errno.h>
+#include <fcntl.h>
 #include <hdf5.h>
 #include <stdio.h>
+#include <unistd.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define N_META 12
 static const char *meta_names[N_META] = {
@@ -67,16 +71,25 @@ static char *get_str(hid_t obj, const char *name)
     return s;
 }
 
+/* A vector with a Fletcher-32 checksum on its chunks, so that a flipped
+ * bit is an error on reading, not a state no run computed.  (An empty
+ * vector has no chunk to check.) */
 static int put_vec(hid_t f, const char *name, const double *v, size_t n)
 {
-    hsize_t dim = n;
-    hid_t sp = H5Screate_simple(1, &dim, NULL), d = -1;
+    hsize_t dim = n, chunk = n < ((size_t)1 << 20) ? n : ((size_t)1 << 20);
+    hid_t sp = H5Screate_simple(1, &dim, NULL), d = -1, dcpl = H5Pcreate(H5P_DATASET_CREATE);
     int rc = -1;
-    if (sp >= 0 && (d = H5Dcreate2(f, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT,
-                                   H5P_DEFAULT)) >= 0 &&
+    if (dcpl >= 0 && n > 0 &&
+        (H5Pset_chunk(dcpl, 1, &chunk) < 0 || H5Pset_fletcher32(dcpl) < 0)) {
+        H5Pclose(dcpl);
+        dcpl = -1;
+    }
+    if (sp >= 0 && dcpl >= 0 &&
+        (d = H5Dcreate2(f, name, H5T_IEEE_F64LE, sp, H5P_DEFAULT, dcpl, H5P_DEFAULT)) >= 0 &&
         (n == 0 || H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0))
         rc = 0;
     if (d >= 0 && H5Dclose(d) < 0) rc = -1;
+    if (dcpl >= 0) H5Pclose(dcpl);
     if (sp >= 0) H5Sclose(sp);
     return rc;
 }
@@ -88,29 +101,52 @@ static int get_vec(hid_t f, const char *name, double *v, size_t n)
         return -1;
     hid_t sp = H5Dget_space(d);
     hsize_t dim = 0;
-    int rc = -1;
-    if (sp >= 0 && H5Sget_simple_extent_dims(sp, &dim, NULL) == 1 && dim == n &&
-        (n == 0 || H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0))
-        rc = 0;
+    int rc = -1; /* -1: another size; -2: the data do not read back (checksum) */
+    if (sp >= 0 && H5Sget_simple_extent_dims(sp, &dim, NULL) == 1 && dim == n)
+        rc = n == 0 || H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, v) >= 0 ? 0
+                                                                                         : -2;
     if (sp >= 0) H5Sclose(sp);
     H5Dclose(d);
     return rc;
 }
 
+/* The checkpoint must be on the disk before it replaces the last one: a
+ * power cut after the rename must not leave an empty file. */
+static int sync_file(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0)
+        return -1;
+    int rc = fsync(fd) == 0 || errno == EINVAL ? 0 : -1;
+    close(fd);
+    return rc;
+}
+
 rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
-                              const char *job_yaml, const char *method, const double *h,
-                              size_t n, const double *state, size_t m, rp_error *err)
+                              const char *job_yaml, const char *method, const char *command,
+                              const double *h, size_t n, const double *state, size_t m,
+                              rp_error *err)
 {
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", path);
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
-    hid_t f = H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    /* the 1.8 file format checksums object headers, and so the attributes
+     * that hold the step, the time and the volumes */
+    hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+    if (fapl >= 0 && H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST) < 0) {
+        H5Pclose(fapl);
+        fapl = -1;
+    }
+    hid_t f = fapl >= 0 ? H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, fapl) : -1;
+    if (fapl >= 0)
+        H5Pclose(fapl);
     if (f < 0)
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write checkpoint <%s>", tmp);
     double v[N_META];
     pack(meta, v);
     int bad = put_vec(f, "h", h, n) || put_vec(f, "state", state, m) ||
-              put_str(f, "job", job_yaml) || put_str(f, "method", method);
+              put_str(f, "job", job_yaml) || put_str(f, "method", method) ||
+              put_str(f, "command", command ? command : "");
     hid_t sp = H5Screate(H5S_SCALAR);
     for (int k = 0; k < N_META && !bad; k++) {
         hid_t a = H5Acreate2(f, meta_names[k], H5T_IEEE_F64LE, sp, H5P_DEFAULT, H5P_DEFAULT);
@@ -119,7 +155,11 @@ rp_status rp_checkpoint_write(const char *path, const rp_checkpoint_meta *meta,
             bad = 1;
     }
     H5Sclose(sp);
+    if (!bad && H5Fflush(f, H5F_SCOPE_GLOBAL) < 0)
+        bad = 1;
     if (H5Fclose(f) < 0)
+        bad = 1;
+    if (!bad && sync_file(tmp) != 0)
         bad = 1;
     if (bad || rename(tmp, path) != 0) {
         remove(tmp);
@@ -134,8 +174,12 @@ rp_status rp_checkpoint_read(const char *path, const char *job_yaml, const char 
 {
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
     hid_t f = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
-    if (f < 0)
+    if (f < 0) {
+        if (access(path, F_OK) == 0)
+            return rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> cannot be read: damaged or not a "
+                           "repose checkpoint", path);
         return rp_fail(err, RP_ERR_INPUT, "no checkpoint to resume from <%s>", path);
+    }
     rp_status st = RP_OK;
     char *job = get_str(f, "job"), *meth = get_str(f, "method");
     double v[N_META];
@@ -155,7 +199,12 @@ rp_status rp_checkpoint_read(const char *path, const char *job_yaml, const char 
         if (a >= 0)
             H5Aclose(a);
     }
-    if (st == RP_OK && (get_vec(f, "h", h, n) || get_vec(f, "state", state, m)))
+    int vh = st == RP_OK ? get_vec(f, "h", h, n) : 0;
+    int vs = st == RP_OK && vh == 0 ? get_vec(f, "state", state, m) : 0;
+    if (vh == -2 || vs == -2)
+        st = rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> is damaged: its %s fails its checksum",
+                     path, vh == -2 ? "surface h" : "solver state");
+    else if (vh || vs)
         st = rp_fail(err, RP_ERR_INPUT, "checkpoint <%s> does not fit this DEM and method", path);
     if (st == RP_OK)
         unpack(v, meta);

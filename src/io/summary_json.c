@@ -222,7 +222,21 @@ static void strings_json(rp_json_doc *d, rp_json *o, const char *key, const char
         rp_json_str(d, a, NULL, v[k] ? v[k] : "");
 }
 
-/* The files written: a place kept for the output folder's list. */
+/* The hashes of the resolved job and of the DEM as read, and the command
+ * that resumes or reruns the run: what --resume and --skip-done compare
+ * (rp_summary_parse). */
+static void provenance_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
+{
+    if (s->job_sha256)
+        rp_json_str(d, root, "job_sha256", s->job_sha256);
+    if (s->dem_sha256)
+        rp_json_str(d, root, "dem_sha256", s->dem_sha256);
+    if (s->resume_command)
+        rp_json_str(d, root, "command", s->resume_command);
+}
+
+/* The files written (the output folder's list: size and SHA-256 of each;
+ * outdir.c reads it back to remove only what an earlier run wrote). */
 static void files_json(rp_json_doc *d, rp_json *root, const rp_summary *s)
 {
     if (!s->files)
@@ -270,6 +284,7 @@ static rp_json *summary_json(rp_json_doc *d, const rp_job *job, const rp_summary
     strings_json(d, root, "warnings", s->warnings, s->n_warnings);
     strings_json(d, root, "log", s->log_lines, s->n_log_lines);
     files_json(d, root, s);
+    provenance_json(d, root, s);
     if (s->compare_json)
         rp_json_text_member(d, root, "compare", s->compare_json);
     return root;

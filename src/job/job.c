@@ -28,6 +28,7 @@ const char *const rp_job_method_names[3] = {"auto", "direct", "alg"};
 const char *const rp_job_formulation_names[5] = {"auto", "reduced", "full", "obstacle", "qvi"};
 const char *const rp_job_shape_names[4] = {"uniform", "disk", "ring", "raster"};
 const char *const rp_job_on_no_convergence_names[2] = {"warn", "fail"};
+const char *const rp_job_routing_names[2] = {"proportional", "steepest"}; /* direct.h's order */
 const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
     "depth", "surface", "flux", "lakes"
 };
@@ -36,6 +37,10 @@ const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
 #define DEFAULT_OUTPUT_DIR "out"
 #define DEFAULT_FORMAT "GTiff"
 #define DEFAULT_STEPS_PER_RUN 10 /* time.step defaults to time.end / 10 */
+/* output.checkpoint_every: a SIGKILL or an OOM kill of a long run loses at
+ * most this much wall time; a checkpoint of a 1201 x 1201 DEM takes well
+ * under a second. */
+#define DEFAULT_CHECKPOINT_EVERY_S 600.0
 
 const char *rp_method_name(rp_method m)
 {
@@ -79,8 +84,12 @@ void rp_job_defaults(rp_job *job)
     job->solver.flat_threshold_m = RP_FLAT_THRESHOLD_DEFAULT_M;
     job->solver.max_iterations = DEFAULT_MAX_ITERATIONS;
     job->solver.fail_on_no_convergence = 0;
+    job->solver.connectivity = 4;
+    job->solver.routing = 0;
     job->lake_threshold_m = RP_LAKE_THRESHOLD_DEFAULT_M;
     job->rasters = RP_RASTER_ALL;
+    job->flux = 1;
+    job->checkpoint_every_s = DEFAULT_CHECKPOINT_EVERY_S;
     job->quicklooks = 1;
     job->overviews = 1;
     job->time_start_unix = 0; /* 1970-01-01T00:00:00Z; the text is set by rp_job_finish */
@@ -248,10 +257,26 @@ static rp_status check_material(const where *w, const rp_job *job, rp_error *err
             return fail_at(w, err, "solver.method",
                            "solver.method: direct is the exact step of water (fill and spill); "
                            "sand has none: use alg or auto");
+        if (job->solver.connectivity != 4)
+            return fail_at(w, err, "solver.connectivity",
+                           "solver.connectivity: %d is for the direct water step; sand runs alg "
+                           "on the 5-point stencil (4)", job->solver.connectivity);
+        if (job->solver.routing != 0)
+            return fail_at(w, err, "solver.routing",
+                           "solver.routing: %s is a routing of the direct water step; sand has "
+                           "none", rp_job_routing_names[job->solver.routing]);
     } else if (a != 0.0) {
         return fail_at(w, err, "repose_angle_deg",
                        "repose_angle_deg: %g is given for material water, which has no "
                        "angle of repose (gamma = 0); remove the key or set material: sand", a);
+    } else if (job->solver.method == RP_METHOD_ALG && job->solver.connectivity != 4) {
+        return fail_at(w, err, "solver.connectivity",
+                       "solver.connectivity: %d is for the direct method; alg solves on the "
+                       "5-point stencil (4)", job->solver.connectivity);
+    } else if (job->solver.method == RP_METHOD_ALG && job->solver.routing != 0) {
+        return fail_at(w, err, "solver.routing",
+                       "solver.routing: %s is a routing of the direct method; alg has none",
+                       rp_job_routing_names[job->solver.routing]);
     } else if (job->solver.formulation != 0) {
         return fail_at(w, err, "solver.formulation",
                        "solver.formulation: %s chooses how sand is modelled; water has its own "
@@ -289,6 +314,19 @@ static rp_status check_time(const where *w, rp_job *job, rp_error *err)
         return fail_at(w, err, "time.output_every",
                        "time.output_every: %.17g s is longer than time.end (%.17g s)",
                        job->output_every_s, job->end_s);
+    /* The step and snapshot counts, before anything counts them in a long
+     * (a step of 1e-300 s made 2^63 overflow): limits far above any real
+     * run and far below what would never end or fill a disk. */
+    double steps = ceil(job->end_s / job->step_s - 1e-9);
+    if (!(steps <= RP_JOB_MAX_STEPS))
+        return fail_at(w, err, "time.step", "time.step: %.17g s over time.end = %.17g s makes "
+                       "%.3g steps, more than the limit of %.0f (a longer step, or a shorter run)",
+                       job->step_s, job->end_s, steps, (double)RP_JOB_MAX_STEPS);
+    double snaps = floor(job->end_s / job->output_every_s * (1.0 + 1e-12)) + 1.0;
+    if (!(snaps <= RP_JOB_MAX_SNAPSHOTS))
+        return fail_at(w, err, "time.output_every", "time.output_every: %.17g s over time.end = "
+                       "%.17g s makes %.3g snapshots of the series, more than the limit of %.0f",
+                       job->output_every_s, job->end_s, snaps, (double)RP_JOB_MAX_SNAPSHOTS);
     return RP_OK;
 }
 
@@ -435,6 +473,14 @@ rp_status rp_job_finish_located(rp_job *job, rp_job_locate_fn locate, void *ctx,
         return st;
     if ((st = check_sources(&w, job, err)) != RP_OK)
         return st;
+    /* output.flux: false skips the flux: a flux raster asked for by name
+     * contradicts it; the default list just loses it. */
+    if (!job->flux && (job->rasters & RP_RASTER_FLUX)) {
+        if (given(&w, "output.rasters"))
+            return fail_at(&w, err, "output.flux", "output.flux: false skips the flux, but "
+                           "output.rasters lists flux: remove one of them");
+        job->rasters &= ~(unsigned)RP_RASTER_FLUX;
+    }
     if ((st = default_start(job, err)) != RP_OK)
         return st;
 

@@ -228,6 +228,8 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
         && pr_int(e, "max_iterations", o->max_iterations)
         && pr_name(e, "on_no_convergence", rp_job_on_no_convergence_names, 2,
                    o->fail_on_no_convergence ? 1 : 0)
+        && pr_int(e, "connectivity", o->connectivity)
+        && pr_name(e, "routing", rp_job_routing_names, 2, o->routing)
         && pr_map_end(e);
 
     return ok && pr_output(e, job) && pr_map_end(e)
@@ -249,7 +251,9 @@ static int pr_output(yaml_emitter_t *e, const rp_job *job)
         && pr_string(e, "format", job->format)
         && pr_name(e, "quicklooks", bools, 2, job->quicklooks != 0)
         && pr_name(e, "overviews", bools, 2, job->overviews != 0)
-        && (!job->compare_with || pr_string(e, "compare_with", job->compare_with));
+        && pr_name(e, "flux", bools, 2, job->flux != 0)
+        && (!job->compare_with || pr_string(e, "compare_with", job->compare_with))
+        && pr_number(e, "checkpoint_every", job->checkpoint_every_s);
     return ok && pr_map_end(e);
 }
 

@@ -204,7 +204,7 @@ rp_status rp_al_prepare(rp_al *al, double dt, const double *h_prev, const double
 
 rp_status rp_al_solve_q_inner(rp_al *al, long *work, rp_error *err)
 {
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * al->flux_c, al->p.omega};
+    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * al->flux_c, al->p.omega, al->p.cancel};
     const rp_inner_problem pq = {&al->Aq, al->bq, al->qlo, al->qhi, &al->qlines, &al->d->g,
                                  RP_INNER_FACES};
     rp_inner_result r;
@@ -220,7 +220,7 @@ rp_status rp_al_solve_q_inner(rp_al *al, long *work, rp_error *err)
 static rp_status inner_cycles(rp_al *al, rp_step_report *rep, rp_error *err)
 {
     const rp_domain *d = al->d;
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * al->depth_c, al->p.omega};
+    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * al->depth_c, al->p.omega, al->p.cancel};
     const rp_inner_problem ph = {&al->Ah, al->bh, al->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
     rp_status st;
     for (int cyc = 0; cyc < al->inner_cycles; cyc++) {
@@ -283,8 +283,11 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
         }
         memcpy(al->qbar, al->q, al->nf * sizeof *al->q);
         al->ops->begin(al);
-        if ((st = inner_cycles(al, rep, err)))
+        if ((st = inner_cycles(al, rep, err))) {
+            if (st == RP_ERR_INTERRUPTED) /* stopped inside an inner solve */
+                rp_al_state_set(al, al->backup, NULL);
             return st;
+        }
         al->ops->multipliers(al);
         if (!all_finite(al)) {
             rep->iterations = n;

@@ -221,7 +221,24 @@ static inline int queued_beside(const flood *F, size_t n, double level)
     return 0;
 }
 
-/* Flags from the domain; every OUTLET cell seeds the queue, in grid order. */
+/* Does OUTLET cell k have an ACTIVE neighbour on F's stencil?  Only those
+ * seed the flood: an outlet amid outlets and walls can give no cell a
+ * level (on spDataLarge_nz_elev, 83 % sea, 1.35 million nodata outlets
+ * went through the heap for nothing, 5.3 times richdem's time). */
+static int touches_active(const flood *F, const rp_domain *d, size_t k)
+{
+    int i = (int)(k % (size_t)F->nx), j = (int)(k / (size_t)F->nx);
+    for (int s = 0; s < F->noff; s++) {
+        int a = i + NB_DI[s], b = j + NB_DJ[s];
+        if (a >= 0 && b >= 0 && a < F->nx && b < F->ny &&
+            d->type[(size_t)b * (size_t)F->nx + (size_t)a] == RP_CELL_ACTIVE)
+            return 1;
+    }
+    return 0;
+}
+
+/* Flags from the domain; every OUTLET cell beside an ACTIVE one seeds the
+ * queue, in grid order; the others are only marked seen. */
 static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z, uint8_t *fl,
                       rp_pq *q)
 {
@@ -236,7 +253,7 @@ static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z,
     size_t n = rp_ncells(g);
     memcpy(z, d->h0, n * sizeof *z);
     for (size_t k = 0; k < n; k++)
-        fl[k] = d->type[k] == RP_CELL_WALL ? F_SEEN : 0;
+        fl[k] = d->type[k] == RP_CELL_ACTIVE ? 0 : F_SEEN;
     for (int i = 0; i < g->nx; i++) {
         fl[rp_idx(g, i, 0)] |= F_EDGE;
         fl[rp_idx(g, i, g->ny - 1)] |= F_EDGE;
@@ -246,9 +263,9 @@ static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z,
         fl[rp_idx(g, g->nx - 1, j)] |= F_EDGE;
     }
     for (size_t k = 0; k < n; k++)
-        if (d->type[k] == RP_CELL_OUTLET) {
-            fl[k] |= F_SEEN | F_QUEUED;
-            if (rp_pq_push(q, z[k], k) != 0)
+        if (d->type[k] == RP_CELL_OUTLET && touches_active(F, d, k)) {
+            fl[k] |= F_QUEUED;
+            if (rp_pq_push(q, z[k], (uint32_t)k) != 0)
                 return -1;
         }
     return 0;
@@ -387,6 +404,9 @@ rp_status rp_fill_water_variant(const rp_domain *d, int connectivity,
         return rp_fail(err, RP_ERR_INTERNAL, "fill: unknown Priority-Flood variant %d",
                        (int)variant);
     size_t n = rp_ncells(&d->g);
+    if (n >= UINT32_MAX)
+        return rp_fail(err, RP_ERR_INPUT, "fill: a grid of %zu cells is beyond its 32-bit cell "
+                       "indices (at most %u)", n, UINT32_MAX - 1);
     uint8_t *fl = malloc(n ? n : 1);
     if (!fl)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the fill of a %d x %d grid",
@@ -525,6 +545,28 @@ rp_status rp_fill_sand(const rp_domain *d, double gamma, double *surface,
     return st;
 }
 
+/* Labelling by runs: each row's runs of masked cells are joined (union
+ * find, path halving) with the runs of the row below that they touch
+ * (overlapping columns; one column wider on the 8-stencil), then numbered
+ * in the order of their first run, which is grid order of the first cell.
+ * Sequential passes over the mask, instead of a depth-first walk that
+ * jumps about the grid (which took 2.6 s on a 4096^2 DEM of large
+ * lakes). */
+typedef struct {
+    int32_t i0, i1; /* columns [i0, i1] */
+    uint32_t up;    /* union-find parent; then the root itself */
+    int32_t lab;    /* the label, on roots */
+} run;
+
+static uint32_t find_root(run *r, uint32_t x)
+{
+    while (r[x].up != x) {
+        r[x].up = r[r[x].up].up;
+        x = r[x].up;
+    }
+    return x;
+}
+
 rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
                         int32_t *labels, int *n_labels, rp_error *err)
 {
@@ -532,77 +574,118 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
         return rp_fail(err, RP_ERR_INTERNAL, "lake labels: connectivity must be 4 or 8, not %d",
                        connectivity);
     size_t n = rp_ncells(g);
-    for (size_t k = 0; k < n; k++)
-        labels[k] = 0;
     *n_labels = 0;
-    size_t *stack = NULL, cap = 0;
-    /* Faces first, then corners. */
-    static const int di[8] = {1, 0, -1, 0, 1, -1, -1, 1};
-    static const int dj[8] = {0, 1, 0, -1, 1, 1, -1, -1};
-    int32_t next = 0;
-    for (size_t k0 = 0; k0 < n; k0++) {
-        if (labels[k0] || !mask[k0])
-            continue;
-        if (next == INT32_MAX) {
-            free(stack);
-            return rp_fail(err, RP_ERR_INTERNAL, "lake labels: more than %d lakes", INT32_MAX - 1);
-        }
-        next++;
-        labels[k0] = next;
-        if (cap == 0) {
-            cap = 1024;
-            stack = malloc(cap * sizeof *stack);
-            if (!stack)
-                return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
-        }
-        size_t top = 0;
-        stack[top++] = k0;
-        while (top > 0) {
-            size_t k = stack[--top];
-            int i = (int)(k % (size_t)g->nx), j = (int)(k / (size_t)g->nx);
-            for (int s = 0; s < connectivity; s++) {
-                int a = i + di[s], b = j + dj[s];
-                if (a < 0 || b < 0 || a >= g->nx || b >= g->ny)
-                    continue;
-                size_t m = rp_idx(g, a, b);
-                if (labels[m] || !mask[m])
-                    continue;
-                labels[m] = next;
-                if (top == cap) {
-                    size_t *s2 = realloc(stack, 2 * cap * sizeof *s2);
-                    if (!s2) {
-                        free(stack);
-                        return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
-                    }
-                    stack = s2;
-                    cap *= 2;
-                }
-                stack[top++] = m;
+    run *r = NULL;
+    size_t nr = 0, cap = 0;
+    size_t *row0 = malloc(((size_t)g->ny + 1) * sizeof *row0);
+    if (!row0)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
+    const int wide = connectivity == 8;
+    for (int j = 0; j < g->ny; j++) {
+        row0[j] = nr;
+        const uint8_t *m = mask + (size_t)j * (size_t)g->nx;
+        size_t below = j > 0 ? row0[j - 1] : 0, below_end = j > 0 ? row0[j] : 0;
+        for (int i = 0; i < g->nx;) {
+            if (!m[i]) {
+                i++;
+                continue;
             }
+            int i0 = i;
+            while (i < g->nx && m[i])
+                i++;
+            if (nr == cap) {
+                size_t c2 = cap ? 2 * cap : 4096;
+                run *r2 = realloc(r, c2 * sizeof *r2);
+                if (!r2) {
+                    free(r);
+                    free(row0);
+                    return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
+                }
+                r = r2;
+                cap = c2;
+            }
+            r[nr] = (run){i0, i - 1, (uint32_t)nr, 0};
+            /* the runs below that touch this one */
+            while (below < below_end && r[below].i1 < i0 - wide)
+                below++;
+            for (size_t b = below; b < below_end && r[b].i0 <= i - 1 + wide; b++) {
+                uint32_t x = find_root(r, (uint32_t)nr), y = find_root(r, (uint32_t)b);
+                if (x != y) {
+                    if (x < y) r[y].up = x;
+                    else r[x].up = y;
+                }
+            }
+            nr++;
         }
     }
-    free(stack);
+    row0[g->ny] = nr;
+    /* every run to its root (the lowest run of its component, since the
+     * smaller index always becomes the parent), then the roots numbered in
+     * order */
+    int32_t next = 0;
+    for (size_t q = 0; q < nr; q++) {
+        r[q].up = find_root(r, (uint32_t)q);
+        if (r[q].up == q) {
+            if (next == INT32_MAX) {
+                free(r);
+                free(row0);
+                return rp_fail(err, RP_ERR_INTERNAL, "lake labels: more than %d lakes",
+                               INT32_MAX - 1);
+            }
+            r[q].lab = ++next;
+        }
+    }
+    for (size_t k = 0; k < n; k++)
+        labels[k] = 0;
+    for (int j = 0; j < g->ny; j++)
+        for (size_t q = row0[j]; q < row0[j + 1]; q++) {
+            int32_t lab = r[r[q].up].lab, *L = labels + (size_t)j * (size_t)g->nx;
+            for (int i = r[q].i0; i <= r[q].i1; i++)
+                L[i] = lab;
+        }
+    free(r);
+    free(row0);
     *n_labels = (int)next;
     return RP_OK;
 }
 
-rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m,
-                         int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+/* depth of cell k from a depth array, or from a surface (surface - h0) */
+static inline double depth_at(const rp_domain *d, const double *v, int is_surface, size_t k)
+{
+    if (!is_surface)
+        return v[k];
+    return d->type[k] == RP_CELL_WALL ? 0.0 : v[k] - d->h0[k];
+}
+
+static rp_status label_lakes(const rp_domain *d, const double *v, int is_surface,
+                             double threshold_m, int connectivity, int32_t *labels,
+                             int *n_lakes, rp_error *err)
 {
     size_t n = rp_ncells(&d->g);
     uint8_t *mask = malloc(n ? n : 1);
     if (!mask)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
     for (size_t k = 0; k < n; k++)
-        mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth[k] > threshold_m);
+        mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth_at(d, v, is_surface, k) > threshold_m);
     rp_status st = rp_label_mask(&d->g, mask, connectivity, labels, n_lakes, err);
     free(mask);
     return st;
 }
 
-rp_status rp_lake_stats(const rp_domain *d, const double *depth,
-                        const int32_t *labels, int n_lakes, rp_lake *lakes,
-                        rp_error *err)
+rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m,
+                         int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+{
+    return label_lakes(d, depth, 0, threshold_m, connectivity, labels, n_lakes, err);
+}
+
+rp_status rp_label_lakes_surface(const rp_domain *d, const double *surface, double threshold_m,
+                                 int connectivity, int32_t *labels, int *n_lakes, rp_error *err)
+{
+    return label_lakes(d, surface, 1, threshold_m, connectivity, labels, n_lakes, err);
+}
+
+static rp_status lake_stats(const rp_domain *d, const double *v, int is_surface,
+                            const int32_t *labels, int n_lakes, rp_lake *lakes, rp_error *err)
 {
     const double cell = d->g.dx * d->g.dy;
     for (int l = 0; l < n_lakes; l++) {
@@ -622,11 +705,12 @@ rp_status rp_lake_stats(const rp_domain *d, const double *depth,
             return rp_fail(err, RP_ERR_INTERNAL, "lake statistics: label %d above the count %d",
                            (int)lab, n_lakes);
         rp_lake *L = &lakes[lab - 1];
-        double level = d->h0[k] + depth[k];
+        double depth = depth_at(d, v, is_surface, k);
+        double level = d->h0[k] + depth;
         L->cells++;
-        L->volume_m3 += depth[k] * cell;
-        if (depth[k] > L->max_depth_m) {
-            L->max_depth_m = depth[k];
+        L->volume_m3 += depth * cell;
+        if (depth > L->max_depth_m) {
+            L->max_depth_m = depth;
             L->deepest = k;
         }
         if (level < L->level_min_m) L->level_min_m = level;
@@ -635,4 +719,18 @@ rp_status rp_lake_stats(const rp_domain *d, const double *depth,
     for (int l = 0; l < n_lakes; l++)
         lakes[l].area_m2 = (double)lakes[l].cells * cell;
     return RP_OK;
+}
+
+rp_status rp_lake_stats(const rp_domain *d, const double *depth,
+                        const int32_t *labels, int n_lakes, rp_lake *lakes,
+                        rp_error *err)
+{
+    return lake_stats(d, depth, 0, labels, n_lakes, lakes, err);
+}
+
+rp_status rp_lake_stats_surface(const rp_domain *d, const double *surface,
+                                const int32_t *labels, int n_lakes, rp_lake *lakes,
+                                rp_error *err)
+{
+    return lake_stats(d, surface, 1, labels, n_lakes, lakes, err);
 }

@@ -374,7 +374,7 @@ static int basins_setup(void **state)
     rp_alg_params p = params(30.0, 400.0, 200);
     rp_alg *a;
     rp_direct *dir;
-    if (rp_alg_create(&a, &b->d, &p, &err) || rp_direct_create(&dir, &b->d, &err))
+    if (rp_alg_create(&a, &b->d, &p, &err) || rp_direct_create(&dir, &b->d, NULL, &err))
         return -1;
     memcpy(h, b->d.h0, sizeof h);
     for (int s = 1; s <= NSTEPS; s++) {

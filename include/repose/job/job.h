@@ -4,7 +4,8 @@
  * The numerics never see YAML: job_yaml.c turns a file into this struct
  * (with job_set.c applying command-line overrides to the document first),
  * and job_print.c turns it back into YAML text for `repose validate` and
- * the outputs' provenance; these three are the only files of the module
+ * the outputs' provenance; these three and yaml_read.c (the typed reading
+ * job_yaml.c is built from) are the only files of the module
  * that include yaml.h.  job_dem.c expands `dem:` lists and glob patterns.
  * Units are SI and in the names: durations in seconds, rates in m/s.
  */
@@ -17,6 +18,13 @@
 #include "repose/solve/sources.h" /* rp_shape */
 #include "repose/solve/fill.h"    /* RP_LAKE_THRESHOLD_DEFAULT_M */
 #include "repose/solve/step.h"    /* RP_FLAT_THRESHOLD_DEFAULT_M */
+
+/* Limits on a run's length (job.c refuses more, RP_ERR_JOB naming the keys
+ * and the counts): time.end / time.step steps, and snapshots of the series
+ * at time.output_every.  A million steps of the smallest DEM take minutes;
+ * 10^5 snapshots of a 1000 x 1000 DEM would be 1.2 TB before compression. */
+#define RP_JOB_MAX_STEPS 10000000L
+#define RP_JOB_MAX_SNAPSHOTS 100000L
 
 typedef enum { RP_MATERIAL_WATER = 0, RP_MATERIAL_SAND = 1 } rp_material;
 typedef enum { RP_BOUNDARY_OPEN = 0, RP_BOUNDARY_CLOSED = 1 } rp_boundary;
@@ -73,6 +81,8 @@ typedef struct {
                                 RP_FLAT_THRESHOLD_DEFAULT_M (step.h) */
     int max_iterations;    /* outer iterations per step */
     int fail_on_no_convergence; /* on_no_convergence: fail (1) or warn (0) */
+    int connectivity;      /* direct's stencil: 4 (default) or 8; alg and sand: 4 only */
+    int routing;           /* direct: 0 proportional (default), 1 steepest (direct.h) */
 } rp_solver_opts;
 
 typedef struct {
@@ -119,6 +129,10 @@ typedef struct {
     double lake_threshold_m; /* outputs and compare only: a lake cell has depth >
                                 this; default RP_LAKE_THRESHOLD_DEFAULT_M */
     unsigned rasters;      /* RP_RASTER_* bits, default all */
+    int flux;              /* output.flux: 1 (default) computes the flux; 0 skips it
+                              entirely (no flux raster, no flux_x/flux_y in series.h5) */
+    double checkpoint_every_s; /* output.checkpoint_every: wall seconds between
+                                  periodic checkpoints, default 600 */
     char *format;          /* GDAL driver short name, default GTiff */
     int quicklooks;        /* output.quicklooks: PNG per snapshot, default 1 */
     int overviews;         /* output.overviews: raster overviews, default 1

@@ -85,6 +85,9 @@ typedef struct {
     double flat_threshold_m; /* RP_FLAT_THRESHOLD_DEFAULT_M unless the job says */
     volatile sig_atomic_t *cancel; /* non-zero: abandon the step in progress
                                       (RP_ERR_INTERRUPTED); may be NULL */
+    int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
+    int routing;             /* direct: rp_direct_routing (0 = proportional) */
+    int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
 } rp_step_params;
 
 /* What a method says of itself, for the log and summary.json. */
@@ -122,6 +125,11 @@ typedef struct {
     /* The step's solver figures for the log line ("" for direct). */
     void (*report_text)(const rp_step_report *rep, char *buf, size_t size);
     void (*free)(void *self);
+    /* Peak bytes per DEM cell of a whole run with this method (the run's
+     * own arrays included), measured (see the method's file): the run
+     * refuses a DEM that needs more than the memory available before it
+     * allocates anything. */
+    double bytes_per_cell;
 } rp_step_method;
 
 /* The registered method named `name` for material sand (1) or water (0),
