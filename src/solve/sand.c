@@ -103,13 +103,8 @@
  * new input is not on the ground yet); whenever one has converged
  * (section 5) they are taken again from its h, until no face changes
  * class and no M_f moves by more than QVI_TOL of max(gamma, M_f), or after
- * QVI_ROUNDS problems (then the step reports non-convergence).  The
- * rounds are made to settle (each measured on the paper's scenes, where
- * they did not): a 2 % hysteresis on the steepness test, bounds that only
- * shrink after QVI_DAMP_AFTER rounds, a cap let go that is not set again
- * in the step, and a face that changed class QVI_FLIPS times kept in its
- * class.  Off gentle support h >= h0 is (S16''); on it, the support
- * residual checks that it came out.
+ * QVI_ROUNDS problems (then the step reports non-convergence).  h >= h0 is
+ * not imposed: the support residual checks it.
  *
  * 2. Euler equations (test_sand.c checks them against finite differences
  *    of L)
@@ -272,11 +267,8 @@ enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 20
 #define FLAT_SLOPE 0.5
 /* qvi: convex projections per step before the classification of the bare
  * steep faces is given up as not settling (section 1). */
-enum { QVI_ROUNDS = 30, QVI_DAMP_AFTER = 3, QVI_FLIPS = 3 };
+enum { QVI_ROUNDS = 30 };
 #define QVI_TOL 1e-3
-/* The classification's hysteresis on |G h|_f > gamma: without it two faces
- * of the paper's Fig. 1 scene flipped every round at gamma. */
-#define QVI_HYST 0.02
 #define BALANCE_RATIO 10.0
 #define BALANCE_STEP 2.0
 /* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
@@ -299,8 +291,6 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, gd_lam, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, gd_c, RP_AL_CELLS, 0),
     RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
-    RP_AL_ARRAY(rp_sand, released, RP_AL_CELL_BYTES, 0),
-    RP_AL_ARRAY(rp_sand, flips, RP_AL_FACE_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -528,8 +518,6 @@ static void scale(rp_al *al)
     if (s->qvi) { /* a step's classification depends on h_prev alone (resume) */
         memset(s->mf, 0, al->nf * sizeof *s->mf);
         memset(s->cap, 0, al->nc);
-        memset(s->released, 0, al->nc);
-        memset(s->flips, 0, al->nf);
     }
 }
 
@@ -963,14 +951,7 @@ static int classify(rp_sand *s, const double *hh)
     memset(s->cap_new, 0, al->nc);
     for (size_t fa = 0; fa < al->nf; fa++) {
         s->mf_new[fa] = 0.0;
-        if (s->flips[fa] >= QVI_FLIPS) { /* it changed class often enough: it stays */
-            s->mf_new[fa] = s->mf[fa];
-            continue;
-        }
-        /* hysteresis: a face bare steep so far stays so down to (1 - QVI_HYST)
-         * gamma, one not so far needs (1 + QVI_HYST) gamma */
-        double steep = gam * (s->mf[fa] > 0.0 ? 1.0 - QVI_HYST : 1.0 + QVI_HYST);
-        if (!rp_mac_face_open(d, fa) || !(fabs(al->g[fa]) > steep))
+        if (!rp_mac_face_open(d, fa) || !(fabs(al->g[fa]) > gam))
             continue; /* EDGE faces never: the support's step to h0_k is 0 */
         size_t L, R;
         double delta;
@@ -982,13 +963,7 @@ static int classify(rp_sand *s, const double *hh)
              * iteration noise), its sand when it has some */
             double hl = bare(s, lo, hh[lo], thr) ? d->h0[lo] : hh[lo];
             s->mf_new[fa] = fmax(gam, fabs(d->h0[up] - hl) / delta);
-            /* after the first rounds a bound only shrinks: the fixed point
-             * of a face whose drop depends on the pile it feeds flipped
-             * between two values (1.50 and 1.55 on the paper's Fig. 3,
-             * damped or not); taking the lower makes the rounds settle */
-            if (s->rounds > QVI_DAMP_AFTER && s->mf[fa] > 0.0)
-                s->mf_new[fa] = fmin(s->mf[fa], s->mf_new[fa]);
-            if (d->type[up] == RP_CELL_ACTIVE && !s->released[up])
+            if (d->type[up] == RP_CELL_ACTIVE)
                 s->cap_new[up] = 1;
         }
     }
@@ -1004,14 +979,9 @@ static int classify(rp_sand *s, const double *hh)
 static void apply_classification(rp_sand *s)
 {
     const rp_al *al = &s->al;
-    for (size_t fa = 0; fa < al->nf; fa++)
-        if ((s->mf_new[fa] > 0.0) != (s->mf[fa] > 0.0) && s->flips[fa] < 255)
-            s->flips[fa]++;
     memcpy(s->mf, s->mf_new, al->nf * sizeof *s->mf);
     if (memcmp(s->cap, s->cap_new, al->nc))
         s->mat_ok = 0;
-    for (size_t k = 0; k < al->nc; k++) /* a cap let go stays so for the step */
-        s->released[k] |= s->cap[k] && !s->cap_new[k];
     memcpy(s->cap, s->cap_new, al->nc);
     for (size_t k = 0; k < al->nc; k++) {
         s->bare[k] = 0;

@@ -41,8 +41,6 @@ struct rp_sand {
     double *mf_new;      /* faces: the bounds of the h being tested */
     uint8_t *bare;       /* cells: bit s when face s of the cell is bare steep */
     uint8_t *cap, *cap_new; /* cells: upper cells of bare steep faces, kept bare (S16') */
-    uint8_t *released;   /* cells: their cap was let go in this step (not capped again) */
-    uint8_t *flips;      /* faces: how often they changed class in this step */
     size_t *cf;          /* slots: the index of face s of cell k, at 4 k + s */
     uint8_t *steep;      /* cells: the support is steeper than gamma (S_k, section 1) */
     uint8_t *cfo;        /* cells: bit s when face s carries flux (open or EDGE) */

@@ -60,13 +60,7 @@ rp_status rp_alg_create(rp_alg **a, const rp_domain *d, const rp_alg_params *p,
  *   repose residual (not in rep) = largest height step across a face between
  *                     two lake cells (|grad h| = gamma = 0 on water, section III)
  *                     <= 1e-2 d_c;
- *   parallel residual = max over ACTIVE cells of |q x grad h| / (|q| |grad h|) over
- *                     their outflow faces, (13), <= 1e-2;
- *   level-face residual: no level face of dry land (13') carries more than
- *                     1e-3 d_c dx/dt;
- * else the step stops at max_iterations with converged = 0, and
- * rep->failed_checks names what failed (step.h).  A non-zero *p.cancel
- * abandons the step (RP_ERR_INTERRUPTED, the warm start as before it).
+ * else the step stops at max_iterations with converged = 0.
  * rep->volume_out_m3: flux from ACTIVE into OUTLET cells times face length
  * times dt, plus the input that falls on OUTLET cells. */
 rp_status rp_alg_step(rp_alg *a, double dt_s, const double *h_prev,

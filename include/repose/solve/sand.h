@@ -19,7 +19,7 @@
 #include "repose/solve/step.h"
 
 typedef enum {
-    RP_SAND_AUTO = 0, /* reduced when the support allows it, else qvi */
+    RP_SAND_AUTO = 0, /* reduced when the support allows it, else full */
     RP_SAND_REDUCED,  /* q, p, nu: section IV's "solve for q alone" */
     RP_SAND_FULL,     /* q, p, h, zeta, lambda, mu1, mu2, nu: (10)-(21) */
     RP_SAND_OBSTACLE, /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
@@ -45,11 +45,9 @@ typedef struct {
 
 typedef struct rp_sand rp_sand;
 
-/* The domain must outlive the solver; an open edge of EDGE faces (grid.h)
- * puts the boundary where the DEM ends.  With formulation AUTO the choice
+/* The domain must outlive the solver.  With formulation AUTO the choice
  * is made here from the support: reduced iff the steepest one-sided
- * slope of h0 (sand.c, section 1) is <= gamma on every ACTIVE cell, else
- * qvi.
+ * slope of h0 (sand.c, section 1) is <= gamma on every ACTIVE cell.
  * REDUCED on a steeper support is refused (RP_ERR_INPUT): it would dig
  * into the support.  A parameter out of range is RP_ERR_INPUT naming it. */
 rp_status rp_sand_create(rp_sand **s, const rp_domain *d, const rp_sand_params *p,
@@ -70,19 +68,10 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope);
  *   split residual RMS |q - p| / q_c <= tolerance,
  *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_c (full),
  *   downhill residual of (12) <= 1e-2 (full),
- *   remaining distance C rho / (1 - rho) <= tolerance,
  *   repose residual (|grad h| - gamma)/gamma on sand cells <= 0.25,
- *   support residual max (h0 - h)^+ <= 1e-4 d_c (reduced, qvi: h >= h0 is
- *     not imposed on gentle support, it must come out; qvi also |h - h0|
- *     on the cells it holds bare),
- *   bare-flux residual: no cell whose surface is flatter than gamma / 2
- *     passes more than 1 % of the largest through-flow (sand crosses no
- *     ground flatter than its angle of repose; the obstacle formulation's
- *     jumps fail it),
- *   qvi: the bare steep faces of the final h are those of the last problem;
- * else the step stops at max_iterations with converged = 0, and
- * rep->failed_checks names what failed (step.h).  A non-zero *p.cancel
- * abandons the step (RP_ERR_INTERRUPTED, warm start as before it). */
+ *   support residual max (h0 - h)^+ <= 1e-4 d_c (reduced: h >= h0 is not
+ *     imposed there, it must come out);
+ * else the step stops at max_iterations with converged = 0. */
 rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const double *w_m_per_s,
                        double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err);
 
