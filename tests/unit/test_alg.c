@@ -647,7 +647,7 @@ static void pit_in_plane(int side, double mm_per_h, int *n_right, int *n_reporte
     rp_alg *a;
     rp_direct *dir;
     assert_int_equal(rp_alg_create(&a, &d, &p, &err), RP_OK);
-    assert_int_equal(rp_direct_create(&dir, &d, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&dir, &d, NULL, &err), RP_OK);
     memcpy(h, d.h0, sizeof h);
     *n_right = *n_reported = 0;
     for (int s = 1; s <= 2; s++) {

@@ -103,7 +103,7 @@ static rp_inner_result solve(problem *P, int use_lines, int bounded, double omeg
     assert_string_equal(s->name, "sor");
     rp_inner_problem pb = {&P->a, P->b, bounded ? P->lo : NULL, bounded ? P->hi : NULL,
                            use_lines ? &P->lines : NULL, &P->g, RP_INNER_CELLS};
-    rp_inner_control c = {20000, 1e-13, omega};
+    rp_inner_control c = {.max_sweeps = 20000, .atol = 1e-13, .omega = omega};
     rp_inner_result r = {0, 0.0};
     *st = rp_inner_solve(s, &pb, &c, x, &r, &err);
     rp_inner_destroy(s);
@@ -256,7 +256,7 @@ static void test_warm_start_and_sweep_limit(void **state)
     rp_inner_problem pb = {&P->a, P->b, NULL, NULL, &P->lines, &P->g, RP_INNER_CELLS};
     double x[N];
     memcpy(x, P->xs, sizeof x);
-    rp_inner_control c = {100, 1e-10, 1.5};
+    rp_inner_control c = {.max_sweeps = 100, .atol = 1e-10, .omega = 1.5};
     rp_inner_result r;
     assert_int_equal(rp_inner_solve(s, &pb, &c, x, &r, &err), RP_OK);
     assert_int_equal(r.sweeps, 1);
@@ -289,11 +289,11 @@ static void test_refusals(void **state)
     rp_inner_problem pb = {&P->a, P->b, NULL, NULL, NULL, &P->g, RP_INNER_CELLS};
     const double bad_omega[4] = {0.0, 2.0, -1.0, NAN};
     for (int m = 0; m < 4; m++) {
-        rp_inner_control c = {10, 1e-10, bad_omega[m]};
+        rp_inner_control c = {.max_sweeps = 10, .atol = 1e-10, .omega = bad_omega[m]};
         assert_int_equal(rp_inner_solve(s, &pb, &c, x, &r, &err), RP_ERR_INTERNAL);
         assert_non_null(strstr(err.msg, "omega"));
     }
-    rp_inner_control c = {10, 1e-10, 1.5};
+    rp_inner_control c = {.max_sweeps = 10, .atol = 1e-10, .omega = 1.5};
     /* a bounded unknown inside a line */
     add_bounds(P);
     pb.lo = P->lo;
