@@ -62,6 +62,13 @@ void rp_graddiv_free(rp_graddiv *s)
     free(s);
 }
 
+int rp_graddiv_fits(const rp_domain *d, size_t max_band)
+{
+    const rp_grid *g = &d->g;
+    size_t bw = (size_t)(g->nx > g->ny ? g->ny : g->nx);
+    return rp_ncells(g) <= (max_band ? max_band : RP_GRADDIV_MAX_BAND) / (bw + 1);
+}
+
 rp_status rp_graddiv_create(rp_graddiv **out, const rp_domain *d, rp_error *err)
 {
     *out = NULL;

@@ -465,8 +465,12 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->al.inner_cycles = full ? INNER_CYCLES : 1;
     s->n_steep = n_steep;
     s->max_slope = max_slope;
-    s->alpha = RELAX_ALPHA;
-    if (!s->downhill && (st = rp_graddiv_create(&s->gd, d, err))) {
+    /* the exact q step where its banded factor fits (graddiv.h); beyond,
+     * SOR as with (12)-(13), and no over-relaxation, which wants the exact
+     * step */
+    int exact_q = !s->downhill && rp_graddiv_fits(d, p->exact_q_max_band);
+    s->alpha = exact_q ? RELAX_ALPHA : 1.0;
+    if (exact_q && (st = rp_graddiv_create(&s->gd, d, err))) {
         rp_sand_free(s);
         return st;
     }

@@ -33,7 +33,7 @@ static int face_is_open(const rp_domain *d, size_t fa) { return rp_mac_face_flux
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL};
+    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL, 0};
     return p;
 }
 
@@ -361,6 +361,56 @@ static void test_state_round_trip_gives_the_same_step(void **state)
     rp_domain_free(&d);
 }
 
+/* A grid whose banded factor would not fit (forced here by a band of one
+ * double) takes the q step by SOR without over-relaxation: the same pile,
+ * to the tolerance, as the exact q step, for reduced on a table and qvi on
+ * a table with a steep step along one side. */
+static void sor_fallback_on(rp_sand_formulation form, int step_side)
+{
+    enum { N = 12 };
+    rp_grid g = {N, N, 0.1, 0.1};
+    double dem[N * N], w[N * N] = {0}, h1[N * N], h2[N * N], hp[N * N];
+    uint8_t valid[N * N];
+    memset(valid, 1, sizeof valid);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++)
+            dem[rp_idx(&g, i, j)] = step_side && i < 3 ? 0.0 : 0.5;
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    w[rp_idx(&g, 7, 6)] = 2.0;
+    rp_sand_params p = params(1.0, form, 40000), ps = p;
+    ps.exact_q_max_band = 1;
+    rp_sand *a, *b;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_create(&b, &d, &ps, &err), RP_OK);
+    double qx[(N + 1) * N], qy[N * (N + 1)];
+    rp_step_report ra, rb;
+    memcpy(hp, d.h0, sizeof hp);
+    assert_int_equal(rp_sand_step(a, 0.02, hp, w, h1, qx, qy, &ra, &err), RP_OK);
+    assert_int_equal(rp_sand_step(b, 0.02, hp, w, h2, qx, qy, &rb, &err), RP_OK);
+    double diff = 0.0, top = 0.0;
+    for (int k = 0; k < N * N; k++) {
+        diff = fmax(diff, fabs(h1[k] - h2[k]));
+        top = fmax(top, h1[k] - d.h0[k]);
+    }
+    print_message("formulation %d: exact q %d iterations, SOR %d; piles differ by %.1e m of %.3f m\n",
+                  (int)form, ra.iterations, rb.iterations, diff, top);
+    assert_true(ra.converged && rb.converged);
+    assert_true(top > 0.02);
+    assert_true(diff < 1e-3 * top);
+    rp_sand_free(a);
+    rp_sand_free(b);
+    rp_domain_free(&d);
+}
+
+static void test_sor_fallback_gives_the_same_pile(void **state)
+{
+    (void)state;
+    sor_fallback_on(RP_SAND_REDUCED, 0);
+    sor_fallback_on(RP_SAND_QVI, 1);
+}
+
 static void test_bad_parameters_are_invalid_arguments(void **state)
 {
     (void)state;
@@ -407,6 +457,7 @@ int main(void)
         cmocka_unit_test(test_euler_equations_qvi),
         cmocka_unit_test(test_qvi_p_step_is_the_minimizer),
         cmocka_unit_test(test_state_round_trip_gives_the_same_step),
+        cmocka_unit_test(test_sor_fallback_gives_the_same_pile),
         cmocka_unit_test(test_bad_parameters_are_invalid_arguments),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

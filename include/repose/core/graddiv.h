@@ -34,6 +34,15 @@
 
 typedef struct rp_graddiv rp_graddiv;
 
+/* The largest band the factor may hold, in doubles (256 MiB): the band
+ * grows as cells x min(nx, ny), 8.6 GB and ~1e12 flops a factorization on
+ * a 1024 x 1024 grid. */
+#define RP_GRADDIV_MAX_BAND ((size_t)32 << 20)
+
+/* Whether domain d's factor holds at most max_band doubles (0 takes
+ * RP_GRADDIV_MAX_BAND). */
+int rp_graddiv_fits(const rp_domain *d, size_t max_band);
+
 /* Work space for domain d (which must outlive it). */
 rp_status rp_graddiv_create(rp_graddiv **s, const rp_domain *d, rp_error *err);
 

@@ -41,6 +41,10 @@ typedef struct {
                                 residual, the bare cells of qvi); the caller
                                 passes it (RP_FLAT_THRESHOLD_DEFAULT_M, step.h) */
     volatile sig_atomic_t *cancel; /* as rp_alg_params.cancel (alg.h); may be NULL */
+    size_t exact_q_max_band; /* the formulations without (12)-(13) solve the q
+                                step exactly (core/graddiv.h) while its banded
+                                factor holds at most this many doubles, else by
+                                SOR; 0 takes RP_GRADDIV_MAX_BAND (256 MiB) */
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;
