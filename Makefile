@@ -119,6 +119,7 @@ deps:
 bench: all data
 	@BUILD=$(BUILD) sh bench/run.sh
 	@BUILD=$(BUILD) sh bench/sand.sh
+	@BUILD=$(BUILD) sh bench/alg.sh
 	@BUILD=$(BUILD) sh bench/memory.sh
 
 # make asan: the quick set (make test) built with ASan + UBSan in build-asan/.

@@ -189,9 +189,13 @@ static rp_status open_inputs(run_state *r, rp_error *err)
     run_dem_digest(r);
     if (r->ref.note[0])
         tell(r, "note: %s", r->ref.note);
-    if ((st = rp_domain_init(&r->dom, &r->ref.g, r->dem_v, r->valid,
-                             job->boundary == RP_BOUNDARY_OPEN, job->nodata == RP_NODATA_OUTLET,
-                             err))) {
+    /* an open edge: sand's boundary is where the DEM ends (h = h0 on the
+     * outer faces); water's edge cells drain completely (grid.h) */
+    int edge = job->boundary != RP_BOUNDARY_OPEN       ? RP_EDGE_CLOSED
+               : job->material == RP_MATERIAL_SAND ? RP_EDGE_FACES
+                                                   : RP_EDGE_OUTLET_CELLS;
+    if ((st = rp_domain_init(&r->dom, &r->ref.g, r->dem_v, r->valid, edge,
+                             job->nodata == RP_NODATA_OUTLET, err))) {
         rp_error_prefix(err, "DEM <%s>", r->dem);
         return st;
     }
@@ -304,6 +308,10 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .connectivity = so->connectivity, .routing = so->routing,
                         .no_flux = !job->flux};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
+        /* a method's invalid argument is a solver value of the job (or one
+         * this DEM cannot take, as formulation: reduced on a steep support) */
+        if (st == RP_ERR_INPUT)
+            st = err->code = RP_ERR_JOB;
         rp_error_prefix(err, "%s: solver", job->job_path);
         return st;
     }

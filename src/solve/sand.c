@@ -45,6 +45,67 @@
  * open faces, exceeds gamma: exact for a plane, and it sees a one-face
  * step that a centred average would halve.
  *
+ * Obstacle formulation: (S10), (S11), (S14), (S16), without (S12)-(S13)
+ * and zeta: convex, and it converges where the full one stalls; but it is
+ * an optimal-transport problem in which sand may cross bare ground for
+ * gamma per unit length (h = h0 there, the obstacle's multiplier pays the
+ * slope), so a cone 0.3 from a 1 m cliff poured all its sand onto the
+ * floor, converged (scene_sand.c).  The bare-flux residual of section 5
+ * reports that as non-convergence.
+ *
+ * QVI formulation (Prigozhin's model, MATH.md 6; Barrett and Prigozhin,
+ * ESAIM: M2AN 47 (2013)): the step's h is the L2-closest point to f in
+ * K(h) = {v : |grad v| <= M(h)}, M = gamma where there is sand or the
+ * support is gentle, M = the support's own slope where it is bare and
+ * steeper.  K depends on h; it is solved as a fixed point of convex
+ * problems, each the reduced one above (q and p; h = f - dt Dq, mass
+ * conserved by construction) with the bare steep faces of the current h
+ * treated apart:
+ *   a face f is BARE STEEP when |G h|_f > gamma and the cell on its upper
+ *     side (higher h) is bare (an OUTLET, a cell capped by (S16') earlier
+ *     in the step, or h - h0 no more than the flat threshold or twice the
+ *     accuracy of the support residual, 2 MASS_TOL d_c); it leaves both
+ *     cells' norms and gets its own bound M_f, the drop from the upper
+ *     cell's support to the lower cell's surface (its support if it is
+ *     bare too) over the face's spacing: cell k's friction is gamma
+ *     |p_k|_k over its other slots plus (M_f / 2) |p_{k,s}| for each bare
+ *     steep slot s (the slot's half of M_f |q_f|, the dual of
+ *     |G v|_f <= M_f);
+ *   (S16'') a cell on steep support that is not capped stays on it,
+ *     h_k >= h0_k: phi6_k = h0_k - h_k + zeta_k = 0, slack zeta_k >= 0,
+ *     multiplier mu1_k >= 0, penalty r1 (zeta and mu1 are free here: no
+ *     (12)).  Only on steep support: on gentle support h >= h0 comes out
+ *     of the projection (docs/MATH.md 1), and an obstacle there is what
+ *     lets the obstacle formulation jump; without it the platform of the
+ *     paper's Fig. 1 was dug 3.7 mm deep at the foot of its flank.
+ *   (S16') the upper cell of a bare steep face stays bare: h_k = h0_k,
+ *     imposed like (S11), phi5_k = h_k - h0_k = 0 with the multiplier
+ *     mu2_k and the penalty r1 (mu2 is free in this formulation: no (13)).
+ *     With h = f - dt Dq this fixes the cell's divergence: what lands on
+ *     it or flows into it leaves, nothing more, so mass is conserved; and
+ *     it is an equality, because h <= h0 alone let the projection's
+ *     iterates dig under the support above a source on an incline by
+ *     2e-4 of the step's depth.
+ * Why per face: a steep support step is a face; at the foot of a cliff
+ * the sand cell has the cliff face among its four, and a per-cell bound
+ * gamma would make the set empty there.  Why (S16'): with only M_f the
+ * projection may keep a layer parallel to a steep incline near a source
+ * on it (closer to f than sending the sand down), which the next
+ * classification turns into sand at gamma and the one after back into
+ * a layer: the rounds flip; bounds that regularize M in the layer's
+ * thickness (Barrett and Prigozhin's) let the projection dig under the
+ * support instead.  So: sand runs down a bare steep face at a cost equal
+ * to its drop (nothing gained or lost), a bare gentle cell carries
+ * nothing unless sand stands on it at gamma (no jump), sand never rests
+ * on bare steep support, and a pile climbing a steep support covers a
+ * cell once its slope to it falls to gamma (the face is then no longer
+ * bare steep).  The first problem takes its faces from h_prev (the step's
+ * new input is not on the ground yet); whenever one has converged
+ * (section 5) they are taken again from its h, until no face changes
+ * class and no M_f moves by more than QVI_TOL of max(gamma, M_f), or after
+ * QVI_ROUNDS problems (then the step reports non-convergence).  h >= h0 is
+ * not imposed: the support residual checks it.
+ *
  * 2. Euler equations (test_sand.c checks them against finite differences
  *    of L)
  * -------------------------------------------------------------------
@@ -107,9 +168,15 @@
  * ----------------
  * Reduced (ADMM): per outer iteration, q = argmin L_red (line SOR on the
  * screened grad-div system, the paper's alternating directions), then p
- * by shrinkage, then nu.  Full: per outer iteration, up to INNER_CYCLES
+ * by shrinkage, then nu, both from the over-relaxed q^ = alpha q +
+ * (1 - alpha) p_prev (RELAX_ALPHA; qvi too, except on capped cells).  Aq
+ * does not change between iterations there: it is assembled again only
+ * when r3 or the capped cells do (mat_ok); and the constraints' residuals
+ * of section 5 are measured only once the iteration's are met.  Full: per outer iteration, up to INNER_CYCLES
  * cycles of q (A1), h (A2, projected point SOR), (p, zeta) (21), until q
- * and h stop moving; then the four multipliers.
+ * and h stop moving; then the four multipliers.  The loop is the skeleton
+ * shared with alg.c (al.c, al_internal.h); this file supplies the
+ * Lagrangian.
  *
  * 5. Stopping
  * -----------
@@ -132,7 +199,15 @@
  *     cone's apex has one-sided slopes of opposite sign, the mean is the
  *     flank's; a bare support rising above the pile may be steeper);
  *     REPOSE_TOL says why 0.25;
- *   support residual max (h0 - h)^+ <= MASS_TOL d_c;
+ *   support residual max (h0 - h)^+ <= MASS_TOL d_c (qvi: also |h - h0| on
+ *     the cells (S16') holds bare);
+ *   bare-flux residual: the largest through-flow (the lesser of a cell's
+ *     inflow and outflow) of a cell whose surface is flatter than
+ *     FLAT_SLOPE gamma, over the largest of any cell, <= BARE_TOL (sand
+ *     crosses nothing flatter than its angle of repose: this is what the
+ *     obstacle formulation's jumps over bare ground fail);
+ *   qvi: the bare steep faces of the final h are those the last problem
+ *     was solved with (section 1);
  *   full only: mass residual max |phi1| <= MASS_TOL d_c and downhill
  *     residual max over cells with flux above FLUX_TINY d_c dx / dt of
  *     phi2 without the slack, (<q, G h>_k + gamma |q|_k)^+ / (|q|_k max(|G h|_k, gamma)),
@@ -144,11 +219,19 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "repose/core/graddiv.h"
 #include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
-enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
-#define INNER_TOL 1e-6
+/* Inner (q, h, p, zeta) cycles per outer iteration of the full and obstacle
+ * formulations (the reduced one has no h step: one cycle).  Measured with
+ * the obstacle formulation: paper-fig2 took 1,519 outer iterations and
+ * 262 k sweeps with 5 cycles (67 s), 1,657 and 495 k with 20 (99 s), the
+ * same pile to 1e-5 m; the incline onto a floor 10 k / 14 k / 19 k / 29 k
+ * sweeps with 5 / 10 / 20 / 50; the slope-3 hill 43 k / 47 k / 56 k with
+ * 5 / 20 / 50.  (Water's alg takes 50, alg.c: its h step is no longer
+ * diagonal and a lake needs the cycles to spread.) */
+enum { INNER_CYCLES = 5 };
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
@@ -162,19 +245,61 @@ enum { INNER_CYCLES = 20, INNER_SWEEPS = 50 };
  * BALANCE_UNTIL: r3 is frozen after that many iterations; ADMM converges
  * only with an eventually fixed penalty, and balancing all along made the
  * 44-cell table's roof-closing step cycle with residuals near 1e-3. */
-enum { RATE_WINDOW = 10, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
+enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 200 };
 #define STILL 1e-3 /* of tolerance: C this small means q no longer moves */
+/* Flux over ground flatter than gamma: a cell whose surface slope is
+ * below FLAT_SLOPE gamma and through which more than BARE_TOL of the
+ * largest through-flow of any cell passes fails the step (section 5).
+ * Sand moves only down a surface at its angle of repose: a pile's flank
+ * stands at gamma (to the repose residual's 25 %), a toe takes sand in
+ * and keeps it (no through-flow), and a jump over bare ground carries the
+ * discharge across the bare ground's own slope.  A thin layer on a pile's
+ * edge (thinner than the flat threshold, so "bare" by depth) passes sand
+ * legitimately: its surface is at gamma (a 1 m pile on 2 m cells). */
+#define BARE_TOL 1e-2
+/* Over-relaxation of the split (section 4).  Measured (iterations of one
+ * step): the 41-cell cone 1,993 / 1,286 / 1,112 / 1,044 / 989 with alpha
+ * 1 / 1.5 / 1.7 / 1.8 / 1.9, the same pile to 1e-5; the 41-cell table to
+ * the DEM's edge 280 / 194 / 174 / 165 / 158; 1.9 took more sweeps per
+ * iteration and more time.  On capped cells (qvi) it stays 1: relaxed,
+ * the slope-3 hill stalled with 1.1e-3 of digging. */
+#define RELAX_ALPHA 1.8
+#define FLAT_SLOPE 0.5
+/* qvi: convex projections per step before the classification of the bare
+ * steep faces is given up as not settling (section 1). */
+enum { QVI_ROUNDS = 30 };
+#define QVI_TOL 1e-3
 #define BALANCE_RATIO 10.0
 #define BALANCE_STEP 2.0
 /* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
  * leaves the q step an ill-conditioned grad-div problem that a fixed number
  * of sweeps no longer solves, and inexact ADMM stalls */
 #define BALANCE_RANGE 8.0
-#define DEPTH_FLOOR_M 1e-6
-#define SAND_THRESHOLD_M 1e-3
 
-static int is_act(const rp_sand *s, size_t k) { return s->d->type[k] == RP_CELL_ACTIVE; }
-static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_open(s->d, fa); }
+static const rp_al_array sand_arrays[] = {
+    /* carried after q and lam, in this order (the checkpoint's state) */
+    RP_AL_ARRAY(rp_sand, pp, RP_AL_SLOTS, RP_AL_CARRIED),
+    RP_AL_ARRAY(rp_sand, nu, RP_AL_SLOTS, RP_AL_CARRIED),
+    RP_AL_ARRAY(rp_sand, zeta, RP_AL_CELLS, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_sand, mu1, RP_AL_CELLS, RP_AL_CARRIED | RP_AL_NONNEG),
+    RP_AL_ARRAY(rp_sand, mu2, RP_AL_CELLS, RP_AL_CARRIED),
+    /* work */
+    RP_AL_ARRAY(rp_sand, r2k, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_sand, pprev, RP_AL_SLOTS, 0),
+    RP_AL_ARRAY(rp_sand, mf, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, mf_new, RP_AL_FACES, 0),
+    RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, gd_lam, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, gd_c, RP_AL_CELLS, 0),
+    RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
+};
+
+static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
+
+static rp_sand *of(rp_al *al) { return (rp_sand *)al; }
+
+static int is_act(const rp_sand *s, size_t k) { return s->al.d->type[k] == RP_CELL_ACTIVE; }
+/* A face that may carry flux: open, or an EDGE face (grid.h, section 1). */
+static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_flux(s->al.d, fa); }
 
 /* ---- the one-point problem (21) ------------------------------------------ */
 
@@ -212,13 +337,13 @@ int rp_sand_point(double gamma, double P, double c, double mu1, double r2, doubl
 /* ---- per-cell geometry ----------------------------------------------------- */
 
 /* The open faces of cell k = (i, j): indices, D coefficients and the mask. */
-static int cell_open_faces(const rp_sand *s, size_t k, size_t cf[4], double dc[4], int open[4])
+static int cell_open_faces(const rp_domain *d, size_t k, size_t cf[4], double dc[4], int open[4])
 {
-    const rp_grid *g = &s->d->g;
+    const rp_grid *g = &d->g;
     rp_mac_cell_faces(g, (int)(k % (size_t)g->nx), (int)(k / (size_t)g->nx), cf, dc);
     int n = 0;
     for (int e = 0; e < 4; e++)
-        n += open[e] = face_open(s, cf[e]);
+        n += open[e] = rp_mac_face_flux(d, cf[e]);
     return n;
 }
 
@@ -229,130 +354,136 @@ static double norm2(const double *x)
 }
 
 /* Face values of a face array at cell k (0 on closed faces). */
-static void at_cell(const rp_sand *s, const double *fv, size_t k, double out[4])
+static void face_values(const rp_domain *d, const double *fv, size_t k, double out[4])
 {
     size_t cf[4];
     double dc[4];
     int op[4];
-    cell_open_faces(s, k, cf, dc, op);
+    cell_open_faces(d, k, cf, dc, op);
     for (int e = 0; e < 4; e++)
         out[e] = op[e] ? fv[cf[e]] : 0.0;
 }
 
-static double support_slope_cell(const rp_sand *s, size_t k, const double *g0)
+/* cell_open_faces from the solver's tables (made once, at creation):
+ * the faces of cell k, their D coefficients and which carry flux. */
+static int slots(const rp_sand *s, size_t k, size_t cf[4], double dc[4], int open[4])
+{
+    const rp_grid *g = &s->al.d->g;
+    const size_t *c = s->cf + 4 * k;
+    const uint8_t m = s->cfo[k];
+    int n = 0;
+    for (int e = 0; e < 4; e++) {
+        cf[e] = c[e];
+        n += open[e] = (m >> e) & 1;
+    }
+    dc[0] = -1.0 / g->dx;
+    dc[1] = 1.0 / g->dx;
+    dc[2] = -1.0 / g->dy;
+    dc[3] = 1.0 / g->dy;
+    return n;
+}
+
+static void at_cell(const rp_sand *s, const double *fv, size_t k, double out[4])
+{
+    const size_t *c = s->cf + 4 * k;
+    const uint8_t m = s->cfo[k];
+    for (int e = 0; e < 4; e++)
+        out[e] = (m >> e) & 1 ? fv[c[e]] : 0.0;
+}
+
+/* S_k of section 1 from the support's face gradients g0. */
+static double support_slope_cell(const rp_domain *d, size_t k, const double *g0)
 {
     double v[4];
-    at_cell(s, g0, k, v);
+    face_values(d, g0, k, v);
     double ax = fmax(v[0] * v[0], v[1] * v[1]), ay = fmax(v[2] * v[2], v[3] * v[3]);
     return sqrt(ax + ay);
 }
 
 /* ---- creation ----------------------------------------------------------------- */
 
-static rp_status check_params(const rp_sand_params *p, rp_error *err)
+/* The support (section 1): the cells steeper than gamma, the steepest
+ * slope, and S_c. */
+static void survey_support(const rp_domain *d, double gamma, double *g0, size_t *n_steep,
+                           double *max_slope, double *slope_c)
 {
-    if (!(p->gamma > 0.0 && isfinite(p->gamma)))
-        return rp_fail(err, RP_ERR_JOB, "sand: gamma = tan(repose angle) must be > 0 (got %g)",
-                       p->gamma);
-    if (!(p->r1 > 0.0 && isfinite(p->r1)) || !(p->r2 > 0.0 && isfinite(p->r2)) ||
-        !(p->r3 > 0.0 && isfinite(p->r3)))
-        return rp_fail(err, RP_ERR_JOB, "sand: penalties r1, r2, r3 must be > 0 (got %g, %g, %g)",
-                       p->r1, p->r2, p->r3);
-    if (!(p->theta > 0.0 && p->theta <= 2.0))
-        return rp_fail(err, RP_ERR_JOB, "sand: theta must be in (0, 2] (got %g)", p->theta);
-    if (!(p->omega > 0.0 && p->omega < 2.0))
-        return rp_fail(err, RP_ERR_JOB, "sand: omega must be in (0, 2) (got %g)", p->omega);
-    if (!(p->tolerance > 0.0 && isfinite(p->tolerance)))
-        return rp_fail(err, RP_ERR_JOB, "sand: tolerance must be > 0 (got %g)", p->tolerance);
-    if (p->max_iterations < 1)
-        return rp_fail(err, RP_ERR_JOB, "sand: max_iterations must be >= 1 (got %d)",
-                       p->max_iterations);
-    if (!(p->sand_threshold_m >= 0.0 && isfinite(p->sand_threshold_m)))
-        return rp_fail(err, RP_ERR_JOB, "sand: threshold must be >= 0 m (got %g)",
-                       p->sand_threshold_m);
-    return RP_OK;
+    const size_t nf = rp_stencil_nfaces(&d->g), nfx = rp_nfx(&d->g);
+    rp_stencil_grad(d, d->h0, g0, g0 + nfx);
+    double ss = 0.0;
+    size_t ns = 0;
+    for (size_t fa = 0; fa < nf; fa++)
+        if (rp_mac_face_open(d, fa)) {
+            ss += g0[fa] * g0[fa];
+            ns++;
+        }
+    *n_steep = 0;
+    *max_slope = 0.0;
+    for (size_t k = 0; k < rp_ncells(&d->g); k++)
+        if (d->type[k] == RP_CELL_ACTIVE) {
+            double sk = support_slope_cell(d, k, g0);
+            *max_slope = fmax(*max_slope, sk);
+            *n_steep += sk > gamma * (1.0 + 1e-9);
+        }
+    *slope_c = fmax(gamma, ns ? sqrt(ss / (double)ns) : 0.0);
 }
 
 rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err)
 {
     *out = NULL;
-    rp_status st = check_params(p, err);
-    if (st)
+    const rp_al_params ap = {p->r1, p->theta, p->omega, p->tolerance, p->max_iterations,
+                             p->flat_threshold_m, p->cancel};
+    rp_status st;
+    if ((st = rp_al_check_positive("sand", "gamma", p->gamma, "gamma = tan(repose angle)", err)) ||
+        (st = rp_al_check("sand", &ap, err)) ||
+        (st = rp_al_check_positive("sand", "r2", p->r2, NULL, err)) ||
+        (st = rp_al_check_positive("sand", "r3", p->r3, NULL, err)))
         return st;
-    rp_sand *s = calloc(1, sizeof *s);
-    if (!s)
+    size_t nf = rp_stencil_nfaces(&d->g), n_steep;
+    double max_slope, slope_c, *g0 = malloc(nf * sizeof *g0);
+    if (!g0)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver");
-    const rp_grid *g = &d->g;
-    s->d = d;
-    s->p = *p;
-    if (s->p.sand_threshold_m == 0.0)
-        s->p.sand_threshold_m = SAND_THRESHOLD_M;
-    s->nc = rp_ncells(g);
-    s->nfx = rp_nfx(g);
-    s->nf = rp_stencil_nfaces(g);
-    s->area = g->dx * g->dy;
-    size_t nc = s->nc, nf = s->nf;
-    double **cellv[] = {&s->zeta, &s->lam, &s->mu1, &s->mu2, &s->f, &s->w, &s->r2k,
-                        &s->h, &s->div, &s->th, &s->bh, &s->hlo};
-    double **facev[] = {&s->q, &s->qbar, &s->g, &s->tq, &s->bq, &s->qlo, &s->qhi};
-    int oom = 0;
-    for (size_t v = 0; v < sizeof cellv / sizeof *cellv; v++)
-        oom |= !(*cellv[v] = calloc(nc, sizeof(double)));
-    for (size_t v = 0; v < sizeof facev / sizeof *facev; v++)
-        oom |= !(*facev[v] = calloc(nf, sizeof(double)));
-    oom |= !(s->pp = calloc(4 * nc, sizeof(double)));
-    oom |= !(s->nu = calloc(4 * nc, sizeof(double)));
-    oom |= !(s->pprev = calloc(4 * nc, sizeof(double)));
-    s->ql_start = calloc(nf + 1, sizeof *s->ql_start);
-    s->ql_idx = calloc(nf, sizeof *s->ql_idx);
-    s->ql_member = calloc(nf, 1);
-    oom |= !s->ql_start || !s->ql_idx || !s->ql_member;
-    if (oom) {
-        rp_sand_free(s);
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver on %d x %d cells",
-                       g->nx, g->ny);
-    }
-    /* The support: steep cells, the largest slope, S_c. */
-    rp_stencil_grad(d, d->h0, s->g, s->g + s->nfx);
-    double ss = 0.0;
-    size_t ns = 0;
-    for (size_t fa = 0; fa < nf; fa++)
-        if (face_open(s, fa)) {
-            ss += s->g[fa] * s->g[fa];
-            ns++;
-        }
-    for (size_t k = 0; k < nc; k++)
-        if (is_act(s, k)) {
-            double sk = support_slope_cell(s, k, s->g);
-            s->max_slope = fmax(s->max_slope, sk);
-            s->n_steep += sk > p->gamma * (1.0 + 1e-9);
-        }
-    s->slope_c = fmax(p->gamma, ns ? sqrt(ss / (double)ns) : 0.0);
-    if (s->p.formulation == RP_SAND_AUTO)
-        s->p.formulation = s->n_steep ? RP_SAND_FULL : RP_SAND_REDUCED;
-    else if (s->p.formulation == RP_SAND_REDUCED && s->n_steep) {
-        size_t n_steep = s->n_steep;
-        double max_slope = s->max_slope;
-        rp_sand_free(s);
-        return rp_fail(err, RP_ERR_JOB,
+    survey_support(d, p->gamma, g0, &n_steep, &max_slope, &slope_c);
+    free(g0);
+    rp_sand_formulation form = p->formulation;
+    if (form == RP_SAND_AUTO)
+        form = n_steep ? RP_SAND_QVI : RP_SAND_REDUCED;
+    else if (form == RP_SAND_REDUCED && n_steep)
+        return rp_fail(err, RP_ERR_INPUT,
                        "sand: the reduced formulation needs |grad h0| <= gamma = %g everywhere, "
-                       "but %zu cells are steeper (up to %g); use formulation: full or auto",
+                       "but %zu cells are steeper (up to %g); use formulation qvi or auto",
                        p->gamma, n_steep, max_slope);
-    }
-    s->full = s->p.formulation == RP_SAND_FULL || s->p.formulation == RP_SAND_OBSTACLE;
-    s->downhill = s->p.formulation == RP_SAND_FULL;
-    size_t maxline = (size_t)(g->nx > g->ny ? g->nx : g->ny) + 1;
-    if ((st = rp_mac_q_pattern(d, &s->Aq, err)) ||
-        (s->full && (st = rp_mac_h_pattern(d, &s->Ah, err))) ||
-        (st = rp_inner_sor_create(&s->inner, maxline, err))) {
+    int full = form == RP_SAND_FULL || form == RP_SAND_OBSTACLE;
+    rp_sand *s = rp_al_new(sizeof *s, d, &sand_ops, &ap, full, err);
+    if (!s)
+        return err ? err->code : RP_ERR_INTERNAL;
+    s->p = *p;
+    s->p.formulation = form;
+    s->full = full;
+    s->downhill = form == RP_SAND_FULL;
+    s->qvi = form == RP_SAND_QVI;
+    s->al.inner_cycles = full ? INNER_CYCLES : 1;
+    s->n_steep = n_steep;
+    s->max_slope = max_slope;
+    /* the exact q step where its banded factor fits (graddiv.h); beyond,
+     * SOR as with (12)-(13), and no over-relaxation, which wants the exact
+     * step */
+    int exact_q = !s->downhill && rp_graddiv_fits(d, p->exact_q_max_band);
+    s->alpha = exact_q ? RELAX_ALPHA : 1.0;
+    if (exact_q && (st = rp_graddiv_create(&s->gd, d, err))) {
         rp_sand_free(s);
         return st;
     }
-    rp_mac_q_bounds_lines(d, s->qlo, s->qhi, s->ql_start, s->ql_idx, s->ql_member, &s->qlines);
-    for (size_t k = 0; k < nc; k++)
-        s->hlo[k] = d->h0[k];
-    s->omega_area = (double)(d->n_active + d->n_outlet) * s->area;
+    s->slope_c = slope_c;
+    rp_stencil_grad(d, d->h0, s->al.g, s->al.g + s->al.nfx);
+    for (size_t k = 0; k < s->al.nc; k++) {
+        s->steep[k] = is_act(s, k) && support_slope_cell(d, k, s->al.g) > p->gamma * (1.0 + 1e-9);
+        double dc[4];
+        int op[4];
+        cell_open_faces(d, k, s->cf + 4 * k, dc, op);
+        s->cfo[k] = (uint8_t)(op[0] | op[1] << 1 | op[2] << 2 | op[3] << 3);
+    }
+
     *out = s;
     return RP_OK;
 }
@@ -365,64 +496,81 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope)
     *max_slope = s->max_slope;
 }
 
-void rp_sand_free(rp_sand *s)
-{
-    if (!s)
-        return;
-    double *v[] = {s->zeta, s->lam, s->mu1, s->mu2, s->f, s->w, s->r2k, s->h, s->div, s->th,
-                   s->bh, s->hlo, s->q, s->qbar, s->g, s->tq, s->bq, s->qlo, s->qhi,
-                   s->pp, s->nu, s->pprev};
-    for (size_t i = 0; i < sizeof v / sizeof *v; i++)
-        free(v[i]);
-    free(s->ql_start);
-    free(s->ql_idx);
-    free(s->ql_member);
-    rp_csr_free(&s->Aq);
-    rp_csr_free(&s->Ah);
-    rp_inner_destroy(s->inner);
-    free(s);
-}
 
 /* ---- step data ------------------------------------------------------------------ */
 
-rp_status rp_sand_prepare(rp_sand *s, double dt, const double *h_prev, const double *w,
-                          rp_error *err)
+/* The penalties of section 3 for the step just prepared. */
+static void scale(rp_al *al)
 {
-    double qin;
-    rp_status st = rp_mac_step_input(s->d, "sand", dt, h_prev, w, s->w, s->f, &qin, err);
-    if (st)
-        return st;
-    const rp_domain *d = s->d;
-    s->dt = dt;
-    s->r1 = s->p.r1 / dt;
-    s->r2 = s->p.r2 * dt / (s->area * s->slope_c * s->slope_c);
+    rp_sand *s = of(al);
+    const rp_domain *d = al->d;
+    const double dt = al->dt;
+    s->r2 = s->p.r2 * dt / (al->area * s->slope_c * s->slope_c);
     /* per cell: the slope S_k of f where it is steeper than S_c (section 3) */
-    rp_stencil_grad(d, s->f, s->g, s->g + s->nfx);
-    for (size_t k = 0; k < s->nc; k++) {
+    rp_stencil_grad(d, al->f, al->g, al->g + al->nfx);
+    for (size_t k = 0; k < al->nc; k++) {
         double gv[4];
-        at_cell(s, s->g, k, gv);
+        at_cell(s, al->g, k, gv);
         double sk = fmax(s->slope_c, sqrt(norm2(gv)));
-        s->r2k[k] = s->p.r2 * dt / (s->area * sk * sk);
+        s->r2k[k] = s->p.r2 * dt / (al->area * sk * sk);
     }
-    s->r3 = s->p.r3 * dt / (sqrt(s->area) * sqrt(s->omega_area));
-    s->depth_c = fmax(qin * dt / s->omega_area, DEPTH_FLOOR_M);
-    s->flux_c = s->depth_c * sqrt(s->omega_area) / dt;
-    if (s->dt_prev > 0.0 && s->dt_prev != dt)
-        for (size_t k = 0; k < s->nc; k++)
-            s->lam[k] *= s->dt_prev / dt;
-    s->dt_prev = dt;
-    return RP_OK;
+    s->r3 = s->p.r3 * dt / (sqrt(al->area) * sqrt(al->omega_area));
+    s->rounds = 0;
+    s->hist_start = 0;
+    s->started = 0;
+    s->mat_ok = 0;
+    if (s->qvi) { /* a step's classification depends on h_prev alone (resume) */
+        memset(s->mf, 0, al->nf * sizeof *s->mf);
+        memset(s->cap, 0, al->nc);
+    }
+}
+
+/* G u on the EDGE faces (section 1): h = h0 of the cell on the face, half
+ * a cell from its centre, so g = outward 2 (h0_k - u_k) / delta. */
+static void edge_gradients(const rp_sand *s, const double *u, double *g)
+{
+    const rp_domain *d = s->al.d;
+    if (!d->edge_faces)
+        return;
+    for (size_t fa = 0; fa < s->al.nf; fa++) {
+        size_t k;
+        double out;
+        if (rp_mac_edge_face(d, fa, &k, &out))
+            g[fa] = out * 2.0 * (d->h0[k] - u[k]) / (fa < s->al.nfx ? d->g.dx : d->g.dy);
+    }
+}
+
+/* The energy's boundary term on the EDGE faces: each is an outlet at
+ * h = h0 of its cell, -A h0 (D q) of that virtual outlet cell in (S10),
+ * whose D coefficient is -outward / delta.  Adds it to L (when L is not
+ * NULL) and its gradient's negative to b (when b is not NULL). */
+static double edge_energy(const rp_sand *s, double *b)
+{
+    const rp_domain *d = s->al.d;
+    double L = 0.0;
+    for (size_t fa = 0; d->edge_faces && fa < s->al.nf; fa++) {
+        size_t k;
+        double out;
+        if (!rp_mac_edge_face(d, fa, &k, &out))
+            continue;
+        double dv = -out / (fa < s->al.nfx ? d->g.dx : d->g.dy);
+        L -= s->al.area * d->h0[k] * dv * s->al.q[fa];
+        if (b)
+            b[fa] += s->al.area * d->h0[k] * dv;
+    }
+    return L;
 }
 
 /* g = G h^, div = D q; in the reduced formulation h = f - dt Dq first. */
 static void derive(rp_sand *s)
 {
-    const rp_domain *d = s->d;
-    rp_stencil_div(&d->g, s->q, s->q + s->nfx, s->div);
+    const rp_domain *d = s->al.d;
+    rp_stencil_div(&d->g, s->al.q, s->al.q + s->al.nfx, s->al.div);
     if (!s->full)
-        for (size_t k = 0; k < s->nc; k++)
-            s->h[k] = is_act(s, k) ? s->f[k] - s->dt * s->div[k] : d->h0[k];
-    rp_stencil_grad(d, s->h, s->g, s->g + s->nfx);
+        for (size_t k = 0; k < s->al.nc; k++)
+            s->al.h[k] = is_act(s, k) ? s->al.f[k] - s->al.dt * s->al.div[k] : d->h0[k];
+    rp_stencil_grad(d, s->al.h, s->al.g, s->al.g + s->al.nfx);
+    edge_gradients(s, s->al.h, s->al.g);
 }
 
 /* The pieces of (S12)-(S14) at cell k from the current q, g, p. */
@@ -431,53 +579,81 @@ typedef struct {
     double c;       /* <q, G h>_k */
     double phi3;    /* Qx Gy - Qy Gx */
     double pn;      /* |p|_k */
+    double fric;    /* the friction of (S10) at cell k: gamma |p|_k; qvi, section 1 */
 } cell_terms;
 
 static void terms(const rp_sand *s, size_t k, cell_terms *t)
 {
-    at_cell(s, s->q, k, t->q);
-    at_cell(s, s->g, k, t->g);
+    at_cell(s, s->al.q, k, t->q);
+    at_cell(s, s->al.g, k, t->g);
     memcpy(t->p, s->pp + 4 * k, sizeof t->p);
     t->c = 0.5 * (t->q[0] * t->g[0] + t->q[1] * t->g[1] + t->q[2] * t->g[2] + t->q[3] * t->g[3]);
     double Qx = 0.5 * (t->q[0] + t->q[1]), Qy = 0.5 * (t->q[2] + t->q[3]);
     double Gx = 0.5 * (t->g[0] + t->g[1]), Gy = 0.5 * (t->g[2] + t->g[3]);
     t->phi3 = Qx * Gy - Qy * Gx;
     t->pn = sqrt(norm2(t->p));
+    t->fric = s->p.gamma * t->pn;
+    if (s->qvi && s->bare[k]) {
+        size_t cf[4];
+        double dc[4], pg[4];
+        int op[4];
+        slots(s, k, cf, dc, op);
+        t->fric = 0.0;
+        for (int u = 0; u < 4; u++) {
+            int b = (s->bare[k] >> u) & 1;
+            pg[u] = b ? 0.0 : t->p[u];
+            if (b)
+                t->fric += 0.5 * s->mf[cf[u]] * fabs(t->p[u]);
+        }
+        t->fric += s->p.gamma * sqrt(norm2(pg));
+    }
 }
+
+/* qvi: a cell held above its support by (S16''): steep support, not capped. */
+static int floored(const rp_sand *s, size_t k) { return s->qvi && s->steep[k] && !s->cap[k]; }
 
 /* ---- the Lagrangian (S18) ---------------------------------------------------------- */
 
 double rp_sand_lagrangian(rp_sand *s)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     derive(s);
-    const double A = s->area, dt = s->dt, gam = s->p.gamma;
+    const double A = s->al.area, dt = s->al.dt, gam = s->p.gamma;
     double L = 0.0;
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
-        L -= A * s->f[k] * s->div[k];
+        L -= A * s->al.f[k] * s->al.div[k];
         if (!is_act(s, k))
             continue;
         cell_terms t;
         terms(s, k, &t);
-        double e = 0.5 * dt * s->div[k] * s->div[k] + gam * t.pn;
+        double e = 0.5 * dt * s->al.div[k] * s->al.div[k] + t.fric;
         double p4[4], n4 = 0.0;
         for (int e4 = 0; e4 < 4; e4++) {
             p4[e4] = t.q[e4] - t.p[e4];
             n4 += 0.5 * s->nu[4 * k + e4] * p4[e4];
         }
         e += n4 + s->r3 * norm2(p4);
+        if (s->qvi && s->cap[k]) { /* (S16') */
+            double p5 = s->al.h[k] - d->h0[k];
+            e += s->mu2[k] * p5 + s->al.r1 * p5 * p5;
+        }
+        if (floored(s, k)) { /* (S16''): h0 - h + zeta = 0, zeta >= 0 */
+            double p6 = d->h0[k] - s->al.h[k] + s->zeta[k];
+            e += s->mu1[k] * p6 + s->al.r1 * p6 * p6;
+        }
         if (s->full) {
-            double p1 = s->h[k] - s->f[k] + dt * s->div[k];
+            double p1 = s->al.h[k] - s->al.f[k] + dt * s->al.div[k];
             double p2 = t.c + gam * t.pn + s->zeta[k];
-            e += s->lam[k] * p1 + s->r1 * p1 * p1;
+            e += s->al.lam[k] * p1 + s->al.r1 * p1 * p1;
             if (s->downhill)
                 e += s->mu1[k] * p2 + s->r2k[k] * p2 * p2 + s->mu2[k] * t.phi3 +
                      s->r2k[k] * t.phi3 * t.phi3;
         }
         L += A * e;
     }
+    L += edge_energy(s, NULL);
     return L;
 }
 
@@ -485,31 +661,36 @@ double rp_sand_lagrangian(rp_sand *s)
 
 rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
 {
-    const rp_domain *d = s->d;
-    const double A = s->area, dt = s->dt, r1 = s->full ? s->r1 : 0.0, r3 = s->r3;
+    const rp_domain *d = s->al.d;
+    const double A = s->al.area, dt = s->al.dt, r1 = s->full ? s->al.r1 : 0.0, r3 = s->r3;
     const double gam = s->p.gamma;
-    rp_csr *M = &s->Aq;
-    double *b = s->bq;
+    rp_csr *M = &s->al.Aq;
+    double *b = s->al.bq;
     int miss = 0;
-    derive(s);
-    rp_csr_zero(M);
-    memset(b, 0, s->nf * sizeof *b);
-    for (size_t k = 0; k < s->nc; k++) {
+    /* Without (12)-(13) Aq does not depend on the iterate: it is made again
+     * only when the step, r3 or the capped cells (S16') change (mat_ok). */
+    const int build = s->downhill || !s->mat_ok;
+    if (s->full)
+        derive(s);
+    if (build)
+        rp_csr_zero(M);
+    memset(b, 0, s->al.nf * sizeof *b);
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
         size_t cf[4], e[4];
         double dc[4], de[4], ae[4], te[4];
         int op[4], n = 0, slot[4];
-        cell_open_faces(s, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         cell_terms t;
-        if (is_act(s, k))
+        if (s->downhill && is_act(s, k))
             terms(s, k, &t);
         for (int u = 0; u < 4; u++)
             if (op[u]) {
                 e[n] = cf[u];
                 de[n] = dc[u];
                 slot[n] = u;
-                if (is_act(s, k)) {
+                if (s->downhill && is_act(s, k)) {
                     double Gx = 0.5 * (t.g[0] + t.g[1]), Gy = 0.5 * (t.g[2] + t.g[3]);
                     ae[n] = 0.5 * t.g[u];
                     te[n] = u < 2 ? 0.5 * Gy : -0.5 * Gx;
@@ -518,13 +699,19 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             }
         if (!is_act(s, k)) { /* outlet: -A h0 Dq in (S10) */
             for (int u = 0; u < n; u++)
-                b[e[u]] += A * s->f[k] * de[u];
+                b[e[u]] += A * s->al.f[k] * de[u];
             continue;
         }
-        miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * r1 * dt));
-        double c = s->f[k];
+        double r5 = s->qvi && (s->cap[k] || floored(s, k)) ? s->al.r1 : 0.0; /* (S16'), (S16'') */
+        if (build)
+            miss |= rp_mac_add_outer(M, n, e, de, A * dt * (1.0 + 2.0 * (r1 + r5) * dt));
+        double c = s->al.f[k];
         if (s->full)
-            c += -dt * s->lam[k] - 2.0 * r1 * dt * (s->h[k] - s->f[k]);
+            c += -dt * s->al.lam[k] - 2.0 * r1 * dt * (s->al.h[k] - s->al.f[k]);
+        if (r5 > 0.0 && s->cap[k])
+            c += dt * (s->mu2[k] + 2.0 * r5 * (s->al.f[k] - d->h0[k]));
+        else if (r5 > 0.0) /* floored */
+            c += dt * (-s->mu1[k] + 2.0 * r5 * (s->al.f[k] - d->h0[k] - s->zeta[k]));
         for (int u = 0; u < n; u++)
             b[e[u]] += A * c * de[u];
         if (s->downhill) {
@@ -536,31 +723,21 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
                 b[e[u]] -= A * ((s->mu1[k] + 2.0 * r2 * c2) * ae[u] + s->mu2[k] * te[u]);
         }
         for (int u = 0; u < n; u++) {
-            miss |= rp_csr_add(M, e[u], e[u], A * r3);
+            if (build)
+                miss |= rp_csr_add(M, e[u], e[u], A * r3);
             b[e[u]] += A * (r3 * s->pp[4 * k + slot[u]] - 0.5 * s->nu[4 * k + slot[u]]);
         }
     }
-    for (size_t fa = 0; fa < s->nf; fa++)
+    edge_energy(s, b);
+    for (size_t fa = 0; fa < s->al.nf; fa++)
         if (!face_open(s, fa)) {
             M->val[M->diag[fa]] = 1.0;
             b[fa] = 0.0;
         }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "sand: q-step entry outside its sparse pattern");
+    s->mat_ok = 1;
     return RP_OK;
-}
-
-/* Append (cell, coefficient), merging repeats. */
-static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
-{
-    for (int u = 0; u < *n; u++)
-        if (idx[u] == cell) {
-            c[u] += v;
-            return;
-        }
-    idx[*n] = cell;
-    c[*n] = v;
-    (*n)++;
 }
 
 /* Add the square of a constraint linear in the heights, sum_u cc[u]
@@ -569,7 +746,7 @@ static void push_term(size_t *idx, double *c, int *n, size_t cell, double v)
 static int add_height_constraint(rp_sand *s, const size_t *cell, const double *cc, int nc,
                                  double c0, double mu, double r2)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     size_t idx[5] = {0};
     double t[5] = {0};
     int n = 0;
@@ -581,38 +758,38 @@ static int add_height_constraint(rp_sand *s, const size_t *cell, const double *c
             c0 += cc[u] * d->h0[cell[u]];
         }
     }
-    int miss = rp_mac_add_outer(&s->Ah, n, idx, t, 2.0 * s->area * r2);
+    int miss = rp_mac_add_outer(&s->al.Ah, n, idx, t, 2.0 * s->al.area * r2);
     for (int u = 0; u < n; u++)
-        s->bh[idx[u]] -= s->area * (mu + 2.0 * r2 * c0) * t[u];
+        s->al.bh[idx[u]] -= s->al.area * (mu + 2.0 * r2 * c0) * t[u];
     return miss;
 }
 
 rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
 {
-    const rp_domain *d = s->d;
+    const rp_domain *d = s->al.d;
     const rp_grid *g = &d->g;
-    const double A = s->area, dt = s->dt, r1 = s->r1, gam = s->p.gamma;
-    rp_csr *M = &s->Ah;
-    double *b = s->bh;
+    const double A = s->al.area, dt = s->al.dt, r1 = s->al.r1, gam = s->p.gamma;
+    rp_csr *M = &s->al.Ah;
+    double *b = s->al.bh;
     int miss = 0;
     derive(s);
     rp_csr_zero(M);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (is_act(s, k)) {
             M->val[M->diag[k]] += 2.0 * A * r1;
-            b[k] = A * (2.0 * r1 * (s->f[k] - dt * s->div[k]) - s->lam[k]);
+            b[k] = A * (2.0 * r1 * (s->al.f[k] - dt * s->al.div[k]) - s->al.lam[k]);
         } else {
             M->val[M->diag[k]] = 1.0;
             b[k] = d->h0[k];
         }
     }
-    for (size_t k = 0; s->downhill && k < s->nc; k++) {
+    for (size_t k = 0; s->downhill && k < s->al.nc; k++) {
         if (!is_act(s, k))
             continue;
         size_t cf[4];
         double dc[4];
         int op[4];
-        cell_open_faces(s, k, cf, dc, op);
+        slots(s, k, cf, dc, op);
         cell_terms t;
         terms(s, k, &t);
         const size_t nb[4] = {k - 1, k + 1, k - (size_t)g->nx, k + (size_t)g->nx};
@@ -620,7 +797,7 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
          * |dc| = 1/delta, sign(dc) = +1 on E/N */
         double Qx = 0.5 * (t.q[0] + t.q[1]), Qy = 0.5 * (t.q[2] + t.q[3]);
         size_t cell2[5], cell3[5];
-        double c2c[5], c3c[5];
+        double c2c[5], c3c[5], e2 = 0.0, e3 = 0.0;
         int n2 = 0, n3 = 0;
         for (int u = 0; u < 4; u++) {
             if (!op[u])
@@ -629,25 +806,67 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err)
             /* g_u = sg * inv * (h_nb - h_k) */
             double w2 = 0.5 * t.q[u];                 /* phi2: <q, g>_k */
             double w3 = u < 2 ? -0.5 * Qy : 0.5 * Qx; /* phi3: Qx Gy - Qy Gx */
-            push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
-            push_term(cell2, c2c, &n2, k, -w2 * sg * inv);
-            push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
-            push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
+            if (rp_mac_edge_face(d, cf[u], NULL, NULL)) {
+                /* an EDGE face: h0_k on the face, half a cell away */
+                inv *= 2.0;
+                e2 += w2 * sg * inv * d->h0[k];
+                e3 += w3 * sg * inv * d->h0[k];
+            } else {
+                rp_mac_push_term(cell2, c2c, &n2, nb[u], w2 * sg * inv);
+                rp_mac_push_term(cell3, c3c, &n3, nb[u], w3 * sg * inv);
+            }
+            rp_mac_push_term(cell2, c2c, &n2, k, -w2 * sg * inv);
+            rp_mac_push_term(cell3, c3c, &n3, k, -w3 * sg * inv);
         }
-        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k], s->mu1[k],
+        miss |= add_height_constraint(s, cell2, c2c, n2, gam * t.pn + s->zeta[k] + e2, s->mu1[k],
                                       s->r2k[k]);
-        miss |= add_height_constraint(s, cell3, c3c, n3, 0.0, s->mu2[k], s->r2k[k]);
+        miss |= add_height_constraint(s, cell3, c3c, n3, e3, s->mu2[k], s->r2k[k]);
     }
     if (miss)
         return rp_fail(err, RP_ERR_INTERNAL, "sand: h-step entry outside its sparse pattern");
     return RP_OK;
 }
 
+/* Over-relaxed ADMM (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
+ * section 3.4.3) where the q step is exact enough for it (one cycle, no
+ * h step): the p and nu steps see q^ = alpha q + (1 - alpha) p_prev. */
+static double relaxed(const rp_sand *s, double q, size_t k, int u)
+{
+    if (s->full || (s->qvi && (s->cap[k] || floored(s, k)))) /* (S16'), (S16''): not relaxed */
+        return q;
+    return s->alpha * q + (1.0 - s->alpha) * s->pprev[4 * k + u];
+}
+
+/* qvi, a cell with bare steep slots (section 1): minimize over p
+ *   gamma |p_g|_k + sum_bare (M_f / 2) |p_s| + r3 |p|_k^2 - <P, p>_k,
+ * p_g the other slots: a shrinkage of the group by gamma and a soft
+ * threshold of each bare slot by its M_f (its own face's half). */
+static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4])
+{
+    const double gam = s->p.gamma, r3 = s->r3;
+    size_t cf[4];
+    double dc[4], Pg[4];
+    int op[4];
+    slots(s, k, cf, dc, op);
+    for (int u = 0; u < 4; u++)
+        Pg[u] = (s->bare[k] >> u) & 1 ? 0.0 : P[u];
+    double Pn = sqrt(norm2(Pg)), m = fmax(0.0, (Pn - gam) / (2.0 * r3));
+    for (int u = 0; u < 4; u++) {
+        if ((s->bare[k] >> u) & 1) {
+            double a = fmax(0.0, fabs(P[u]) - s->mf[cf[u]]) / (2.0 * r3);
+            p[u] = P[u] < 0.0 ? -a : a;
+        } else {
+            p[u] = Pn > 0.0 ? m * Pg[u] / Pn : 0.0;
+        }
+    }
+}
+
 void rp_sand_update_pz(rp_sand *s)
 {
-    derive(s);
+    if (s->downhill || s->qvi) /* (21) needs <q, G h>_k, (S16'') h; shrinkage only q */
+        derive(s);
     const double gam = s->p.gamma, r3 = s->r3;
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         double *p = s->pp + 4 * k;
         if (!is_act(s, k)) {
             memset(p, 0, 4 * sizeof *p);
@@ -657,7 +876,15 @@ void rp_sand_update_pz(rp_sand *s)
         terms(s, k, &t);
         double P[4];
         for (int u = 0; u < 4; u++)
-            P[u] = 2.0 * r3 * t.q[u] + s->nu[4 * k + u];
+            P[u] = 2.0 * r3 * relaxed(s, t.q[u], k, u) + s->nu[4 * k + u];
+        if (s->qvi) /* the slack of (S16''): argmin mu1 phi6 + r1 phi6^2 over zeta >= 0 */
+            s->zeta[k] = floored(s, k) ? fmax(0.0, s->al.h[k] - s->al.d->h0[k] -
+                                                       s->mu1[k] / (2.0 * s->al.r1))
+                                       : 0.0;
+        if (s->qvi && s->bare[k]) {
+            shrink_qvi(s, k, P, p);
+            continue;
+        }
         double Pn = sqrt(norm2(P)), m, z = 0.0;
         if (s->downhill)
             rp_sand_point(gam, Pn, t.c, s->mu1[k], s->r2k[k], r3, &m, &z);
@@ -665,25 +892,32 @@ void rp_sand_update_pz(rp_sand *s)
             m = fmax(0.0, (Pn - gam) / (2.0 * r3));
         for (int u = 0; u < 4; u++)
             p[u] = Pn > 0.0 ? m * P[u] / Pn : 0.0;
-        s->zeta[k] = z;
+        if (!s->qvi)
+            s->zeta[k] = z;
     }
 }
 
 /* The multiplier step; leaves g and div current for measure. */
-static void update_multipliers(rp_sand *s)
+static void update_multipliers(rp_al *al)
 {
-    const double th = s->p.theta, gam = s->p.gamma;
+    rp_sand *s = of(al);
+    const double th = s->al.p.theta, gam = s->p.gamma;
     derive(s);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (!is_act(s, k))
             continue;
         cell_terms t;
         terms(s, k, &t);
         for (int u = 0; u < 4; u++)
-            s->nu[4 * k + u] += 2.0 * th * s->r3 * (t.q[u] - t.p[u]);
+            s->nu[4 * k + u] += 2.0 * th * s->r3 * (relaxed(s, t.q[u], k, u) - t.p[u]);
+        if (s->qvi && s->cap[k]) /* (S16') */
+            s->mu2[k] += 2.0 * th * s->al.r1 * (s->al.h[k] - s->al.d->h0[k]);
+        if (floored(s, k)) /* (S16'') */
+            s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->al.r1 *
+                                                  (s->al.d->h0[k] - s->al.h[k] + s->zeta[k]));
         if (s->full) {
-            double p1 = s->h[k] - s->f[k] + s->dt * s->div[k];
-            s->lam[k] += 2.0 * th * s->r1 * p1;
+            double p1 = s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k];
+            s->al.lam[k] += 2.0 * th * s->al.r1 * p1;
             if (!s->downhill)
                 continue;
             s->mu1[k] = fmax(0.0, s->mu1[k] + 2.0 * th * s->r2k[k] * (t.c + gam * t.pn + s->zeta[k]));
@@ -694,19 +928,100 @@ static void update_multipliers(rp_sand *s)
 
 /* ---- criterion and residuals (section 5) -------------------------------------- */
 
+/* ---- qvi: the bare steep faces (section 1) ------------------------------------- */
+
+/* Cell k with surface value v is bare: an OUTLET, a cell capped by
+ * (S16') in this step (held at h0 to the iteration's accuracy: a cap is
+ * released only when its face stops being steep), or one with no more
+ * than thr of sand. */
+static int bare(const rp_sand *s, size_t k, double v, double thr)
+{
+    return s->al.d->type[k] != RP_CELL_ACTIVE || s->cap[k] || v - s->al.d->h0[k] <= thr;
+}
+
+/* The bare steep faces of the surface hh (section 1, g = G hh current):
+ * mf_new gets their bounds M_f (0 elsewhere), cap_new the upper cells they
+ * keep bare.  Returns 1 when a face changed class or an M_f moved by more
+ * than QVI_TOL against the classification in use. */
+static int classify(rp_sand *s, const double *hh)
+{
+    const rp_al *al = &s->al;
+    const rp_domain *d = al->d;
+    /* bare: the flat threshold, or the accuracy to which (S16') holds a
+     * capped cell at h0 (section 5), when that is larger */
+    const double thr = fmax(al->p.flat_threshold_m, 2.0 * MASS_TOL * al->depth_c);
+    const double gam = s->p.gamma;
+    int changed = 0;
+    memset(s->cap_new, 0, al->nc);
+    for (size_t fa = 0; fa < al->nf; fa++) {
+        s->mf_new[fa] = 0.0;
+        if (!rp_mac_face_open(d, fa) || !(fabs(al->g[fa]) > gam))
+            continue; /* EDGE faces never: the support's step to h0_k is 0 */
+        size_t L, R;
+        double delta;
+        rp_mac_face_cells(&d->g, fa, &L, &R, &delta);
+        size_t up = hh[R] > hh[L] ? R : L, lo = up == R ? L : R;
+        if (bare(s, up, hh[up], thr)) {
+            /* the drop from the bare upper cell's support to the lower
+             * cell's surface: its support when it is bare too (no
+             * iteration noise), its sand when it has some */
+            double hl = bare(s, lo, hh[lo], thr) ? d->h0[lo] : hh[lo];
+            s->mf_new[fa] = fmax(gam, fabs(d->h0[up] - hl) / delta);
+            if (d->type[up] == RP_CELL_ACTIVE)
+                s->cap_new[up] = 1;
+        }
+    }
+    for (size_t fa = 0; fa < al->nf && !changed; fa++)
+        changed = (s->mf_new[fa] > 0.0) != (s->mf[fa] > 0.0) ||
+                  fabs(s->mf_new[fa] - s->mf[fa]) > QVI_TOL * fmax(gam, s->mf[fa]);
+    return changed || memcmp(s->cap_new, s->cap, al->nc) != 0;
+}
+
+/* Solve with the classification just made: M_f, per cell the slots that
+ * leave its norm, the capped cells (S16'); a cell no longer capped drops
+ * its slack and multiplier. */
+static void apply_classification(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    memcpy(s->mf, s->mf_new, al->nf * sizeof *s->mf);
+    if (memcmp(s->cap, s->cap_new, al->nc))
+        s->mat_ok = 0;
+    memcpy(s->cap, s->cap_new, al->nc);
+    for (size_t k = 0; k < al->nc; k++) {
+        s->bare[k] = 0;
+        if (!s->cap[k])
+            s->mu2[k] = 0.0;
+        if (!(s->steep[k] && !s->cap_new[k]))
+            s->mu1[k] = s->zeta[k] = 0.0;
+        if (!is_act(s, k))
+            continue;
+        size_t cf[4];
+        double dc[4];
+        int op[4];
+        slots(s, k, cf, dc, op);
+        for (int u = 0; u < 4; u++)
+            if (op[u] && s->mf[cf[u]] > 0.0)
+                s->bare[k] |= (uint8_t)(1u << u);
+    }
+}
+
 typedef struct {
-    double crit, remaining, split, repose, below, mass, downhill;
+    double crit, remaining, split, repose, below, mass, downhill, bare;
 } residuals;
 
 static int next_to_wall(const rp_sand *s, size_t k)
 {
-    const rp_grid *g = &s->d->g;
+    const rp_grid *g = &s->al.d->g;
     int i = (int)(k % (size_t)g->nx), j = (int)(k / (size_t)g->nx);
     const int di[4] = {-1, 1, 0, 0}, dj[4] = {0, 0, -1, 1};
     for (int u = 0; u < 4; u++) {
         int ii = i + di[u], jj = j + dj[u];
-        if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny ||
-            s->d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
+        if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny) {
+            if (!s->al.d->edge_faces) /* the grid's edge is a wall, unless it is open */
+                return 1;
+            continue;
+        }
+        if (s->al.d->type[rp_idx(g, ii, jj)] == RP_CELL_WALL)
             return 1;
     }
     return 0;
@@ -718,7 +1033,7 @@ static int next_to_wall(const rp_sand *s, size_t k)
  * by right, does not). */
 static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
 {
-    const rp_grid *gr = &s->d->g;
+    const rp_grid *gr = &s->al.d->g;
     const size_t nb[4] = {k - 1, k + 1, k - (size_t)gr->nx, k + (size_t)gr->nx};
     double G[2] = {0.0, 0.0};
     for (int ax = 0; ax < 2; ax++) {
@@ -727,9 +1042,16 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
         for (int u = 2 * ax; u < 2 * ax + 2; u++) {
             if (t->g[u] == 0.0)
                 continue; /* closed, or level */
-            size_t m = nb[u];
-            int sand = s->h[m] - s->d->h0[m] > s->p.sand_threshold_m;
-            if (sand || s->h[m] < s->h[k]) {
+            size_t cf[4];
+            double dc[4];
+            rp_mac_cell_faces(gr, (int)(k % (size_t)gr->nx), (int)(k / (size_t)gr->nx), cf, dc);
+            int edge = rp_mac_edge_face(s->al.d, cf[u], NULL, NULL), sand = 0;
+            if (!edge) {
+                size_t m = nb[u];
+                sand = s->al.h[m] - s->al.d->h0[m] > s->al.p.flat_threshold_m ||
+                       s->al.h[m] < s->al.h[k];
+            }
+            if (edge || sand) { /* an EDGE face's h0 lies below the pile */
                 sum += t->g[u];
                 cnt++;
             }
@@ -739,46 +1061,83 @@ static double pile_slope(const rp_sand *s, size_t k, const cell_terms *t)
     return sqrt(G[0] * G[0] + G[1] * G[1]);
 }
 
+/* The volume rate that crosses cell k: the lesser of what flows in and
+ * what flows out through its faces (m^3/s).  A toe that receives sand
+ * and keeps it has none; a bare cell in a jump carries the discharge. */
+static double through_flow(const rp_sand *s, size_t k)
+{
+    const rp_grid *g = &s->al.d->g;
+    size_t cf[4];
+    double dc[4], in = 0.0, out = 0.0;
+    int op[4];
+    slots(s, k, cf, dc, op);
+    for (int u = 0; u < 4; u++) {
+        if (!op[u])
+            continue;
+        /* outward flux: +q on E/N faces, -q on W/S (dc has that sign) */
+        double o = (dc[u] > 0.0 ? 1.0 : -1.0) * s->al.q[cf[u]] * (u < 2 ? g->dy : g->dx);
+        if (o > 0.0)
+            out += o;
+        else
+            in -= o;
+    }
+    return fmin(in, out);
+}
+
 /* The residuals of section 5 at the current state; g and div must be
  * current (update_multipliers leaves them so). */
-static void measure(rp_sand *s, residuals *r)
+/* The residuals of section 5: the iteration's (crit, split) always, the
+ * constraints' (repose, support, bare flux, mass, downhill) when physics
+ * is set (they decide nothing while the iterates still move). */
+static void measure(rp_sand *s, residuals *r, int physics)
 {
-    const rp_domain *d = s->d;
-    const double gam = s->p.gamma, thr = s->p.sand_threshold_m;
-    const double qtiny = FLUX_TINY * s->depth_c * fmin(d->g.dx, d->g.dy) / s->dt;
-    double sq = 0.0, s4 = 0.0;
+    const rp_domain *d = s->al.d;
+    const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
+    const double qtiny = FLUX_TINY * s->al.depth_c * fmin(d->g.dx, d->g.dy) / s->al.dt;
+    double sq = 0.0, s4 = 0.0, qmax = 0.0, qbare = 0.0;
     size_t nomega = 0;
     memset(r, 0, sizeof *r);
-    for (size_t k = 0; k < s->nc; k++) {
+    for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
         nomega++;
         double dq[4], qb[4], qk[4];
-        at_cell(s, s->q, k, qk);
-        at_cell(s, s->qbar, k, qb);
+        at_cell(s, s->al.q, k, qk);
+        at_cell(s, s->al.qbar, k, qb);
         for (int u = 0; u < 4; u++)
             dq[u] = qk[u] - qb[u];
         sq += norm2(dq);
         if (!is_act(s, k))
             continue;
-        cell_terms t;
-        terms(s, k, &t);
         double p4[4];
         for (int u = 0; u < 4; u++)
-            p4[u] = t.q[u] - t.p[u];
+            p4[u] = qk[u] - s->pp[4 * k + u];
         s4 += norm2(p4);
-        r->below = fmax(r->below, d->h0[k] - s->h[k]);
-        if (s->h[k] - d->h0[k] > thr && !next_to_wall(s, k))
+        if (!physics)
+            continue;
+        cell_terms t;
+        terms(s, k, &t);
+        r->below = fmax(r->below, d->h0[k] - s->al.h[k]);
+        if (s->qvi && s->cap[k]) /* (S16'): bare steep support keeps no sand */
+            r->below = fmax(r->below, fabs(s->al.h[k] - d->h0[k]));
+        double qn = sqrt(norm2(t.q)), tf = through_flow(s, k);
+        qmax = fmax(qmax, tf);
+        /* sand does not cross a flat surface (a through-flow that moves
+         * less than FLUX_TINY d_c per cell and step is round-off) */
+        if (tf > qtiny * fmax(d->g.dx, d->g.dy) && sqrt(norm2(t.g)) < FLAT_SLOPE * gam)
+            qbare = fmax(qbare, tf);
+        if (s->al.h[k] - d->h0[k] > thr && !next_to_wall(s, k))
             r->repose = fmax(r->repose, (pile_slope(s, k, &t) - gam) / gam);
         if (s->full) {
-            r->mass = fmax(r->mass, fabs(s->h[k] - s->f[k] + s->dt * s->div[k]));
-            double qn = sqrt(norm2(t.q)), gn = sqrt(norm2(t.g));
+            r->mass = fmax(r->mass, fabs(s->al.h[k] - s->al.f[k] + s->al.dt * s->al.div[k]));
+            double gn = sqrt(norm2(t.g));
             if (s->downhill && qn > qtiny)
                 r->downhill = fmax(r->downhill, fmax(0.0, t.c + gam * qn) / (qn * fmax(gn, gam)));
         }
     }
-    r->crit = sqrt(sq / (double)nomega) / s->flux_c;
-    r->split = sqrt(s4 / (double)nomega) / s->flux_c;
+    r->crit = sqrt(sq / (double)nomega) / s->al.flux_c;
+    r->split = sqrt(s4 / (double)nomega) / s->al.flux_c;
+    r->bare = qmax > 0.0 ? qbare / qmax : 0.0;
 }
 
 /* Residual balancing (Boyd et al., Found. Trends Mach. Learn. 3 (2011),
@@ -792,8 +1151,8 @@ static void balance_r3(rp_sand *s, const residuals *r)
 {
     double sd = 0.0;
     size_t nomega = 0;
-    for (size_t k = 0; k < s->nc; k++) {
-        if (s->d->type[k] == RP_CELL_WALL)
+    for (size_t k = 0; k < s->al.nc; k++) {
+        if (s->al.d->type[k] == RP_CELL_WALL)
             continue;
         nomega++;
         double dp[4];
@@ -804,164 +1163,174 @@ static void balance_r3(rp_sand *s, const residuals *r)
     /* both relative: flux in q_c, multiplier change in gamma */
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
     double primal = r->split;
-    double base = s->p.r3 * s->dt / (sqrt(s->area) * sqrt(s->omega_area));
-    if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base)
+    double base = s->p.r3 * s->al.dt / (sqrt(s->al.area) * sqrt(s->al.omega_area));
+    if (primal > BALANCE_RATIO * dual && s->r3 < BALANCE_RANGE * base) {
         s->r3 *= BALANCE_STEP;
-    else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE)
+        s->mat_ok = 0;
+    } else if (dual > BALANCE_RATIO * primal && s->r3 > base / BALANCE_RANGE) {
         s->r3 /= BALANCE_STEP;
-}
-
-static int passes(const rp_sand *s, const residuals *r)
-{
-    return r->crit <= s->p.tolerance && r->remaining <= s->p.tolerance &&
-           r->split <= s->p.tolerance && r->repose <= REPOSE_TOL &&
-           r->below <= MASS_TOL * s->depth_c && r->mass <= MASS_TOL * s->depth_c &&
-           r->downhill <= DOWNHILL_TOL;
-}
-
-static void reset_state(rp_sand *s)
-{
-    memset(s->q, 0, s->nf * sizeof *s->q);
-    memset(s->pp, 0, 4 * s->nc * sizeof *s->pp);
-    memset(s->nu, 0, 4 * s->nc * sizeof *s->nu);
-    double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memset(cv[v], 0, s->nc * sizeof(double));
-    s->dt_prev = 0.0;
-}
-
-/* ---- one step ------------------------------------------------------------------------ */
-
-rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const double *w_m_per_s,
-                       double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err)
-{
-    const rp_domain *d = s->d;
-    memset(rep, 0, sizeof *rep);
-    rp_status st = rp_sand_prepare(s, dt_s, h_prev, w_m_per_s, err);
-    if (st)
-        return st;
-    rp_stencil_div(&d->g, s->q, s->q + s->nfx, s->div);
-    for (size_t k = 0; k < s->nc; k++)
-        s->h[k] = is_act(s, k) ? fmax(d->h0[k], s->f[k] - dt_s * s->div[k]) : d->h0[k];
-
-    const rp_inner_control cq = {INNER_SWEEPS, INNER_TOL * s->flux_c, s->p.omega, s->p.cancel};
-    const rp_inner_control ch = {INNER_SWEEPS, INNER_TOL * s->depth_c, s->p.omega, s->p.cancel};
-    const rp_inner_problem pq = {&s->Aq, s->bq, s->qlo, s->qhi, &s->qlines, &d->g, RP_INNER_FACES};
-    const rp_inner_problem ph = {&s->Ah, s->bh, s->hlo, NULL, NULL, &d->g, RP_INNER_CELLS};
-    residuals res = {INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY, INFINITY};
-    double hist[RATE_WINDOW + 1];
-    int n;
-    for (n = 1; n <= s->p.max_iterations; n++) {
-        memcpy(s->qbar, s->q, s->nf * sizeof *s->q);
-        memcpy(s->pprev, s->pp, 4 * s->nc * sizeof *s->pp);
-        int cycles = s->full ? INNER_CYCLES : 1;
-        for (int cyc = 0; cyc < cycles; cyc++) {
-            rp_inner_result r;
-            if (s->p.cancel && *s->p.cancel)
-                return rp_fail(err, RP_ERR_INTERRUPTED, "sand step: stopped at outer iteration %d",
-                               n);
-            memcpy(s->tq, s->q, s->nf * sizeof *s->q);
-            memcpy(s->th, s->h, s->nc * sizeof *s->h);
-            if ((st = rp_sand_assemble_q(s, err)) ||
-                (st = rp_inner_solve(s->inner, &pq, &cq, s->q, &r, err)))
-                return st;
-            rep->inner_iterations += r.sweeps;
-            if (s->full) {
-                if ((st = rp_sand_assemble_h(s, err)) ||
-                    (st = rp_inner_solve(s->inner, &ph, &ch, s->h, &r, err)))
-                    return st;
-                rep->inner_iterations += r.sweeps;
-            }
-            rp_sand_update_pz(s);
-            if (!(rp_mac_max_change(s->q, s->tq, s->nf) > INNER_TOL * s->flux_c) &&
-                !(rp_mac_max_change(s->h, s->th, s->nc) > INNER_TOL * s->depth_c))
-                break;
-        }
-        update_multipliers(s);
-        if (!rp_mac_all_finite(s->q, s->nf) || !rp_mac_all_finite(s->h, s->nc) ||
-            !rp_mac_all_finite(s->pp, 4 * s->nc) || !rp_mac_all_finite(s->nu, 4 * s->nc) ||
-            !rp_mac_all_finite(s->lam, s->nc) || !rp_mac_all_finite(s->mu1, s->nc) ||
-            !rp_mac_all_finite(s->mu2, s->nc) || !rp_mac_all_finite(s->zeta, s->nc)) {
-            rep->iterations = n;
-            rep->nonfinite = 1;
-            rep->nonfinite_iteration = n;
-            memcpy(h, h_prev, s->nc * sizeof *h);
-            memset(qx, 0, s->nfx * sizeof *qx);
-            memset(qy, 0, (s->nf - s->nfx) * sizeof *qy);
-            reset_state(s);
-            return rp_fail(err, RP_ERR_NUMERIC, "sand step: NaN or Inf at outer iteration %d", n);
-        }
-        measure(s, &res);
-        if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
-            balance_r3(s, &res);
-        /* how far the iterates still have to go: C rho / (1 - rho), rho the
-         * contraction per iteration over the last RATE_WINDOW (section 5) */
-        hist[n % (RATE_WINDOW + 1)] = res.crit;
-        res.remaining = INFINITY;
-        if (n > RATE_WINDOW) {
-            double old = hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
-            double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
-            if (rho < 1.0)
-                res.remaining = res.crit * rho / (1.0 - rho);
-        }
-        /* iterates that have stopped moving (round-off) have no rate */
-        if (res.crit <= STILL * s->p.tolerance)
-            res.remaining = res.crit;
-        if (passes(s, &res)) {
-            rep->converged = 1;
-            break;
-        }
+        s->mat_ok = 0;
     }
-    rep->iterations = n > s->p.max_iterations ? s->p.max_iterations : n;
+}
+
+/* The checks of section 5 that r fails (RP_CHECK_* bits). */
+static unsigned failures(const rp_sand *s, const residuals *r)
+{
+    const double tol = s->al.p.tolerance, dmax = MASS_TOL * s->al.depth_c;
+    unsigned f = 0;
+    f |= r->crit <= tol ? 0 : RP_CHECK_CRITERION;
+    f |= r->remaining <= tol ? 0 : RP_CHECK_REMAINING;
+    f |= r->split <= tol ? 0 : RP_CHECK_SPLIT;
+    f |= r->repose <= REPOSE_TOL ? 0 : RP_CHECK_REPOSE;
+    f |= r->below <= dmax ? 0 : RP_CHECK_SUPPORT;
+    f |= r->mass <= dmax ? 0 : RP_CHECK_MASS;
+    f |= r->downhill <= DOWNHILL_TOL ? 0 : RP_CHECK_DOWNHILL;
+    f |= r->bare <= BARE_TOL ? 0 : RP_CHECK_BARE_FLUX;
+    return f;
+}
+
+/* The stopping test of iteration n (section 5): measure, balance r3, and
+ * estimate the remaining distance from the contraction rate. */
+static int test(rp_al *al, int n, rp_step_report *rep)
+{
+    rp_sand *s = of(al);
+    residuals res;
+    measure(s, &res, 0);
+    if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
+        balance_r3(s, &res);
+    /* how far the iterates still have to go: C rho / (1 - rho), rho the
+     * contraction per iteration over the last RATE_WINDOW (section 5) */
+    s->hist[n % (RATE_WINDOW + 1)] = res.crit;
+    res.remaining = INFINITY;
+    if (n - s->hist_start > RATE_WINDOW) {
+        double old = s->hist[(n - RATE_WINDOW) % (RATE_WINDOW + 1)];
+        double rho = old > 0.0 ? pow(res.crit / old, 1.0 / RATE_WINDOW) : 0.0;
+        if (rho < 1.0)
+            res.remaining = res.crit * rho / (1.0 - rho);
+    }
+    /* iterates that have stopped moving (round-off) have no rate */
+    if (res.crit <= STILL * al->p.tolerance)
+        res.remaining = res.crit;
+    const double tol = al->p.tolerance;
+    if ((res.crit <= tol && res.remaining <= tol && res.split <= tol) ||
+        n == al->p.max_iterations) {
+        double remaining = res.remaining;
+        measure(s, &res, 1);
+        res.remaining = remaining;
+    }
     rep->criterion = res.crit;
     rep->mass_residual_m = s->full ? res.mass : 0.0;
     rep->downhill_residual = res.downhill;
     rep->repose_residual = res.repose;
     rep->split_residual = res.split;
-    rep->volume_out_m3 = rp_mac_volume_out(d, s->q, s->w, s->dt);
-    for (size_t k = 0; k < s->nc; k++)
-        h[k] = d->type[k] == RP_CELL_WALL ? h_prev[k] : s->h[k];
-    memcpy(qx, s->q, s->nfx * sizeof *qx);
-    memcpy(qy, s->q + s->nfx, (s->nf - s->nfx) * sizeof *qy);
+    rep->failed_checks = failures(s, &res);
+    /* qvi: a converged projection ends the step only when the bounds of
+     * its h are those it was solved with (section 1) */
+    const unsigned iterating = RP_CHECK_CRITERION | RP_CHECK_REMAINING | RP_CHECK_SPLIT;
+    if (s->qvi && !(rep->failed_checks & iterating) && classify(s, al->h)) {
+        rep->failed_checks |= RP_CHECK_ACTIVE_SET;
+        if (s->rounds < QVI_ROUNDS) {
+            apply_classification(s);
+            s->rounds++;
+            s->hist_start = n;
+        }
+    }
+    return rep->failed_checks == 0;
+}
+
+/* ---- the skeleton's callbacks ----------------------------------------------------------- */
+
+/* A cold start of the projections (reduced, qvi: nu all zero, the first
+ * step or after NaN/Inf): nu = -G h0, the value it takes on bare support
+ * (stationarity in q with q = p gives nu = -G h on every slot).  From 0 it
+ * has to grow to the support's slope through the multiplier steps: the
+ * 61-cell cone beside a 0.2 m pit took 8,698 iterations from 0 and 3,804
+ * from -G h0, as many as without the pit. */
+static void cold_start_nu(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    for (size_t k = 0; k < 4 * al->nc; k++)
+        if (s->nu[k] != 0.0)
+            return;
+    rp_stencil_grad(al->d, al->d->h0, al->g, al->g + al->nfx);
+    for (size_t k = 0; k < al->nc; k++) {
+        double gv[4];
+        at_cell(s, al->g, k, gv);
+        for (int u = 0; u < 4; u++)
+            s->nu[4 * k + u] = is_act(s, k) ? -gv[u] : 0.0;
+    }
+}
+
+static void begin(rp_al *al)
+{
+    rp_sand *s = of(al);
+    memcpy(s->pprev, s->pp, 4 * al->nc * sizeof *s->pp);
+    if (s->started)
+        return;
+    s->started = 1;
+    if (!s->full)
+        cold_start_nu(s);
+    if (s->qvi) { /* the first projection: the faces of h_prev (the new input is not on
+                   * the ground yet) */
+        double *hp = al->th;
+        for (size_t k = 0; k < al->nc; k++) /* f = h0 on OUTLET cells (eq. 8) */
+            hp[k] = is_act(s, k) ? al->f[k] - al->w[k] * al->dt : al->d->h0[k];
+        rp_stencil_grad(al->d, hp, al->g, al->g + al->nfx);
+        classify(s, hp);
+        apply_classification(s);
+        s->rounds = 1;
+    }
+}
+
+static rp_status assemble_q(rp_al *al, rp_error *err) { return rp_sand_assemble_q(of(al), err); }
+
+/* The q step (19) of the formulations without (12)-(13), solved exactly:
+ * Aq = Lam + D^T C D with Lam = A r3 (slots of the face) and C = A dt
+ * (1 + 2 (r1 + r5) dt) (rp_sand_assemble_q), by core/graddiv.h; S is
+ * factored when Aq changes (mat_ok).  With (12)-(13), SOR. */
+static rp_status solve_q(rp_al *al, long *work, rp_error *err)
+{
+    rp_sand *s = of(al);
+    rp_status st;
+    if (!s->gd)
+        return rp_al_solve_q_inner(al, work, err);
+    int fresh = !s->mat_ok;
+    if ((st = rp_sand_assemble_q(s, err)))
+        return st;
+    if (fresh) {
+        const double r1 = s->full ? al->r1 : 0.0;
+        for (size_t fa = 0; fa < al->nf; fa++)
+            s->gd_lam[fa] = 0.0;
+        for (size_t k = 0; k < al->nc; k++) {
+            if (!is_act(s, k))
+                continue;
+            double r5 = s->qvi && (s->cap[k] || floored(s, k)) ? al->r1 : 0.0;
+            s->gd_c[k] = al->area * al->dt * (1.0 + 2.0 * (r1 + r5) * al->dt);
+            for (int u = 0; u < 4; u++)
+                if ((s->cfo[k] >> u) & 1)
+                    s->gd_lam[s->cf[4 * k + u]] += al->area * s->r3;
+        }
+        if ((st = rp_graddiv_factor(s->gd, s->gd_lam, s->gd_c, err)))
+            return st;
+    }
+    int nf = 0;
+    if ((st = rp_graddiv_solve(s->gd, al->bq, al->qlo, al->qhi, al->q, &nf, err)))
+        return st;
+    *work += 1;
     return RP_OK;
 }
 
-/* ---- the warm start as a flat array ---------------------------------------------------- */
+static void release(rp_al *al) { rp_graddiv_free(of(al)->gd); }
+static rp_status assemble_h(rp_al *al, rp_error *err) { return rp_sand_assemble_h(of(al), err); }
+static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
 
-size_t rp_sand_state_size(const rp_sand *s) { return s->nf + 8 * s->nc + 4 * s->nc + 1; }
+/* ---- the Lagrangian, as the skeleton calls it ----------------------------- */
 
-void rp_sand_state_get(const rp_sand *s, double *x)
-{
-    size_t o = 0;
-    memcpy(x + o, s->q, s->nf * sizeof *x), o += s->nf;
-    memcpy(x + o, s->pp, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    memcpy(x + o, s->nu, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    const double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memcpy(x + o, cv[v], s->nc * sizeof *x), o += s->nc;
-    x[o] = s->dt_prev;
-}
+static const rp_al_ops sand_ops = {
+    "sand", sand_arrays, sizeof sand_arrays / sizeof *sand_arrays, scale, begin, assemble_q,
+    solve_q, assemble_h, local, update_multipliers, test, release,
+};
 
-rp_status rp_sand_state_set(rp_sand *s, const double *x, rp_error *err)
-{
-    size_t n = rp_sand_state_size(s);
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(x[i]))
-            return rp_fail(err, RP_ERR_INPUT, "sand state: value %zu of %zu is not finite", i, n);
-    size_t o = s->nf + 8 * s->nc;
-    for (size_t i = 0; i < s->nc; i++)
-        if (x[o + i] < 0.0 || x[o + 2 * s->nc + i] < 0.0)
-            return rp_fail(err, RP_ERR_INPUT, "sand state: negative slack or multiplier at %zu", i);
-    if (x[n - 1] < 0.0)
-        return rp_fail(err, RP_ERR_INPUT, "sand state: negative time step %g s", x[n - 1]);
-    o = 0;
-    memcpy(s->q, x + o, s->nf * sizeof *x), o += s->nf;
-    memcpy(s->pp, x + o, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    memcpy(s->nu, x + o, 4 * s->nc * sizeof *x), o += 4 * s->nc;
-    double *cv[] = {s->zeta, s->lam, s->mu1, s->mu2};
-    for (int v = 0; v < 4; v++)
-        memcpy(cv[v], x + o, s->nc * sizeof *x), o += s->nc;
-    s->dt_prev = x[o];
-    rp_stencil_mask(s->d, s->q, s->q + s->nfx);
-    return RP_OK;
-}
+/* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */
+
+RP_AL_ENTRY_POINTS(rp_sand, rp_sand)

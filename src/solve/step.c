@@ -24,7 +24,7 @@ const rp_step_method *rp_step_method_find(const char *name, int sand)
 
 static const char *const check_names[RP_CHECK_COUNT] = {
     "criterion", "mass", "uphill", "downhill", "repose", "split", "support", "bare-flux",
-    "flux-solve"
+    "flux-solve", "remaining", "level-flux", "active-set", "finite", "iterations", "parallel"
 };
 
 const char *rp_step_check_name(unsigned bit_index)

@@ -51,7 +51,7 @@ static rp_status sand_create(void **self, const rp_domain *d, const rp_step_para
                          .theta = p->theta, .omega = p->omega, .tolerance = p->tolerance,
                          .max_iterations = p->max_iterations,
                          .formulation = (rp_sand_formulation)p->formulation,
-                         .sand_threshold_m = p->flat_threshold_m, .cancel = p->cancel};
+                         .flat_threshold_m = p->flat_threshold_m, .cancel = p->cancel};
     rp_status st = rp_sand_create(&s->solver, d, &sp, err);
     if (st != RP_OK) {
         sand_free(s);
@@ -103,14 +103,17 @@ static void sand_describe(const void *self, rp_step_description *dd)
     rp_sand_support(s->solver, &n_steep, &dd->max_support_slope);
     dd->steep_cells = (long)n_steep;
     rp_sand_formulation fu = rp_sand_formulation_used(s->solver);
-    dd->formulation_name = fu == RP_SAND_REDUCED ? "reduced" : fu == RP_SAND_FULL ? "full"
-                                                                                 : "obstacle";
+    static const char *const names[] = {"auto", "reduced", "full", "obstacle", "qvi"};
+    dd->formulation_name = names[fu];
     const char *what =
         fu == RP_SAND_REDUCED
             ? "q and p with multiplier nu; h from mass conservation (eq. 8); no zeta, no "
               "constraints (11)-(13), (16)"
         : fu == RP_SAND_FULL
             ? "q, p, h, zeta with multipliers lambda, mu1, mu2, nu: eqs. (10)-(21)"
+        : fu == RP_SAND_QVI
+            ? "q and p with multiplier nu, h from mass conservation; bare steep faces bounded "
+              "by their own drop, a fixed point of convex problems (Prigozhin)"
             : "q, p, h with multipliers lambda, nu and h >= h0; without the downhill "
               "constraints (12)-(13) and zeta";
     const char *why = s->asked ? "asked for in the job"
@@ -124,7 +127,7 @@ static void sand_describe(const void *self, rp_step_description *dd)
     if (fu == RP_SAND_FULL)
         snprintf(dd->note, sizeof dd->note,
                  "the full formulation (12)-(13) often stops short of convergence (README, "
-                 "\"Sand\"); formulation: obstacle is the convex alternative");
+                 "\"Sand\"); formulation: qvi converges on steep supports");
 }
 
 static void sand_report_text(const rp_step_report *rep, char *buf, size_t size)

@@ -1,11 +1,12 @@
 #!/bin/sh
 # test_sand_run.sh - `repose run` with material: sand, end to end: the
-# formulation chosen from the DEM (reduced on a flat table, full on a
+# formulation chosen from the DEM (reduced on a flat table, qvi on a
 # support steeper than gamma) and reported in the log and summary.json; the
 # outputs (depth = pile thickness, no lakes.tif, a PNG quicklook per
-# snapshot plus the bare support); mass balance; non-convergence of the
-# full formulation reported (a warning, or exit 4 with on_no_convergence: fail);
-# SIGTERM and --resume give the uninterrupted run's pile exactly.
+# snapshot plus the bare support); mass balance; non-convergence reported
+# (a warning, or exit 4 with on_no_convergence: fail), including the
+# obstacle formulation's flux over bare gentle ground; SIGTERM and
+# --resume give the uninterrupted run's pile exactly.
 set -u
 . "$(dirname "$0")/../lib.sh"
 scratch sand-run
@@ -49,7 +50,7 @@ assert p["volume_m3"] > 0 and p["height_max_m"] > 0, p
 assert s["method"]["steep_cells"] == 0, s["method"]
 P
 
-# The platform: its flank is steeper than gamma = 1, so auto runs the full
+# The platform: its flank is steeper than gamma = 1, so auto runs the qvi
 # formulation and says so; a step that does not converge is reported.
 cat >"$T/plat.yaml" <<'Y'
 dem: platform.tif
@@ -70,11 +71,11 @@ if grep -q "did not converge" "$T/plat.log"; then
 else
     [ $rc -eq 0 ] || bad "platform run exit $rc"
 fi
-grep -q "full formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
-    || bad "the log does not say full"
-json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "full" and s["method"]["steep_cells"] > 0' \
+grep -q "qvi formulation (auto: part of the support is steeper than gamma)" "$T/plat.log" \
+    || bad "the log does not say qvi"
+json "$T/out-plat/summary.json" 's["method"]["formulation_name"] == "qvi" and s["method"]["steep_cells"] > 0' \
     || bad "platform formulation_name"
-grep -q "did not converge" "$T/plat.log" && echo "full formulation: non-convergence reported as a warning"
+grep -q "did not converge" "$T/plat.log" && echo "qvi at 30 iterations: non-convergence reported as a warning"
 # on_no_convergence: fail turns it into exit 4 with nothing put in place
 sed 's/solver: {max_iterations: 30}/solver: {max_iterations: 2, on_no_convergence: fail}/; s/out-plat/out-plat2/' \
     "$T/plat.yaml" >"$T/plat2.yaml"
@@ -82,7 +83,9 @@ rp run "$T/plat2.yaml" 2>"$T/plat2.log"; rc=$?
 [ $rc -eq 4 ] || bad "on_no_convergence: fail gave exit $rc"
 [ -e "$T/out-plat2/summary.json" ] && bad "summary.json after exit 4"
 
-# Obstacle formulation asked for: resumed run equals the uninterrupted one.
+# Obstacle formulation asked for on the paper's Fig. 2 scene: it carries
+# sand over the bare level terrace (an optimal-transport shortcut), and
+# says so: its steps are reported as not converged.
 cat >"$T/obs.yaml" <<'Y'
 dem: platform.tif
 material: sand
@@ -93,33 +96,44 @@ time: {end: 0.3, step: 0.1}
 solver: {formulation: obstacle, max_iterations: 3000}
 output: {dir: out-obs}
 Y
-rp run "$T/obs.yaml" 2>"$T/obs.log" || bad "obstacle run exit $?"
+rp run "$T/obs.yaml" 2>"$T/obs.log"; rc=$?
+[ $rc -eq 12 ] || bad "obstacle run exit $rc, not 12 (finished; steps did not converge)"
 grep -q "obstacle formulation (asked for in the job)" "$T/obs.log" || bad "obstacle not reported"
 json "$T/out-obs/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "obstacle mass"
-json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "obstacle steps did not converge"
-echo "obstacle run: $(grep -c 'step [0-9]/3' "$T/obs.log") steps logged"
+json "$T/out-obs/summary.json" 's["iterations"]["steps_not_converged"] > 0' \
+    || bad "obstacle: the flux over bare ground was not reported"
+echo "obstacle run: $(grep -c 'did not converge' "$T/obs.log") of 3 steps reported"
+
+# The same scene with auto (qvi): converged, mass kept.
+sed 's/solver: {formulation: obstacle, max_iterations: 3000}/solver: {max_iterations: 20000}/; s/out-obs/out-qvi/' \
+    "$T/obs.yaml" >"$T/qvi.yaml"
+rp run "$T/qvi.yaml" 2>"$T/qvi.log" || bad "qvi run exit $?"
+json "$T/out-qvi/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "qvi mass"
+json "$T/out-qvi/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "qvi steps did not converge"
 
 # SIGTERM stops a sand run at a step's end with a checkpoint (exit 10);
 # --resume carries the warm start (q, p, nu, multipliers) and ends on the
 # uninterrupted run's pile exactly.
-# A long case (about 32 s: the reference run and the interrupted and
-# resumed one): make check-long runs it.
+# A long case (about 30 s: the reference run and the interrupted and
+# resumed one): make check-long runs it.  The signal goes once the log
+# shows step 2 of 8, so the run is inside its time loop whatever the speed.
 if long_case "SIGTERM and --resume end on the uninterrupted run's pile"; then
-    sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-obs/out-ref/' "$T/obs.yaml" >"$T/ref.yaml"
+    sed 's/end: 0.3, step: 0.1/end: 0.8, step: 0.1, output_every: 0.4/; s/out-qvi/out-ref/' "$T/qvi.yaml" >"$T/ref.yaml"
     sed 's/out-ref/out-int/' "$T/ref.yaml" >"$T/int.yaml"
-    rp run "$T/ref.yaml" --quiet || bad "reference sand run"
-    "$BUILD/repose" run "$T/int.yaml" --quiet & pid=$!
-    sleep 3
+    # (0, or 12 when a step did not converge: the pile is compared either way)
+    ok012() { [ "$1" -eq 0 ] || [ "$1" -eq 12 ]; }
+    rp run "$T/ref.yaml" --quiet; ok012 $? || bad "reference sand run"
+    "$BUILD/repose" run "$T/int.yaml" --quiet --log "$T/int.log" & pid=$!
+    wait_for 120 grep -q "step 2/" "$T/int.log" || bad "no step 2 logged in 120 s"
+    grep -q "step 8/" "$T/int.log" && bad "the run ended before SIGTERM (make the job longer)"
     kill -TERM $pid; wait $pid; rc=$?
     if [ $rc -eq 10 ]; then
         [ -f "$T/out-int/.repose-partial/checkpoint.h5" ] || bad "no checkpoint after SIGTERM"
-        rp run "$T/int.yaml" --quiet --resume || bad "sand resume"
+        rp run "$T/int.yaml" --quiet --resume; ok012 $? || bad "sand resume"
         d=$("$BUILD/rasterdiff" "$T/out-int/depth.tif" "$T/out-ref/depth.tif")
         [ "$d" = "0 0" ] && echo "resume: the pile equals the uninterrupted run's (max, rms diff: $d)" \
             || bad "resumed sand run differs: $d"
         for q in 000 001 002; do [ -s "$T/out-int/quicklook_$q.png" ] || bad "resumed run lacks quicklook_$q"; done
-    elif [ $rc -eq 0 ]; then
-        echo "skip resume check: the run finished before the signal"
     else
         bad "SIGTERM on a sand run: exit $rc"
     fi

@@ -19,6 +19,7 @@
 #include <string.h>
 
 #include "../../src/solve/sand_internal.h"
+#include "repose/core/mac.h"
 #include "repose/core/stencil.h"
 
 static double urand(unsigned *s)
@@ -27,15 +28,12 @@ static double urand(unsigned *s)
     return (double)((*s >> 8) & 0xffffff) / 16777216.0;
 }
 
-static int face_is_open(const rp_domain *d, size_t fa)
-{
-    size_t nfx = rp_nfx(&d->g);
-    return fa < nfx ? d->open_fx[fa] : d->open_fy[fa - nfx];
-}
+/* open, or an EDGE face (grid.h): the faces that may carry flux */
+static int face_is_open(const rp_domain *d, size_t fa) { return rp_mac_face_flux(d, fa); }
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, 0.0};
+    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL, 0};
     return p;
 }
 
@@ -131,7 +129,7 @@ static void test_paper_edge_formula_slips(void **state)
 
 /* ---- 2. Euler equations vs finite differences of L ----------------------- */
 
-static void fd_check(rp_sand_formulation form)
+static void fd_check_on(rp_sand_formulation form, int open_edge)
 {
     rp_grid g = {7, 6, 3.0, 2.0};
     enum { NC = 42 };
@@ -145,7 +143,7 @@ static void fd_check(rp_sand_formulation form)
     valid[rp_idx(&g, 3, 2)] = 0; /* a WALL inside */
     rp_domain d;
     rp_error err;
-    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, open_edge, 0, &err), RP_OK);
     rp_sand_params p = params(0.7, form, 10);
     rp_sand *a;
     assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
@@ -154,12 +152,12 @@ static void fd_check(rp_sand_formulation form)
         hp[k] = d.h0[k] + 0.5 * urand(&s);
         w[k] = 1e-4 * urand(&s);
     }
-    assert_int_equal(rp_sand_prepare(a, 30.0, hp, w, &err), RP_OK);
-    for (size_t f = 0; f < a->nf; f++)
-        a->q[f] = face_is_open(&d, f) ? 0.1 * (urand(&s) - 0.5) : 0.0;
+    assert_int_equal(rp_al_prepare(&a->al, 30.0, hp, w, &err), RP_OK);
+    for (size_t f = 0; f < a->al.nf; f++)
+        a->al.q[f] = face_is_open(&d, f) ? 0.1 * (urand(&s) - 0.5) : 0.0;
     for (size_t k = 0; k < NC; k++) {
-        a->h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
-        a->lam[k] = urand(&s) - 0.5;
+        a->al.h[k] = d.type[k] == RP_CELL_ACTIVE ? d.h0[k] + urand(&s) : d.h0[k];
+        a->al.lam[k] = urand(&s) - 0.5;
         a->mu1[k] = urand(&s);
         a->mu2[k] = urand(&s) - 0.5;
         a->zeta[k] = 0.01 * urand(&s);
@@ -168,48 +166,62 @@ static void fd_check(rp_sand_formulation form)
             a->nu[4 * k + u] = urand(&s) - 0.5;
         }
     }
+    int n_cap = 0;
+    for (size_t k = 0; form == RP_SAND_QVI && k < NC; k++) /* (S16') on half the cells */
+        n_cap += a->cap[k] = d.type[k] == RP_CELL_ACTIVE && urand(&s) < 0.5;
+    assert_true(form != RP_SAND_QVI || n_cap > 5);
     double gq[97], gh[NC];
     assert_int_equal(rp_sand_assemble_q(a, &err), RP_OK);
-    rp_csr_apply(&a->Aq, a->q, gq);
+    rp_csr_apply(&a->al.Aq, a->al.q, gq);
     double worst_q = 0.0, worst_h = 0.0;
     int nq = 0, nh = 0;
-    for (size_t f = 0; f < a->nf; f++) {
+    for (size_t f = 0; f < a->al.nf; f++) {
         if (!face_is_open(&d, f))
             continue;
-        double q0 = a->q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
-        a->q[f] = q0 + e;
+        double q0 = a->al.q[f], e = 1e-4 * fmax(1e-3, fabs(q0));
+        a->al.q[f] = q0 + e;
         double lp = rp_sand_lagrangian(a);
-        a->q[f] = q0 - e;
+        a->al.q[f] = q0 - e;
         double lm = rp_sand_lagrangian(a);
-        a->q[f] = q0;
-        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->bq[f];
+        a->al.q[f] = q0;
+        double fd = (lp - lm) / (2.0 * e), an = gq[f] - a->al.bq[f];
         worst_q = fmax(worst_q, fabs(fd - an) / fmax(fabs(fd), 1e-8));
         nq++;
     }
-    if (form == RP_SAND_FULL) {
+    if (a->full) {
         assert_int_equal(rp_sand_assemble_h(a, &err), RP_OK);
-        rp_csr_apply(&a->Ah, a->h, gh);
+        rp_csr_apply(&a->al.Ah, a->al.h, gh);
         for (size_t k = 0; k < NC; k++) {
             if (d.type[k] != RP_CELL_ACTIVE)
                 continue;
-            double h0 = a->h[k], e = 1e-5;
-            a->h[k] = h0 + e;
+            double h0 = a->al.h[k], e = 1e-5;
+            a->al.h[k] = h0 + e;
             double lp = rp_sand_lagrangian(a);
-            a->h[k] = h0 - e;
+            a->al.h[k] = h0 - e;
             double lm = rp_sand_lagrangian(a);
-            a->h[k] = h0;
-            double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->bh[k];
+            a->al.h[k] = h0;
+            double fd = (lp - lm) / (2.0 * e), an = gh[k] - a->al.bh[k];
             worst_h = fmax(worst_h, fabs(fd - an) / fmax(fabs(fd), 1e-8));
             nh++;
         }
     }
-    print_message("FD check (%s): %d faces, max rel err dL/dq %.2e; %d cells, dL/dh %.2e\n",
-                  form == RP_SAND_FULL ? "full" : "reduced", nq, worst_q, nh, worst_h);
+    static const char *names[] = {"auto", "reduced", "full", "obstacle", "qvi"};
+    print_message("FD check (%s%s): %d faces, max rel err dL/dq %.2e; %d cells, dL/dh %.2e\n",
+                  names[form], open_edge == RP_EDGE_FACES ? ", edge faces" : "", nq, worst_q, nh,
+                  worst_h);
     assert_true(nq > 20);
     assert_true(worst_q < 1e-6);
-    assert_true(form != RP_SAND_FULL || (nh == 19 && worst_h < 1e-6));
+    /* 41 cells less the WALL; with outlet cells on the edge, 19 active */
+    int n_act = open_edge == RP_EDGE_FACES ? 41 : 19;
+    assert_true(!a->full || (nh == n_act && worst_h < 1e-6));
     rp_sand_free(a);
     rp_domain_free(&d);
+}
+
+static void fd_check(rp_sand_formulation form)
+{
+    fd_check_on(form, RP_EDGE_OUTLET_CELLS);
+    fd_check_on(form, RP_EDGE_FACES);
 }
 
 static void test_euler_equations_full(void **state)
@@ -222,6 +234,88 @@ static void test_euler_equations_reduced(void **state)
 {
     (void)state;
     fd_check(RP_SAND_REDUCED);
+}
+
+/* The obstacle formulation (h >= h0, no (12)-(13)): its q and h steps. */
+static void test_euler_equations_obstacle(void **state)
+{
+    (void)state;
+    fd_check(RP_SAND_OBSTACLE);
+}
+
+/* qvi: the q step is the reduced one plus the caps (S16') of the cells
+ * kept bare (the bare steep faces' bounds are in the friction, which only
+ * p carries; the p step is checked below). */
+static void test_euler_equations_qvi(void **state)
+{
+    (void)state;
+    fd_check(RP_SAND_QVI);
+}
+
+/* qvi's p step (sand.c section 1: a shrinkage of the cell's other slots by
+ * gamma and a soft threshold of each bare steep slot by its face's M_f) is
+ * the minimizer of L over p: no random perturbation of a cell's four slots
+ * lowers L, and both kinds of slot are exercised. */
+static void test_qvi_p_step_is_the_minimizer(void **state)
+{
+    (void)state;
+    rp_grid g = {6, 5, 2.0, 2.0};
+    enum { NC = 30 };
+    double dem[NC], hp[NC], w[NC];
+    uint8_t valid[NC];
+    unsigned s = 5;
+    for (size_t k = 0; k < NC; k++) {
+        dem[k] = 0.2 * urand(&s);
+        valid[k] = 1;
+    }
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    rp_sand_params p = params(0.7, RP_SAND_QVI, 10);
+    rp_sand *a;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    for (size_t k = 0; k < NC; k++) {
+        hp[k] = d.h0[k] + 0.3 * urand(&s);
+        w[k] = 1e-3;
+    }
+    assert_int_equal(rp_al_prepare(&a->al, 10.0, hp, w, &err), RP_OK);
+    for (size_t f = 0; f < a->al.nf; f++) {
+        a->al.q[f] = face_is_open(&d, f) ? 0.02 * (urand(&s) - 0.5) : 0.0;
+        a->mf[f] = face_is_open(&d, f) ? 3.0 * urand(&s) : 0.0;
+    }
+    int n_bare = 0, n_group = 0;
+    for (size_t k = 0; k < NC; k++) {
+        a->bare[k] = d.type[k] == RP_CELL_ACTIVE ? (uint8_t)(urand(&s) * 16.0) : 0;
+        for (int u = 0; u < 4; u++) {
+            a->nu[4 * k + u] = 2.0 * (urand(&s) - 0.5);
+            n_bare += (a->bare[k] >> u) & 1;
+            n_group += !((a->bare[k] >> u) & 1);
+        }
+    }
+    rp_sand_update_pz(a);
+    double L0 = rp_sand_lagrangian(a), worst = 0.0;
+    int zero = 0;
+    for (size_t k = 0; k < NC; k++) {
+        if (d.type[k] != RP_CELL_ACTIVE)
+            continue;
+        double keep[4];
+        memcpy(keep, a->pp + 4 * k, sizeof keep);
+        for (int u = 0; u < 4; u++)
+            zero += keep[u] == 0.0;
+        for (int t = 0; t < 40; t++) {
+            double e = t < 20 ? 1e-4 : 1e-2;
+            for (int u = 0; u < 4; u++)
+                a->pp[4 * k + u] = keep[u] + e * (urand(&s) - 0.5);
+            worst = fmin(worst, rp_sand_lagrangian(a) - L0);
+        }
+        memcpy(a->pp + 4 * k, keep, sizeof keep);
+    }
+    print_message("qvi p step: %d bare steep slots, %d others, %d slots at 0; lowest change of L "
+                  "under perturbation %.2e (L = %.4e)\n", n_bare, n_group, zero, worst, L0);
+    assert_true(n_bare > 20 && n_group > 20 && zero > 0);
+    assert_true(worst > -1e-12 * fabs(L0));
+    rp_sand_free(a);
+    rp_domain_free(&d);
 }
 
 /* ---- 3. the warm start survives a checkpoint ----------------------------- */
@@ -267,7 +361,57 @@ static void test_state_round_trip_gives_the_same_step(void **state)
     rp_domain_free(&d);
 }
 
-static void test_bad_parameters_are_job_errors(void **state)
+/* A grid whose banded factor would not fit (forced here by a band of one
+ * double) takes the q step by SOR without over-relaxation: the same pile,
+ * to the tolerance, as the exact q step, for reduced on a table and qvi on
+ * a table with a steep step along one side. */
+static void sor_fallback_on(rp_sand_formulation form, int step_side)
+{
+    enum { N = 12 };
+    rp_grid g = {N, N, 0.1, 0.1};
+    double dem[N * N], w[N * N] = {0}, h1[N * N], h2[N * N], hp[N * N];
+    uint8_t valid[N * N];
+    memset(valid, 1, sizeof valid);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++)
+            dem[rp_idx(&g, i, j)] = step_side && i < 3 ? 0.0 : 0.5;
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    w[rp_idx(&g, 7, 6)] = 2.0;
+    rp_sand_params p = params(1.0, form, 40000), ps = p;
+    ps.exact_q_max_band = 1;
+    rp_sand *a, *b;
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_create(&b, &d, &ps, &err), RP_OK);
+    double qx[(N + 1) * N], qy[N * (N + 1)];
+    rp_step_report ra, rb;
+    memcpy(hp, d.h0, sizeof hp);
+    assert_int_equal(rp_sand_step(a, 0.02, hp, w, h1, qx, qy, &ra, &err), RP_OK);
+    assert_int_equal(rp_sand_step(b, 0.02, hp, w, h2, qx, qy, &rb, &err), RP_OK);
+    double diff = 0.0, top = 0.0;
+    for (int k = 0; k < N * N; k++) {
+        diff = fmax(diff, fabs(h1[k] - h2[k]));
+        top = fmax(top, h1[k] - d.h0[k]);
+    }
+    print_message("formulation %d: exact q %d iterations, SOR %d; piles differ by %.1e m of %.3f m\n",
+                  (int)form, ra.iterations, rb.iterations, diff, top);
+    assert_true(ra.converged && rb.converged);
+    assert_true(top > 0.02);
+    assert_true(diff < 1e-3 * top);
+    rp_sand_free(a);
+    rp_sand_free(b);
+    rp_domain_free(&d);
+}
+
+static void test_sor_fallback_gives_the_same_pile(void **state)
+{
+    (void)state;
+    sor_fallback_on(RP_SAND_REDUCED, 0);
+    sor_fallback_on(RP_SAND_QVI, 1);
+}
+
+static void test_bad_parameters_are_invalid_arguments(void **state)
 {
     (void)state;
     enum { N = 4 };
@@ -280,20 +424,20 @@ static void test_bad_parameters_are_job_errors(void **state)
     assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
     rp_sand *a;
     rp_sand_params p = params(0.0, RP_SAND_AUTO, 10);
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     p = params(1.0, RP_SAND_AUTO, 10);
     p.r3 = -1.0;
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     /* a support steeper than gamma refuses the reduced formulation */
     dem[5] = 10.0;
     rp_domain_free(&d);
     assert_int_equal(rp_domain_init(&d, &g, dem, valid, 0, 0, &err), RP_OK);
     p = params(1.0, RP_SAND_REDUCED, 10);
-    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_JOB);
+    assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_ERR_INPUT);
     assert_non_null(strstr(err.msg, "reduced formulation needs"));
     p.formulation = RP_SAND_AUTO;
     assert_int_equal(rp_sand_create(&a, &d, &p, &err), RP_OK);
-    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_FULL);
+    assert_int_equal(rp_sand_formulation_used(a), RP_SAND_QVI);
     size_t ns;
     double ms;
     rp_sand_support(a, &ns, &ms);
@@ -309,8 +453,12 @@ int main(void)
         cmocka_unit_test(test_paper_edge_formula_slips),
         cmocka_unit_test(test_euler_equations_full),
         cmocka_unit_test(test_euler_equations_reduced),
+        cmocka_unit_test(test_euler_equations_obstacle),
+        cmocka_unit_test(test_euler_equations_qvi),
+        cmocka_unit_test(test_qvi_p_step_is_the_minimizer),
         cmocka_unit_test(test_state_round_trip_gives_the_same_step),
-        cmocka_unit_test(test_bad_parameters_are_job_errors),
+        cmocka_unit_test(test_sor_fallback_gives_the_same_pile),
+        cmocka_unit_test(test_bad_parameters_are_invalid_arguments),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -22,8 +22,11 @@ typedef enum {
     RP_SAND_AUTO = 0, /* reduced when the support allows it, else full */
     RP_SAND_REDUCED,  /* q, p, nu: section IV's "solve for q alone" */
     RP_SAND_FULL,     /* q, p, h, zeta, lambda, mu1, mu2, nu: (10)-(21) */
-    RP_SAND_OBSTACLE  /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
+    RP_SAND_OBSTACLE, /* q, p, h, lambda, nu: (10), (11), (14), (16) without the
                          downhill constraints (12)-(13): convex (sand.c section 1) */
+    RP_SAND_QVI       /* Prigozhin's quasi-variational inequality: the reduced
+                         problem with the bare steep faces' own bounds, a fixed
+                         point of convex projections (sand.c section 1) */
 } rp_sand_formulation;
 
 typedef struct {
@@ -34,10 +37,14 @@ typedef struct {
     double tolerance;      /* threshold of the section IV criterion */
     int max_iterations;    /* outer iterations per step */
     rp_sand_formulation formulation;
-    double sand_threshold_m; /* h - h0 above this is sand (repose residual);
-                                0 takes 1e-3 m */
-    volatile sig_atomic_t *cancel; /* non-zero: abandon the step (RP_ERR_INTERRUPTED),
-                                      as alg.h's; may be NULL */
+    double flat_threshold_m; /* >= 0, m: h - h0 above this is sand (repose
+                                residual, the bare cells of qvi); the caller
+                                passes it (RP_FLAT_THRESHOLD_DEFAULT_M, step.h) */
+    volatile sig_atomic_t *cancel; /* as rp_alg_params.cancel (alg.h); may be NULL */
+    size_t exact_q_max_band; /* the formulations without (12)-(13) solve the q
+                                step exactly (core/graddiv.h) while its banded
+                                factor holds at most this many doubles, else by
+                                SOR; 0 takes RP_GRADDIV_MAX_BAND (256 MiB) */
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;
@@ -45,8 +52,8 @@ typedef struct rp_sand rp_sand;
 /* The domain must outlive the solver.  With formulation AUTO the choice
  * is made here from the support: reduced iff the steepest one-sided
  * slope of h0 (sand.c, section 1) is <= gamma on every ACTIVE cell.
- * REDUCED on a steeper support is refused (RP_ERR_JOB): it would dig
- * into the support. */
+ * REDUCED on a steeper support is refused (RP_ERR_INPUT): it would dig
+ * into the support.  A parameter out of range is RP_ERR_INPUT naming it. */
 rp_status rp_sand_create(rp_sand **s, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err);
 

@@ -39,9 +39,15 @@ enum {
     RP_CHECK_SPLIT = 1u << 5,     /* sand: the split q = p, eq. (14) */
     RP_CHECK_SUPPORT = 1u << 6,   /* h >= h0, eq. (16) */
     RP_CHECK_BARE_FLUX = 1u << 7, /* sand: flux over bare ground flatter than gamma */
-    RP_CHECK_FLUX_SOLVE = 1u << 8 /* direct: a lake-flux solve stopped short */
+    RP_CHECK_FLUX_SOLVE = 1u << 8, /* direct: a lake-flux solve stopped short */
+    RP_CHECK_REMAINING = 1u << 9, /* sand: the estimated distance to the limit */
+    RP_CHECK_LEVEL_FLUX = 1u << 10, /* water alg: flux across a level face of dry land (13') */
+    RP_CHECK_ACTIVE_SET = 1u << 11, /* sand qvi: the bare steep faces still change */
+    RP_CHECK_FINITE = 1u << 12,   /* NaN or Inf */
+    RP_CHECK_ITERATIONS = 1u << 13, /* stopped at max_iterations (with the others) */
+    RP_CHECK_PARALLEL = 1u << 14  /* water alg: flux off the steepest descent, (13) */
 };
-#define RP_CHECK_COUNT 9
+#define RP_CHECK_COUNT 15
 
 /* The name of check bit k ("criterion", "mass", ...), NULL past the end. */
 const char *rp_step_check_name(unsigned bit_index);
