@@ -26,7 +26,7 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test unit scenes demo deps data bench asan valgrind clean fuzz check-layers
+.PHONY: all test unit scenes demo deps data bench bench-tables stability asan valgrind clean fuzz check-layers
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -91,9 +91,26 @@ demo:
 deps:
 	@sh .ci/install-deps
 
+# The bench and the failure map use Debian's python3 (python3-gdal,
+# python3-numpy) and gnuplot-nox: make deps installs them.
+PY ?= $(shell test -x /usr/bin/python3 && echo /usr/bin/python3 || echo python3)
+
+# make bench: the charts of bench/README.md (accuracy_vs_time, grid_refinement,
+# scaling: CSV, PNG and SVG in build/bench/, the PNGs copied to docs/img/),
+# within 30 minutes; BENCH=quick within 5.
 bench: all data
+	@BUILD=$(BUILD) BENCH=$(BENCH) $(PY) bench/bench.py
+
+# make bench-tables: the earlier per-scene tables (water.csv, sand.csv, fill
+# against richdem's rates), not part of make bench's 30 minutes.
+bench-tables: all data
 	@BUILD=$(BUILD) sh bench/run.sh
 	@BUILD=$(BUILD) sh bench/sand.sh
+
+# make stability: the failure map (build/bench/stability.csv, .md, .png);
+# exits non-zero when a cell is silent-wrong or failed.
+stability: all data
+	@BUILD=$(BUILD) $(PY) bench/stability.py
 
 asan:
 	$(MAKE) BUILD=build-asan OPT="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \

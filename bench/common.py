@@ -32,6 +32,7 @@ OUT = os.path.abspath(os.environ.get("BENCH_OUT", os.path.join(BUILD, "bench")))
 REPOSE = os.path.join(BUILD, "repose")
 MKDEM = os.path.join(BUILD, "mkdem")
 MKBENCH = os.path.join(BUILD, "mkbench")
+PEAKRSS = os.path.join(BUILD, "peakrss")
 QUICK = os.environ.get("BENCH", "") == "quick"
 RUNS = max(3, int(os.environ.get("RUNS", "3")))
 
@@ -101,12 +102,17 @@ class Result:
 
 
 def spawn(args, timeout=None, log_path=None):
-    """Run args; returns (rc, wall_s, peak_rss_kb, timed_out).  On timeout
+    """Run args under tools/peakrss.c (the peak resident set of the command
+    itself, not of this interpreter: see there); returns (rc, wall_s,
+    peak_rss_kb, timed_out).  On timeout
     the process gets SIGTERM (repose stops at the end of its step), then
     SIGKILL 5 s later."""
     err = open(log_path + ".stderr", "w") if log_path else subprocess.DEVNULL
+    report = (log_path or os.path.join(OUT, ".peakrss")) + ".rss"
+    if os.path.exists(report):
+        os.unlink(report)
     t0 = time.perf_counter()
-    p = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
+    p = subprocess.Popen([PEAKRSS, report] + list(args), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err)
     timed_out = [False]
 
     def stop():
@@ -123,7 +129,7 @@ def spawn(args, timeout=None, log_path=None):
         timer.daemon = True
         timer.start()
     try:
-        _, status, ru = os.wait4(p.pid, 0)
+        _, status, _ = os.wait4(p.pid, 0)
     finally:
         if timer:
             timer.cancel()
@@ -131,7 +137,15 @@ def spawn(args, timeout=None, log_path=None):
     p.returncode = os.waitstatus_to_exitcode(status)
     if log_path:
         err.close()
-    return p.returncode, wall, ru.ru_maxrss, timed_out[0]
+    rss = float("nan")
+    try:
+        with open(report) as f:
+            rss = float(f.read().split()[1])
+        os.unlink(report)
+    except (OSError, IndexError, ValueError):
+        pass
+    # peakrss exits 128 + N for a child killed by signal N
+    return p.returncode, wall, rss, timed_out[0]
 
 
 def run_job(job, folder, timeout=None, extra=()):
@@ -168,7 +182,10 @@ class Budget:
 
 def rounds(cases, budget, cap_s, runs=RUNS):
     """Run every case `runs` times in alternating rounds.  cases: list of
-    dicts with 'key', 'run' (a function(folder) -> Result), 'folder'.  A
+    dicts with 'key', 'run' (a function(folder) -> Result), 'folder', and
+    optionally 'predict' (a function -> the seconds a run is expected to
+    take, from the cases run before it; over the cap or the budget, the
+    case is not started).  A
     case whose first run takes longer than cap_s, or that the budget has no
     room for, is not repeated and is marked ('over_cap' / 'skipped').
     Each case gets 'results' (list of Result), 'wall' (median), 'rss'
@@ -184,6 +201,11 @@ def rounds(cases, budget, cap_s, runs=RUNS):
             if r == 0 and budget.left() - committed <= 0:
                 c["status"] = "skipped (budget)"
                 continue
+            if r == 0 and c.get("predict"):
+                p = c["predict"]()
+                if p > cap_s or p * runs > budget.left() - committed:
+                    c["status"] = "skipped (predicted %.0f s)" % p
+                    continue
             res = c["run"](c["folder"])
             c["results"].append(res)
             if r > 0:
