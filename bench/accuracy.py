@@ -50,10 +50,14 @@ def dem(scene, n=0):
     return C.mkdem(scene, os.path.join(DATA, "%s-%d.tif" % (scene, n)), n)
 
 
+def two_dem():
+    return dem("two-reservoirs", 20)
+
+
 def sweep(method):
     """(sweep name, value, solver keys) for one method."""
     pts = []
-    if method == "direct":
+    if method.startswith("direct"):
         return [("default", 0, {})]
     full = method == "full"
     for t in TOLS:
@@ -68,7 +72,7 @@ def sweep(method):
 
 
 def water_job(d, body, method, solver):
-    j = {"dem": d, "solver": dict(solver, method=method), "output": {"rasters": ["depth"]}}
+    j = {"dem": d, "solver": C.water_solver(method, solver), "output": {"rasters": ["depth"]}}
     j.update(body)
     return j
 
@@ -89,15 +93,15 @@ def scenes(forms):
     rate = 20e-3 / 3600
     body = {"boundary": "closed", "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
             "time": {"end": 43200, "step": 14400}}
-    S["bowl"] = (["direct", "alg"], lambda m, s, d=bowl, b=body: water_job(d, b, m, s),
+    wm = C.water_methods()
+    S["bowl"] = (wm, lambda m, s, d=bowl, b=body: water_job(d, b, m, s),
                  lambda out, d=bowl: J.water_uniform_closed(out, d, rate))
     # two reservoirs at 30 x 15 cells of 20 m
     two = dem("two-reservoirs", 20)
     body2 = {"boundary": "closed", "time": {"end": 172800, "step": 43200},
              "sources": [{"shape": "disk", "center": [405, 145], "radius_m": 0,
                           "discharge_m3_per_s": 10}]}
-    S["two-reservoirs"] = (["direct", "alg"], lambda m, s, d=two, b=body2: water_job(d, b, m, s),
-                           lambda out, d=two: J.water_poured(out, d, (405, 145), 10, 300.6))
+    S["two-reservoirs"] = (wm, lambda m, s, d=two, b=body2: water_job(d, b, m, s), None)
     # cone: the table 1 m across, centre cell, R = 0.4 at t = 1
     nc = 21 if C.QUICK else 31
     table = dem("flat-table", nc)
@@ -153,8 +157,12 @@ def main():
             for sw, val, solver in sweep(m):
                 key = "%s-%s-%s-%g" % (name, m, sw, val)
                 folder = os.path.join(C.OUT, "runs", "accuracy", key)
+                jd = judge
+                if jd is None:  # two reservoirs: the exact answer on the method's stencil
+                    jd = (lambda out, d=two_dem(), k=C.conn_of(m):
+                          J.water_poured(out, d, (405, 145), 10, 300.6, k))
                 cases.append({"key": key, "scene": name, "method": m, "sweep": sw, "value": val,
-                              "folder": folder, "judge": judge,
+                              "folder": folder, "judge": jd,
                               "run": (lambda f, j=job(m, solver): C.run_job(j, f, timeout=cap * 3))})
     C.log("accuracy: %d points x %d runs, load %s" % (len(cases), C.RUNS, C.load_text()))
     # each scene its share of the budget, its points cheapest first (fewest
@@ -217,7 +225,7 @@ def main():
     C.log("accuracy: done, load %s" % C.load_text())
 
 
-COLOURS = {"direct": "#1b9e77", "alg": "#d95f02", "reduced": "#7570b3", "obstacle": "#e7298a",
+COLOURS = {"direct": "#1b9e77", "direct-8": "#a6761d", "alg": "#d95f02", "reduced": "#7570b3", "obstacle": "#e7298a",
            "full": "#66a61e", "qvi": "#e6ab02"}
 
 TITLES = {"bowl": "bowl (water): max depth error / lake depth",

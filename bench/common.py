@@ -286,11 +286,35 @@ def formulations():
     return out
 
 
-def accepts(extra):
-    """Does `repose validate` take a sand job with these keys?"""
+def water_methods():
+    """direct and alg, and direct on 8 neighbours once the build has
+    solver.connectivity (the method name direct-8 here)."""
+    out = ["direct", "alg"]
+    if accepts({"solver": {"method": "direct", "connectivity": 8}}, sand=False):
+        out.append("direct-8")
+    return out
+
+
+def water_solver(method, extra=None):
+    """The solver keys of a water method name of water_methods()."""
+    s = dict(extra or {})
+    if method == "direct-8":
+        s.update(method="direct", connectivity=8)
+    else:
+        s["method"] = method
+    return s
+
+
+def conn_of(method):
+    return 8 if method.endswith("-8") else 4
+
+
+def accepts(extra, sand=True):
+    """Does `repose validate` take a sand (or water) job with these keys?"""
     ensure_dir(OUT)
-    job = {"dem": os.path.join(ROOT, "data", "flat-table.tif"), "material": "sand",
-           "repose_angle_deg": 45, "time": {"end": 1, "step": 1}}
+    job = {"dem": os.path.join(ROOT, "data", "flat-table.tif"), "time": {"end": 1, "step": 1}}
+    if sand:
+        job.update(material="sand", repose_angle_deg=45)
     for k, v in extra.items():
         job.setdefault(k, {}).update(v) if isinstance(v, dict) else job.__setitem__(k, v)
     p = os.path.join(OUT, ".accepts.yaml")

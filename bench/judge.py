@@ -10,7 +10,6 @@ a step that reported convergence while carrying an earlier step's error is
 seen; sand judges compare the final depth.tif (one step: MATH.md 2 says one
 implicit step of any dt is exact).
 """
-import math
 import os
 
 import numpy as np
@@ -57,9 +56,9 @@ def water_uniform_closed(out, dem, rate_m_per_s):
     return {"error": worst, "scale": scale}
 
 
-def water_poured(out, dem, src_xy, q, split_x=None):
+def water_poured(out, dem, src_xy, q, split_x=None, conn=4):
     """A point source of q m3/s on a closed DEM: at every snapshot the exact
-    state after pouring q t (exact.pour).  Error: the largest |depth -
+    state after pouring q t (exact.pour, on conn neighbours).  Error: the largest |depth -
     exact| over cells and snapshots relative to the deepest exact depth;
     with split_x (the two reservoirs' sill), plus the volume found west of
     it before t1 = V_A / q (it crossed the sill early) relative to V_A."""
@@ -68,14 +67,14 @@ def water_poured(out, dem, src_xy, q, split_x=None):
     if d is None:
         return _nan()
     src = g.cell_at(*src_xy)
-    worst, scale, early, va = 0.0, 0.0, 0.0, NAN
+    scale, early, va = 0.0, 0.0, NAN
     if split_x is not None:
         west = g.x < split_x
         # V_A: what the east basin holds when water first reaches the west
         lo, hi = 0.0, float(np.nansum(np.nanmax(g.z) - g.z[g.valid])) * g.area
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            s = exact.pour(g.z, g.valid, src, mid, g.area)
+            s = exact.pour(g.z, g.valid, src, mid, g.area, conn=conn)
             if np.nansum((s - g.z)[west & g.valid]) > 0:
                 hi = mid
             else:
@@ -83,7 +82,7 @@ def water_poured(out, dem, src_xy, q, split_x=None):
         va = lo
     level_err = 0.0
     for k in range(d.shape[0]):
-        s = exact.pour(g.z, g.valid, src, q * t[k], g.area)
+        s = exact.pour(g.z, g.valid, src, q * t[k], g.area, conn=conn)
         ex = np.where(g.valid, s - g.z, np.nan)
         sc = float(np.nanmax(ex))
         e, _ = exact.errors(d[k], ex)
@@ -97,7 +96,7 @@ def water_poured(out, dem, src_xy, q, split_x=None):
             "level_error": level_err}
 
 
-def water_steady_fill(out, dem, open_edges=True):
+def water_steady_fill(out, dem, open_edges=True, conn=4):
     """Rain long enough that every depression is full and the rest runs off:
     the final depth is the Priority-Flood fill minus h0 (exact.fill).
     Error: max |depth - fill depth| relative to the deepest filled depth
@@ -106,7 +105,7 @@ def water_steady_fill(out, dem, open_edges=True):
     d, t = _snapshots(out)
     if d is None:
         return _nan()
-    ex = np.where(g.valid, exact.fill(g.z, g.valid, open_edges) - g.z, np.nan)
+    ex = np.where(g.valid, exact.fill(g.z, g.valid, open_edges, conn) - g.z, np.nan)
     sc = float(np.nanmax(ex))
     e, _ = exact.errors(d[-1], ex)
     return {"error": e / sc if sc > 1e-6 else e, "scale": sc}

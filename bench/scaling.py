@@ -116,9 +116,10 @@ def main():
 def draw():
     rows = C.read_csv(os.path.join(C.OUT, "scaling.csv"))
     fill = [r for r in rows if r["series"] == "fill" and r["status"] == "ok"]
-    # O(N) and O(N log N) through the smallest fill point
+    # O(N) and O(N log N) through the largest fill point (the smaller ones
+    # carry the process's fixed start-up cost)
     if fill:
-        n0, t0 = float(fill[0]["cells"]), float(fill[0]["wall_s"])
+        n0, t0 = float(fill[-1]["cells"]), float(fill[-1]["wall_s"])
     else:
         n0, t0 = 65536.0, 0.1
     cols = {"fill": "#1b9e77", "run-1": "#d95f02", "run-24": "#7570b3", "sand": "#e7298a"}

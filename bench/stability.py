@@ -40,7 +40,7 @@ import common as C  # noqa: E402
 import exact  # noqa: E402
 import judge as J  # noqa: E402
 
-W = ["direct", "alg"]
+W = C.water_methods()
 HOUR = 3600.0
 RAIN = 20e-3 / HOUR
 SAND_CAP = {"full": 100}  # full never converges: its cap (the others: defaults)
@@ -68,7 +68,7 @@ def w_bowl(n=12, steps=3, step_h=4.0, rate=RAIN, solver=None):
     def build(method):
         job = {"dem": d, "boundary": "closed", "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
                "time": {"end": steps * step_h * HOUR, "step": step_h * HOUR},
-               "solver": dict(solver or {}, method=method), "output": {"rasters": ["depth"]}}
+               "solver": C.water_solver(method, solver), "output": {"rasters": ["depth"]}}
         return job, (lambda out: J.water_uniform_closed(out, d, rate)), 0.01, "1 % of the lake's depth"
     return build
 
@@ -79,7 +79,7 @@ def w_uniform_closed(scene, n, rate=RAIN, steps=3, step_h=4.0):
     def build(method):
         job = {"dem": d, "boundary": "closed", "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
                "time": {"end": steps * step_h * HOUR, "step": step_h * HOUR},
-               "solver": {"method": method}, "output": {"rasters": ["depth"]}}
+               "solver": C.water_solver(method), "output": {"rasters": ["depth"]}}
         return job, (lambda out: J.water_uniform_closed(out, d, rate)), 0.01, "1 % of the deepest exact depth"
     return build
 
@@ -91,8 +91,9 @@ def w_poured(scene, n, xy, q, steps, step_s, split=None):
         job = {"dem": d, "boundary": "closed",
                "sources": [{"shape": "disk", "center": list(xy), "radius_m": 0, "discharge_m3_per_s": q}],
                "time": {"end": steps * step_s, "step": step_s},
-               "solver": {"method": method}, "output": {"rasters": ["depth"]}}
-        return job, (lambda out: J.water_poured(out, d, xy, q, split)), 0.01, "1 % of the deepest exact depth"
+               "solver": C.water_solver(method), "output": {"rasters": ["depth"]}}
+        return job, (lambda out: J.water_poured(out, d, xy, q, split, C.conn_of(method))), 0.01, \
+            "1 % of the deepest exact depth"
     return build
 
 
@@ -104,10 +105,10 @@ def w_runoff(scene, n, rate=RAIN, steps=3, step_h=4.0):
     def build(method):
         job = {"dem": d, "boundary": "open", "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
                "time": {"end": steps * step_h * HOUR, "step": step_h * HOUR},
-               "solver": {"method": method}, "output": {"rasters": ["depth"]}}
+               "solver": C.water_solver(method), "output": {"rasters": ["depth"]}}
 
         def jd(out):
-            r = J.water_steady_fill(out, d)
+            r = J.water_steady_fill(out, d, True, C.conn_of(method))
             if r["scale"] > 1e-6:
                 return r
             return {"error": r["error"] / depth, "scale": depth}
@@ -122,10 +123,10 @@ def w_against_direct(scene, n, rate, steps, step_h, boundary, store):
     def build(method):
         job = {"dem": d, "boundary": boundary, "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
                "time": {"end": steps * step_h * HOUR, "step": step_h * HOUR},
-               "solver": {"method": method}, "output": {"rasters": ["depth"]}}
-        if method == "direct":
+               "solver": C.water_solver(method), "output": {"rasters": ["depth"]}}
+        if method.startswith("direct"):
             def jd(out):
-                store["direct"] = out
+                store[method] = out
                 return J.water_invariants(out, d)
             return job, jd, 1e-6, "direct's invariants: mass, flat lakes, depth >= 0, to 1e-6"
         return job, (lambda out: J.water_against(out, store.get("direct", ""))), 0.01, \
@@ -267,10 +268,10 @@ def cases(forms):
         L[-1].cliff = True
     L.append(Case("pit 1.6 cells beyond toe", "known", S, None,
                   "a 0.2 m 3 x 3 pit 1.6 cells beyond an R = 0.3 cone's toe (mkdem toe-pit, 41 cells)"))
-    L.append(Case("one 200 h step", "known", W, w_bowl(n=20, steps=1, step_h=200.0),
-                  "one step of 200 h into the bowl (20 cells): one flat lake"))
-    L.append(Case("warned step, then converged", "known", W, w_bowl(n=16, steps=12, step_h=1.0),
-                  "the bowl (16 cells) in 12 steps of 1 h, every snapshot judged"))
+    L.append(Case("one 200 h step", "known", W, w_bowl(n=40, steps=1, step_h=200.0),
+                  "one step of 200 h into the bowl (40 cells, config/bowl.yaml's DEM): one flat lake"))
+    L.append(Case("warned step, then converged", "known", W, w_bowl(n=40, steps=12, step_h=1.0),
+                  "config/bowl.yaml: the bowl (40 cells) in 12 steps of 1 h, every snapshot judged"))
     return L
 
 
@@ -474,7 +475,7 @@ def write_md(rows, methods, L, quick, seconds):
             elif r[3] in ("refused", "failed") or r[4] == "" or (isinstance(r[4], float) and math.isnan(r[4])):
                 line += " **%s** (exit %s) |" % (r[3], r[9])
             else:
-                line += " **%s** %s (%s), %s it, %.1f s |" % (r[3], C.fmt(r[4]), C.fmt(r[5]), r[6], r[8])
+                line += " **%s** %.3g (%.3g), %s it, %.1f s |" % (r[3], r[4], r[5], r[6], r[8])
         out.append(line)
     out.append("")
     out.append("## Cases and tolerances")

@@ -94,18 +94,18 @@ def level_for(h0, mask, volume, area):
     return float("inf")
 
 
-def _neighbours(r, c, ny, nx):
-    if r > 0:
-        yield r - 1, c
-    if r + 1 < ny:
-        yield r + 1, c
-    if c > 0:
-        yield r, c - 1
-    if c + 1 < nx:
-        yield r, c + 1
+_OFFSETS = {4: ((-1, 0), (1, 0), (0, -1), (0, 1)),
+            8: ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))}
 
 
-def _depression(s, valid, start):
+def _neighbours(r, c, ny, nx, conn=4):
+    for dr, dc in _OFFSETS[conn]:
+        rr, cc = r + dr, c + dc
+        if 0 <= rr < ny and 0 <= cc < nx:
+            yield rr, cc
+
+
+def _depression(s, valid, start, conn=4):
     """Priority flood from `start` on surface s over valid cells, until the
     flood meets a cell lower than its level: returns (cells, spill level,
     spill cell) of the depression, or spill cell None when the flood
@@ -121,7 +121,7 @@ def _depression(s, valid, start):
             return cells, level, cell
         level = max(level, key)
         cells.append(cell)
-        for nb in _neighbours(cell[0], cell[1], ny, nx):
+        for nb in _neighbours(cell[0], cell[1], ny, nx, conn):
             if valid[nb] and not seen[nb]:
                 seen[nb] = True
                 heapq.heappush(heap, (s[nb], order, nb))
@@ -129,12 +129,12 @@ def _depression(s, valid, start):
     return cells, level, None
 
 
-def _descend(s, valid, cell):
-    """Follow the steepest lower 4-neighbour to a cell with none lower."""
+def _descend(s, valid, cell, conn=4):
+    """Follow the lowest lower neighbour to a cell with none lower."""
     ny, nx = s.shape
     while True:
         best, nxt = s[cell], None
-        for nb in _neighbours(cell[0], cell[1], ny, nx):
+        for nb in _neighbours(cell[0], cell[1], ny, nx, conn):
             if valid[nb] and s[nb] < best - 1e-12:
                 best, nxt = s[nb], nb
         if nxt is None:
@@ -142,19 +142,20 @@ def _descend(s, valid, cell):
         cell = nxt
 
 
-def pour(h0, valid, src, volume, area, max_basins=100):
+def pour(h0, valid, src, volume, area, max_basins=100, conn=4):
     """The water surface after `volume` is poured at cell `src` of a closed
     DEM (gamma = 0, any step: MATH.md 2, the two reservoirs): descend to a
     pit, fill its depression to its spill level or until the water is used
-    up, and carry the rest on from the spill cell.  A lake that would merge
+    up, and carry the rest on from the spill cell (on the 4- or 8-neighbour
+    stencil, conn).  A lake that would merge
     with a full one upstream is outside what this computes: ValueError."""
     s = np.where(valid, h0, np.nan).astype(np.float64)
     left, at = float(volume), src
     full = np.zeros(s.shape, bool)
     for _ in range(max_basins):
-        pit = _descend(s, valid, at)
+        pit = _descend(s, valid, at, conn)
         # the flat lake the pit may belong to spreads from it in the flood
-        cells, spill_level, spill = _depression(s, valid, pit)
+        cells, spill_level, spill = _depression(s, valid, pit, conn)
         idx = tuple(np.array(cells).T)
         cap = float(np.sum(spill_level - s[idx]) * area)
         if spill is None or left <= cap:
@@ -177,8 +178,8 @@ def _level_over(s, mask, volume, area):
     return level_for(s, mask, volume, area) if volume > 0 else float(np.nanmin(s[mask]))
 
 
-def fill(h0, valid, open_edges=True):
-    """Priority-Flood (Barnes et al. 2014), 4-connected: the depression-
+def fill(h0, valid, open_edges=True, conn=4):
+    """Priority-Flood (Barnes et al. 2014), 4- or 8-connected: the depression-
     filled surface; seeds are the edge cells (open edges) and the valid
     cells beside nodata (nodata outlets)."""
     ny, nx = h0.shape
@@ -190,14 +191,14 @@ def fill(h0, valid, open_edges=True):
             if not valid[r, c]:
                 continue
             edge = open_edges and (r in (0, ny - 1) or c in (0, nx - 1))
-            hole = any(not valid[nb] for nb in _neighbours(r, c, ny, nx))
+            hole = any(not valid[nb] for nb in _neighbours(r, c, ny, nx, conn))
             if edge or hole:
                 heapq.heappush(heap, (s[r, c], order, (r, c)))
                 order += 1
                 seen[r, c] = True
     while heap:
         key, _, cell = heapq.heappop(heap)
-        for nb in _neighbours(cell[0], cell[1], ny, nx):
+        for nb in _neighbours(cell[0], cell[1], ny, nx, conn):
             if not seen[nb]:
                 seen[nb] = True
                 s[nb] = max(s[nb], key)
