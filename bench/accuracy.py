@@ -222,7 +222,48 @@ def main():
                      c.get("solver_err", float("nan")), c.get("rss", float("nan")), c["status"]])
     C.write_csv(os.path.join(C.OUT, "accuracy_vs_time.csv"), header, rows)
     draw()
+    if budget.left() > 0 or not C.QUICK:
+        stopping(S)
     C.log("accuracy: done, load %s" % C.load_text())
+
+
+def stopping(S):
+    """Which check stops the solver: for a few tolerances, the iterations
+    n of the first step, then the same job capped at n - 1, whose warning
+    names the checks that still failed there (stopping.csv)."""
+    import re
+    plan = [("bowl", "alg", [1e-2, 1e-3, 1e-4]), ("cone", "reduced", [1e-2, 1e-3, 1e-4, 1e-5]),
+            ("cone", "obstacle", [1e-2, 1e-3, 1e-5])]
+    if C.QUICK:
+        plan = [("cone", "reduced", [1e-2, 1e-4])]
+    rows = []
+    for name, m, tols in plan:
+        if name not in S or m not in S[name][0]:
+            continue
+        job = S[name][1]
+        for t in tols:
+            f = os.path.join(C.OUT, "runs", "stopping", "%s-%s-%g" % (name, m, t))
+            res = C.run_job(job(m, {"tolerance": t}), f, timeout=300)
+            sm = res.summary()
+            if not sm:
+                continue
+            p = os.path.join(res.out, "series.h5")
+            import exact
+            n = int(exact.read_series(p, "iterations")[0])
+            conv = sm["iterations"]["steps_not_converged"] == 0
+            why = ""
+            if n > 1:
+                r2 = C.run_job(job(m, {"tolerance": t, "max_iterations": n - 1}), f + "-cap", timeout=300)
+                for line in r2.log_text().splitlines():
+                    if "warning: step 1 " in line and "did not converge" in line:
+                        mm = re.search(r"failed: ([^;)]*)", line)
+                        why = mm.group(1).strip() if mm else line.split("did not converge", 1)[1].strip()
+                        break
+            rows.append([name, m, t, n, int(conv), why])
+            C.log("stopping: %s %s tolerance %g: %d iterations in step 1; at %d: %s" % (name, m, t, n, n - 1, why))
+    C.write_csv(os.path.join(C.OUT, "stopping.csv"),
+                ["scene", "method", "tolerance", "iterations_step1", "converged", "still_failing_one_iteration_earlier"],
+                rows)
 
 
 COLOURS = {"direct": "#1b9e77", "direct-8": "#a6761d", "alg": "#d95f02", "reduced": "#7570b3", "obstacle": "#e7298a",

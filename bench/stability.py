@@ -510,11 +510,9 @@ def draw(rows, methods, names):
                 continue
             i = methods.index(r[2])
             j = len(names) - 1 - names.index(r[0])
-            f.write("%d %d %d \"%s\"\n" % (i, j, classes.index(r[3]), r[3]))
-    pal = ", ".join("%d '%s'" % (k, COLOURS[c]) for k, c in enumerate(classes))
+            f.write("%d %d %d \"%s\" %d\n" % (i, j, classes.index(r[3]), r[3], int(COLOURS[r[3]][1:], 16)))
     h = max(300, 26 * len(names) + 120)
     L = ["# stability.gp - draws stability.dat (bench/stability.py writes both from stability.csv)",
-         "set palette defined (%s)" % pal, "set cbrange [-0.5:%g]" % (len(classes) - 0.5), "unset colorbox",
          "set xrange [-0.5:%g]; set yrange [-0.5:%g]" % (len(methods) - 0.5, len(names) - 0.5),
          "set xtics (%s) font ',10'" % ", ".join("'%s' %d" % (m, i) for i, m in enumerate(methods)),
          "set ytics (%s) font ',9'" % ", ".join("'%s' %d" % (n.replace('%', '%%'), len(names) - 1 - k) for k, n in enumerate(names)),
@@ -524,8 +522,8 @@ def draw(rows, methods, names):
     for term, ext in (("pngcairo size 900,%d font ',10'" % h, "png"), ("svg size 900,%d font ',10'" % h, "svg")):
         L.append("set terminal %s" % term)
         L.append("set output 'stability.%s'" % ext)
-        L.append("plot 'stability.dat' using 1:2:(0.5):(0.5):3 with boxxyerror fs solid 1.0 border "
-                 "lc rgb 'white' lc palette, '' using 1:2:4 with labels font ',8'")
+        L.append("plot 'stability.dat' using 1:2:(0.5):(0.5):5 with boxxyerror fs solid 1.0 noborder "
+                 "lc rgb variable, '' using 1:2:4 with labels font ',8' tc rgb '#202020'")
     gp = os.path.join(C.OUT, "stability.gp")
     with open(gp, "w") as f:
         f.write("\n".join(L) + "\n")
