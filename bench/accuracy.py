@@ -11,7 +11,7 @@ did not converge is drawn hollow.  The Pareto front of each method (the
 best error for each cost) is drawn as its line.
 
 Scenes (small enough for a sweep; the grid refinement is refine.py's):
-  bowl            water, paraboloid closed bowl, 20 mm/h, 3 steps of 4 h
+  bowl            water, paraboloid closed bowl, 12 cells, 20 mm/h, 3 x 4 h
   two-reservoirs  water, the paper's Fig. 6 at 30 m cells, point source
                   10 m3/s, 4 steps of 12 h (the error adds the volume that
                   crossed the sill before t1 and the level error)
@@ -32,7 +32,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import common as C  # noqa: E402
 import judge as J  # noqa: E402
 
-TOLS = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7]
+# coarse to fine in the order they run: a budget that runs out still
+# leaves points spread over the whole range
+TOLS = [1e-1, 1e-3, 1e-5, 1e-7, 1e-2, 1e-4, 1e-6]
 if C.QUICK:
     TOLS = [1e-1, 1e-3, 1e-5]
 # iteration caps swept at the default tolerance (the defaults: 300 water,
@@ -60,7 +62,8 @@ def sweep(method):
     if method.startswith("direct"):
         return [("default", 0, {})]
     full = method == "full"
-    for t in TOLS:
+    # full never converges: every tolerance runs its cap alike, so two show it
+    for t in (TOLS[:2] if full else TOLS):
         s = {"tolerance": t}
         if full:
             s["max_iterations"] = FULL_IT
@@ -88,7 +91,7 @@ def scenes(forms):
     """name -> (methods, job(method, solver), judge(out))."""
     S = {}
     # bowl: 16 cells of 25 m (alg iterates over every cell: MATH.md 3.8)
-    nb = 12 if C.QUICK else 16
+    nb = 12
     bowl = dem("bowl", nb)
     rate = 20e-3 / 3600
     body = {"boundary": "closed", "sources": [{"shape": "uniform", "rate_m_per_s": rate}],
@@ -130,7 +133,7 @@ def scenes(forms):
     return S
 
 
-SHARE = {"bowl": 0.15, "two-reservoirs": 0.15, "cone": 0.3, "roof": 0.15, "paper-fig2": 0.25}
+SHARE = {"bowl": 0.2, "two-reservoirs": 0.1, "cone": 0.25, "roof": 0.15, "paper-fig2": 0.3}
 
 
 def pareto(points):
@@ -168,12 +171,14 @@ def main():
     # each scene its share of the budget, its points cheapest first (fewest
     # iterations, loosest tolerance), so that a slow machine loses the
     # tightest points, not whole scenes
-    total = budget.left()
-    for name in S:
+    # (what a scene leaves unspent goes to the scenes after it)
+    names = list(S)
+    for k, name in enumerate(names):
         mine = [c for c in cases if c["scene"] == name]
         mine.sort(key=lambda c: (c["sweep"] != "default", c["sweep"] != "max_iterations",
-                                 c["value"] if c["sweep"] == "max_iterations" else -c["value"]))
-        C.rounds(mine, C.Budget(total * SHARE[name]), cap)
+                                 c["value"] if c["sweep"] != "tolerance" else TOLS.index(c["value"])))
+        rest = sum(SHARE[n] for n in names[k:])
+        C.rounds(mine, C.Budget(budget.left() * SHARE[name] / rest), cap)
     rows = []
     for c in cases:
         res = c["results"][-1] if c["results"] else None

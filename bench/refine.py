@@ -77,11 +77,11 @@ def main():
     budget = C.Budget(float(os.environ.get("REF_BUDGET", 60 if C.QUICK else 330)))
     cap = 20.0 if C.QUICK else 90.0
     S = series(C.formulations())
-    share = budget.left() / len(S)
     rows = []
     C.log("refine: %d series, load %s" % (len(S), C.load_text()))
-    for label, method, make in S:
-        b = C.Budget(share)
+    for k, (label, method, make) in enumerate(S):
+        # an equal share of what is left: what a series leaves unspent goes on
+        b = C.Budget(budget.left() / (len(S) - k))
         times, errs = [], []
         for n in SIZES:
             status = "ok"

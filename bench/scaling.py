@@ -14,7 +14,7 @@ A size is started only when the time the smaller ones predict (the last
 growth ratio, at least the cell ratio) fits the cap and the budget.
 Peak memory is the resident set of the process (tools/peakrss.c).
 
-The peers' figures (bench/peers.csv) were measured elsewhere on the same
+The peers' figures (bench/peers.csv, from docs/PEERS.md) were measured elsewhere on the same
 kind of machine and are drawn as points labelled so; they are not run here.
 """
 import math
@@ -34,14 +34,14 @@ def sand_form():
     return "qvi" if "qvi" in f else "obstacle"
 
 
-def make_case(series, n, dem, form):
+def make_case(series, n, dem, form, timeout):
     folder = os.path.join(C.OUT, "runs", "scaling", "%s-%d" % (series, n))
     if series == "fill":
         def run(f):
             C.fresh_dir(f)
             lp = os.path.join(f, "run.log")
             rc, wall, rss, to = C.spawn([C.REPOSE, "fill", dem, os.path.join(f, "out"), "--connectivity", "8"],
-                                        timeout=1200, log_path=lp)
+                                        timeout=timeout, log_path=lp)
             return C.Result(rc, wall, rss, os.path.join(f, "out"), lp, to)
         return folder, run
     if series in ("run-1", "run-24"):
@@ -49,7 +49,7 @@ def make_case(series, n, dem, form):
                "sources": [{"shape": "uniform", "rate_mm_per_h": 10}],
                "time": {"end": 86400, "step": 86400 if series == "run-1" else 3600, "output_every": 86400},
                "solver": {"method": "direct"}}
-        return folder, (lambda f, j=job: C.run_job(j, f, timeout=1200))
+        return folder, (lambda f, j=job: C.run_job(j, f, timeout=timeout))
     gamma = math.tan(math.radians(30))
     R = 16.0
     V = math.pi * gamma * R ** 3 / 3
@@ -59,7 +59,7 @@ def make_case(series, n, dem, form):
            "time": {"end": 1, "step": 1},
            "solver": {"formulation": form, "max_iterations": 2000},
            "output": {"rasters": ["depth"]}}
-    return folder, (lambda f, j=job: C.run_job(j, f, timeout=1200))
+    return folder, (lambda f, j=job: C.run_job(j, f, timeout=timeout))
 
 
 def main():
@@ -72,7 +72,7 @@ def main():
     for s in SERIES:
         for n in (SAND_SIZES if s == "sand" else SIZES):
             dem = C.mkbench("fractal", n, os.path.join(ddir, "fractal-%d.tif" % n))
-            folder, run = make_case(s, n, dem, form)
+            folder, run = make_case(s, n, dem, form, 2 * cap)
             c = {"key": "%s-%d" % (s, n), "series": s, "n": n, "folder": folder, "run": run}
 
             def predict(c=c, s=s):
@@ -81,7 +81,9 @@ def main():
                     return 0.0
                 a = prev[-1]
                 t = a["results"][0].wall
-                ratio = (c["n"] / a["n"]) ** 2
+                # at least the cell ratio; for sand twice that (its iterations
+                # grow with the grid: grid_refinement.png)
+                ratio = (c["n"] / a["n"]) ** 2 * (2.0 if s == "sand" else 1.0)
                 if len(prev) >= 2:
                     b = prev[-2]
                     ratio = max(ratio, a["results"][0].wall / max(b["results"][0].wall, 1e-3))
@@ -89,10 +91,13 @@ def main():
             c["predict"] = predict
             by_series[s].append(c)
             cases.append(c)
-    # smallest first within each round, all series side by side
+    # smallest first within each round, the water series side by side; sand
+    # after them on what they leave (at least a quarter of the budget), so
+    # that a slow sand solver cannot take the water series' time
     cases.sort(key=lambda c: (c["n"], SERIES.index(c["series"])))
     C.log("scaling: %d cases x %d runs, load %s" % (len(cases), C.RUNS, C.load_text()))
-    C.rounds(cases, budget, cap)
+    C.rounds([c for c in cases if c["series"] != "sand"], C.Budget(budget.left() * 0.75), cap)
+    C.rounds([c for c in cases if c["series"] == "sand"], budget, cap)
     rows = []
     for c in cases:
         sm = c["results"][-1].summary() if c["results"] else None

@@ -409,6 +409,9 @@ def main(argv):
     C.log("stability: %d cells, %d silent-wrong, %d failed, %.0f s" % (
         sum(1 for r in rows if r[3] != "n/a"), sum(1 for r in rows if r[3] == "silent-wrong"),
         sum(1 for r in rows if r[3] == "failed"), C.time.monotonic() - t0))
+    if quick:  # one case per cell, in the test runner's closing format
+        n = sum(1 for r in rows if r[3] != "n/a")
+        print("cases: %d passed, %d failed, 0 skipped" % (n - len(bad), len(bad)))
     return 1 if bad else 0
 
 

@@ -65,10 +65,15 @@ def read_band(path, band=1):
 
 
 def read_series(path, name):
-    """One variable of series.h5 (time series or snapshots) as an array."""
+    """One variable of series.h5 (time series or snapshots) as an array,
+    its no-data value (_FillValue) as NaN."""
     ds = gdal.OpenEx(path, gdal.OF_MULTIDIM_RASTER)
     a = ds.GetRootGroup().OpenMDArray(name)
-    return np.asarray(a.ReadAsArray(), dtype=np.float64)
+    v = np.asarray(a.ReadAsArray(), dtype=np.float64)
+    nd = a.GetNoDataValueAsDouble()
+    if nd is not None and np.isfinite(nd):
+        v[v == nd] = np.nan
+    return v
 
 
 def series_names(path):
