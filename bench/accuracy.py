@@ -261,8 +261,13 @@ def stopping(S):
                 r2 = C.run_job(job(m, {"tolerance": t, "max_iterations": n - 1}), f + "-cap", timeout=300)
                 for line in r2.log_text().splitlines():
                     if "warning: step 1 " in line and "did not converge" in line:
+                        # the checks the warning names, else (a build that does not
+                        # name them) its residuals as printed
                         mm = re.search(r"failed: ([^;)]*)", line)
-                        why = mm.group(1).strip() if mm else line.split("did not converge", 1)[1].strip()
+                        why = mm.group(1).strip() if mm else ""
+                        if not why or why == "not said":
+                            mm = re.search(r"\((.*)\)\s*$", line)
+                            why = mm.group(1) if mm else line.split("did not converge", 1)[1]
                         break
             rows.append([name, m, t, n, int(conv), why])
             C.log("stopping: %s %s tolerance %g: %d iterations in step 1; at %d: %s" % (name, m, t, n, n - 1, why))
