@@ -194,6 +194,8 @@ static rp_status open_inputs(run_state *r, rp_error *err)
         rp_error_prefix(err, "DEM <%s>", r->dem);
         return st;
     }
+    if (job->solver.connectivity == 8)
+        rp_domain_outlets_8(&r->dom, r->valid); /* corner cells drain into nodata too */
     if ((st = lay_sources(r, err)) || (st = open_reference(r, err)))
         return st;
     const rp_grid *g = &r->dom.g;
@@ -264,7 +266,9 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .r1 = so->r1, .r2 = so->r2, .r3 = so->r3, .r4 = so->r4,
                         .theta = so->theta, .omega = so->omega, .tolerance = so->tolerance,
                         .max_iterations = so->max_iterations, .formulation = so->formulation,
-                        .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop};
+                        .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
+                        .connectivity = so->connectivity, .routing = so->routing,
+                        .no_flux = !job->flux};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         rp_error_prefix(err, "%s: solver", job->job_path);
         return st;
@@ -331,7 +335,8 @@ static rp_status lakes_of(run_state *r, rp_error *err)
     if (r->job->material == RP_MATERIAL_SAND) /* a pile has no lakes */
         return RP_OK;
     int nl = 0;
-    rp_status st = rp_label_lakes(d, r->depth, r->job->lake_threshold_m, 4, r->labels, &nl, err);
+    rp_status st = rp_label_lakes(d, r->depth, r->job->lake_threshold_m,
+                                  r->job->solver.connectivity, r->labels, &nl, err);
     if (st != RP_OK)
         return st;
     r->ls.count = nl;
@@ -540,7 +545,8 @@ static rp_status compare_final(run_state *r, char **json, rp_error *err)
     size_t n = rp_ncells(&r->dom.g);
     rp_compare_input cand;
     rp_compare_report rep;
-    rp_compare_opts co = {.threshold_m = r->job->lake_threshold_m, .connectivity = 4};
+    rp_compare_opts co = {.threshold_m = r->job->lake_threshold_m,
+                          .connectivity = r->job->solver.connectivity};
     for (size_t c = 0; c < n; c++)
         r->depth[c] = r->valid[c] ? r->h[c] - r->dom.h0[c] : NAN;
     rp_status st = rp_compare_input_from_arrays("this run's depth", &r->ref, r->depth, r->valid,

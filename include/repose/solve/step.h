@@ -79,6 +79,9 @@ typedef struct {
     double flat_threshold_m; /* RP_FLAT_THRESHOLD_DEFAULT_M unless the job says */
     volatile sig_atomic_t *cancel; /* non-zero: abandon the step in progress
                                       (RP_ERR_INTERRUPTED); may be NULL */
+    int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
+    int routing;             /* direct: rp_direct_routing (0 = proportional) */
+    int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
 } rp_step_params;
 
 /* What a method says of itself, for the log and summary.json. */
