@@ -112,13 +112,16 @@ deps:
 PY ?= $(shell test -x /usr/bin/python3 && echo /usr/bin/python3 || echo python3)
 
 # make bench: the charts of bench/README.md (accuracy_vs_time, grid_refinement,
-# scaling: CSV, PNG and SVG in build/bench/, the PNGs copied to docs/img/),
-# within 30 minutes; BENCH=quick within 5.
+# scaling: CSV, PNG and SVG in build/bench/, the PNGs copied to docs/img/) in
+# 21 minutes, then the water-at-scale table (bench/water_scale.sh, about 7):
+# within 30 minutes.  BENCH=quick: the charts only, within 5.
 bench: all data
 	@BUILD=$(BUILD) BENCH=$(BENCH) $(PY) bench/bench.py
+	@[ "$(BENCH)" = quick ] || BUILD=$(BUILD) sh bench/water_scale.sh
 
 # make bench-tables: the earlier per-scene tables (water.csv, sand.csv, fill
-# against richdem's rates), not part of make bench's 30 minutes.
+# against richdem's rates; run.sh ends with water_scale.sh), not part of make
+# bench's 30 minutes.
 bench-tables: all data
 	@BUILD=$(BUILD) sh bench/run.sh
 	@BUILD=$(BUILD) sh bench/sand.sh

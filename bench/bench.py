@@ -4,7 +4,8 @@ CSV, as PNG and SVG in build/bench/, the PNGs copied to docs/img/.
   BENCH=quick  smaller sweeps and sizes (within 5 minutes)
   RUNS=N       runs per timed point (at least 3; default 3)
 
-The whole run keeps to a time budget (30 minutes, 5 quick): each part has
+The whole run keeps to a time budget (21 minutes, leaving make bench's
+30 the 7 of bench/water_scale.sh; 4.5 quick): each part has
 its share, and a point that does not fit is listed in its CSV as skipped,
 never silently dropped.  noise.md says how noisy the machine was: the
 spread (slowest / fastest) of the runs behind each median, and the load.
@@ -21,7 +22,8 @@ def main():
     t0 = time.monotonic()
     C.ensure_dir(C.OUT)
     load0 = C.load_text()
-    total = float(os.environ.get("BENCH_BUDGET", 270 if C.QUICK else 1680))
+    # make bench runs bench/water_scale.sh (about 7 minutes) after this
+    total = float(os.environ.get("BENCH_BUDGET", 270 if C.QUICK else 1260))
     # shares of the budget (the remainder is for the DEMs and the judges)
     parts = [("accuracy", "ACC_BUDGET", 0.42), ("refine", "REF_BUDGET", 0.19), ("scaling", "SCALE_BUDGET", 0.30)]
     C.log("make bench%s: budget %.0f s, %d runs per point, load %s" % (
