@@ -16,7 +16,7 @@ Scenes (small enough for a sweep; the grid refinement is refine.py's):
                   10 m3/s, 4 steps of 12 h (the error adds the volume that
                   crossed the sill before t1 and the level error)
   cone            sand, point source on a flat closed table, one step to
-                  the cone of R = 0.4 (MATH.md 2)
+                  the cone of R = 0.4 (docs/MATH.md 2)
   roof            sand, uniform source on the open square table, one step
                   to t = 1 (the steady roof h = gamma d)
   paper-fig2      sand, the paper's Fig. 2 at half resolution to t = 1/3
@@ -90,7 +90,7 @@ def sand_job(d, body, form, solver):
 def scenes(forms):
     """name -> (methods, job(method, solver), judge(out))."""
     S = {}
-    # bowl: 16 cells of 25 m (alg iterates over every cell: MATH.md 3.8)
+    # bowl: 12 cells of 33 m (alg iterates over every cell: docs/MATH.md 3.8)
     nb = 12
     bowl = dem("bowl", nb)
     rate = 20e-3 / 3600

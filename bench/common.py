@@ -153,13 +153,24 @@ def run_job(job, folder, timeout=None, extra=()):
     run it, return a Result."""
     fresh_dir(folder)
     job = json.loads(json.dumps(job))
-    job.setdefault("output", {})["dir"] = os.path.join(folder, "out")
+    out = job.setdefault("output", {})
+    out["dir"] = os.path.join(folder, "out")
+    # the bench times the solvers, not the pictures: no quicklooks, no
+    # raster overviews (where the build has these keys)
+    for k in ("quicklooks", "overviews"):
+        if k not in out and HAS_OUTPUT_KEY.get(k) is None:
+            HAS_OUTPUT_KEY[k] = accepts({"output": {k: False}}, sand=False)
+        if k not in out and HAS_OUTPUT_KEY[k]:
+            out[k] = False
     jp = os.path.join(folder, "job.yaml")
     with open(jp, "w") as f:
         json.dump(job, f, indent=1)
     lp = os.path.join(folder, "run.log")
     rc, wall, rss, to = spawn([REPOSE, "run", jp, "--quiet", "--log", lp] + list(extra), timeout, lp)
     return Result(rc, wall, rss, os.path.join(folder, "out"), lp, to)
+
+
+HAS_OUTPUT_KEY = {}
 
 
 def median(xs):

@@ -7,7 +7,7 @@ metres); NaN when the run wrote no output.
 
 Water judges compare every snapshot of series.h5 (output_every = step), so
 a step that reported convergence while carrying an earlier step's error is
-seen; sand judges compare the final depth.tif (one step: MATH.md 2 says one
+seen; sand judges compare the final depth.tif (one step: docs/MATH.md 2 says one
 implicit step of any dt is exact).
 """
 import os
