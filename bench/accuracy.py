@@ -168,14 +168,14 @@ def main():
                               "folder": folder, "judge": jd,
                               "run": (lambda f, j=job(m, solver): C.run_job(j, f, timeout=cap * 3))})
     C.log("accuracy: %d points x %d runs, load %s" % (len(cases), C.RUNS, C.load_text()))
-    # each scene its share of the budget, its points cheapest first (fewest
-    # iterations, loosest tolerance), so that a slow machine loses the
+    # each scene its share of the budget, the tolerance sweep first (coarse
+    # to fine), then the iteration caps, so that a slow machine loses the
     # tightest points, not whole scenes
     # (what a scene leaves unspent goes to the scenes after it)
     names = list(S)
     for k, name in enumerate(names):
         mine = [c for c in cases if c["scene"] == name]
-        mine.sort(key=lambda c: (c["sweep"] != "default", c["sweep"] != "max_iterations",
+        mine.sort(key=lambda c: (c["sweep"] != "default", c["sweep"] != "tolerance",
                                  c["value"] if c["sweep"] != "tolerance" else TOLS.index(c["value"])))
         rest = sum(SHARE[n] for n in names[k:])
         C.rounds(mine, C.Budget(budget.left() * SHARE[name] / rest), cap)
