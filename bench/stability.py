@@ -314,6 +314,10 @@ QUICK = [("default", "direct"), ("default", "alg"), ("default", "reduced"), ("ov
          ("spill chain of 5", "direct"), ("1-cell pit", "direct"), ("nodata holes", "direct"),
          ("one 200 h step", "direct"), ("1x1 pit in 1 % plane", "direct"), ("flat DEM", "reduced"),
          ("gamma 3", "reduced"), ("slope 3", "obstacle")]
+# under a sanitizer build (make asan) the one alg cell, a few times slower
+# there, is left to the normal build: the point there is memory safety
+if "asan" in os.path.basename(C.BUILD):
+    QUICK.remove(("default", "alg"))
 
 
 def classify(res, j, tol, ref_per_cell):

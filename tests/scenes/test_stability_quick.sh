@@ -5,7 +5,8 @@
 # test fails when a cell is silent-wrong (converged, exit 0, no warning,
 # outside its tolerance) or failed (a crash).  The judge reads the outputs
 # through GDAL (python3-gdal, python3-numpy: make deps); without them the
-# test skips.
+# test skips.  Under make asan the one alg cell is left out (scene_sand.c
+# halves its grids there for the same reason).
 BUILD=${BUILD:-build}
 PY=/usr/bin/python3
 [ -x "$PY" ] || PY=python3
