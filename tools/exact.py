@@ -1,4 +1,4 @@
-"""exact.py - the exact answers of MATH.md section 2 computed from a DEM, and
+"""exact.py - the exact answers of docs/MATH.md section 2 computed from a DEM, and
 the error measures `make bench` and `make stability` take against them.
 
 Everything a raster holds is read through GDAL (python3-gdal), never from a
@@ -149,7 +149,7 @@ def _descend(s, valid, cell, conn=4):
 
 def pour(h0, valid, src, volume, area, max_basins=100, conn=4):
     """The water surface after `volume` is poured at cell `src` of a closed
-    DEM (gamma = 0, any step: MATH.md 2, the two reservoirs): descend to a
+    DEM (gamma = 0, any step: docs/MATH.md 2, the two reservoirs): descend to a
     pit, fill its depression to its spill level or until the water is used
     up, and carry the rest on from the spill cell (on the 4- or 8-neighbour
     stencil, conn).  A lake that would merge
@@ -217,7 +217,7 @@ def fill(h0, valid, open_edges=True, conn=4):
 def cone(g, h0, xc, yc, gamma, volume):
     """Thickness of the pile max(h0, H - gamma r) - h0 around (xc, yc) whose
     volume on the grid is `volume` (exact for a support gentler than gamma:
-    MATH.md 2, the cone; over a pit the pit fills first)."""
+    docs/MATH.md 2, the cone; over a pit the pit fills first)."""
     r = np.hypot(g.x - xc, g.y - yc)
     base = np.where(g.valid, h0, np.nan)
 
@@ -243,7 +243,7 @@ def cone_radius(gamma, volume, fraction=1.0):
 def roof(g, gamma, w, t):
     """The table problem on the whole DEM with open edges: thickness
     min(w t, gamma d), d the distance from the cell centre to the DEM's
-    edge (MATH.md 2)."""
+    edge (docs/MATH.md 2)."""
     x0, y1 = g.gt[0], g.gt[3]
     x1, y0 = x0 + g.nx * g.dx, y1 - g.ny * g.dy
     d = np.minimum(np.minimum(g.x - x0, x1 - g.x), np.minimum(g.y - y0, y1 - g.y))
