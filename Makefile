@@ -33,8 +33,8 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test check-long unit scenes demo deps data bench asan valgrind clean fuzz check-layers \
-        install uninstall docs-images
+.PHONY: all test check-long unit scenes demo deps data bench bench-tables stability asan valgrind \
+        clean fuzz check-layers install uninstall docs-images
 
 all: $(BUILD)/repose $(TOOL_BIN)
 
@@ -116,11 +116,31 @@ demo:
 deps:
 	@sh .ci/install-deps
 
+# The bench and the failure map use Debian's python3 (python3-gdal,
+# python3-numpy) and gnuplot-nox: make deps installs them.
+PY ?= $(shell test -x /usr/bin/python3 && echo /usr/bin/python3 || echo python3)
+
+# make bench: the charts of bench/README.md (accuracy_vs_time, grid_refinement,
+# scaling: CSV, PNG and SVG in build/bench/, the PNGs copied to docs/img/) in
+# 21 minutes, then the water-at-scale table (bench/water_scale.sh, about 7):
+# within 30 minutes.  BENCH=quick: the charts only, within 5.
 bench: all data
+	@BUILD=$(BUILD) BENCH=$(BENCH) $(PY) bench/bench.py
+	@[ "$(BENCH)" = quick ] || BUILD=$(BUILD) sh bench/water_scale.sh
+
+# make bench-tables: the earlier per-scene tables (water.csv, sand.csv, fill
+# against richdem's rates; run.sh ends with water_scale.sh), not part of make
+# bench's 30 minutes.
+bench-tables: all data
 	@BUILD=$(BUILD) sh bench/run.sh
 	@BUILD=$(BUILD) sh bench/sand.sh
 	@BUILD=$(BUILD) sh bench/alg.sh
 	@BUILD=$(BUILD) sh bench/memory.sh
+
+# make stability: the failure map (build/bench/stability.csv, .md, .png);
+# exits non-zero when a cell is silent-wrong or failed.
+stability: all data
+	@BUILD=$(BUILD) $(PY) bench/stability.py
 
 # make asan: the quick set (make test) built with ASan + UBSan in build-asan/.
 asan:
