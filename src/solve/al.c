@@ -301,13 +301,14 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
             return rp_fail(err, RP_ERR_NUMERIC, "%s step: NaN or Inf at outer iteration %d",
                            al->ops->name, n);
         }
-        if (al->ops->test(al, n, rep)) {
+        int t = al->ops->test(al, n, rep);
+        if (t > 0)
             rep->converged = 1;
+        if (t != 0)
             break;
-        }
     }
     rep->iterations = n > al->p.max_iterations ? al->p.max_iterations : n;
-    if (!rep->converged)
+    if (!rep->converged && n > al->p.max_iterations)
         rep->failed_checks |= RP_CHECK_ITERATIONS;
     rep->volume_out_m3 = rp_mac_volume_out(d, al->q, al->w, al->dt);
     for (size_t k = 0; k < al->nc; k++)

@@ -97,7 +97,9 @@ typedef struct {
     void (*multipliers)(rp_al *al);
     /* After the multiplier step of iteration n: measure, write the
      * criterion, the residuals and the failed checks (RP_CHECK_*) into rep,
-     * return 1 when every check passes. */
+     * return 1 when every check passes, 0 to go on, -1 when more iterations
+     * cannot make them pass (the step ends, not converged, before
+     * max_iterations). */
     int (*test)(rp_al *al, int n, rp_step_report *rep);
     /* When not NULL, frees what the solver holds beside its table. */
     void (*release)(rp_al *al);

@@ -1229,11 +1229,12 @@ static int test(rp_al *al, int n, rp_step_report *rep)
     const unsigned iterating = RP_CHECK_CRITERION | RP_CHECK_REMAINING | RP_CHECK_SPLIT;
     if (s->qvi && !(rep->failed_checks & iterating) && classify(s, al->h)) {
         rep->failed_checks |= RP_CHECK_ACTIVE_SET;
-        if (s->rounds < QVI_ROUNDS) {
-            apply_classification(s);
-            s->rounds++;
-            s->hist_start = n;
-        }
+        if (s->rounds >= QVI_ROUNDS)
+            return -1; /* the classification does not settle: more
+                          iterations of this projection change nothing */
+        apply_classification(s);
+        s->rounds++;
+        s->hist_start = n;
     }
     return rep->failed_checks == 0;
 }

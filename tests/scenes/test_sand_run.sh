@@ -111,6 +111,19 @@ rp run "$T/qvi.yaml" 2>"$T/qvi.log" || bad "qvi run exit $?"
 json "$T/out-qvi/summary.json" 'abs(s["volumes"]["mass_error_max_abs"]) < 1e-4' || bad "qvi mass"
 json "$T/out-qvi/summary.json" 's["iterations"]["steps_not_converged"] == 0' || bad "qvi steps did not converge"
 
+# qvi whose classification does not settle (the same source on a 30-cell
+# platform: the bare steep faces at the pile's foot change every round):
+# each such step ends once its rounds are spent, not at max_iterations, and
+# says which check failed (active-set), never converged.
+"$BUILD/mkdem" platform "$T/p30.tif" 30 || exit 1
+sed 's/platform.tif/p30.tif/; s/out-qvi/out-q30/' "$T/qvi.yaml" >"$T/q30.yaml"
+rp run "$T/q30.yaml" 2>"$T/q30.log"; rc=$?
+[ $rc -eq 12 ] || bad "unsettled qvi: exit $rc, not 12"
+grep -q "failed: .*active-set" "$T/q30.log" || bad "unsettled qvi: active-set not named"
+grep "did not converge" "$T/q30.log" | grep -q "failed: [a-z, -]*iterations" \
+    && bad "unsettled qvi: a step ran to max_iterations"
+json "$T/out-q30/summary.json" 's["iterations"]["steps_not_converged"] > 0' || bad "unsettled qvi: no step reported"
+
 # SIGTERM stops a sand run at a step's end with a checkpoint (exit 10);
 # --resume carries the warm start (q, p, nu, multipliers) and ends on the
 # uninterrupted run's pile exactly.
