@@ -782,13 +782,18 @@ static double parallel_residual(const rp_alg *a)
     return worst;
 }
 
-/* Largest height step across a face between two lake cells: the discrete
- * |grad h| = gamma = 0 where h > h0 (section III), metres. */
+/* Water not at rest, metres: over the open faces, the height step from
+ * the higher surface down to the other cell's, as far as water stands on
+ * the higher cell (min(h_up - h_lo, h_up - h0_up)).  Between lake cells it
+ * is the discrete |grad h| = gamma = 0 where h > h0 (section III); it also
+ * sees water of any depth, below the flat threshold too, left above a lower
+ * neighbour: at gamma = 0 the step ends at rest (the exact step does, for
+ * any dt), and a film left on a flat beside a pit (every face between its
+ * cells level, so (D13') holds it) was a converged, silent wrong answer. */
 static double repose_residual(const rp_alg *a)
 {
     const rp_al *al = &a->al;
     const rp_domain *d = al->d;
-    const double thr = al->p.flat_threshold_m;
     double m = 0.0;
     for (size_t fa = 0; fa < al->nf; fa++) {
         if (!face_open(a, fa))
@@ -796,9 +801,12 @@ static double repose_residual(const rp_alg *a)
         size_t L, R;
         double delta;
         face_cells(a, fa, &L, &R, &delta);
-        if (is_act(a, L) && is_act(a, R) && al->h[L] - d->h0[L] > thr &&
-            al->h[R] - d->h0[R] > thr)
-            m = fmax(m, fabs(al->h[R] - al->h[L]));
+        if (!is_act(a, L) && !is_act(a, R))
+            continue;
+        size_t up = al->h[R] > al->h[L] ? R : L, lo = up == R ? L : R;
+        if (!is_act(a, up))
+            continue; /* an OUTLET holds no water */
+        m = fmax(m, fmin(al->h[up] - al->h[lo], al->h[up] - d->h0[up]));
     }
     return m;
 }

@@ -24,7 +24,8 @@ const rp_step_method *rp_step_method_find(const char *name, int sand)
 
 static const char *const check_names[RP_CHECK_COUNT] = {
     "criterion", "mass", "uphill", "downhill", "repose", "split", "support", "bare-flux",
-    "flux-solve", "remaining", "level-flux", "active-set", "finite", "iterations", "parallel"
+    "flux-solve", "remaining", "level-flux", "active-set", "finite", "iterations", "parallel",
+    "exact-step"
 };
 
 const char *rp_step_check_name(unsigned bit_index)

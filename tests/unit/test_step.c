@@ -210,12 +210,68 @@ static void test_water_methods_agree(void **state)
     rp_domain_free(&d);
 }
 
+/* alg's own checks pass on a 1 % plane (20 x 20 cells of 10 m, open
+ * edges) with a 1 m one-cell pit under 2 h of 5 mm/h, holding about 5 %
+ * less in the pit than the exact step; through the step interface the
+ * step is checked against the exact step and reported (exact-step), and
+ * the bowl of the other tests, where alg is right, is not. */
+static void test_alg_is_checked_against_the_exact_step(void **state)
+{
+    (void)state;
+    enum { M = 20 };
+    rp_grid g = {M, M, 10.0, 10.0};
+    double dem[M * M], w[M * M], h[M * M], hp[M * M];
+    uint8_t valid[M * M];
+    for (int j = 0; j < M; j++)
+        for (int i = 0; i < M; i++) {
+            dem[rp_idx(&g, i, j)] = 0.01 * 10.0 * (M - 1 - i);
+            valid[rp_idx(&g, i, j)] = 1;
+            w[rp_idx(&g, i, j)] = 5e-3 / 3600.0;
+        }
+    dem[rp_idx(&g, 10, 10)] -= 1.0;
+    rp_domain d;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&d, &g, dem, valid, 1, 0, &err), RP_OK);
+    const rp_step_method *am = rp_step_method_find("alg", 0);
+    rp_step_params p = params_for(am);
+    p.tolerance = 1e-3;
+    p.max_iterations = 300;
+    void *self;
+    assert_int_equal(am->create(&self, &d, &p, &err), RP_OK);
+    memcpy(hp, d.h0, sizeof hp);
+    rp_step_report rep;
+    assert_int_equal(am->step(self, 7200.0, hp, w, h, &rep, &err), RP_OK);
+    char names[256];
+    rp_step_checks_text(rep.failed_checks, names, sizeof names);
+    print_message("pit in a plane: alg %s (failed: %s), %.3g m from the exact step\n",
+                  rep.converged ? "converged" : "not converged", names, rep.exact_step_diff_m);
+    assert_false(rep.converged);
+    assert_true(rep.failed_checks & RP_CHECK_EXACT_STEP);
+    am->free(self);
+    rp_domain_free(&d);
+
+    make_bowl(&d);
+    size_t n = rp_ncells(&d.g);
+    double *wb = calloc(n, sizeof *wb), *hb = malloc(n * sizeof *hb);
+    input_for(am, &d, wb);
+    p = params_for(am);
+    assert_int_equal(am->create(&self, &d, &p, &err), RP_OK);
+    assert_int_equal(am->step(self, 3600.0, d.h0, wb, hb, &rep, &err), RP_OK);
+    print_message("bowl: alg %.3g m from the exact step\n", rep.exact_step_diff_m);
+    assert_false(rep.failed_checks & RP_CHECK_EXACT_STEP);
+    am->free(self);
+    free(wb);
+    free(hb);
+    rp_domain_free(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_every_method_keeps_the_invariants),
         cmocka_unit_test(test_every_method_restores_its_warm_start),
         cmocka_unit_test(test_water_methods_agree),
+        cmocka_unit_test(test_alg_is_checked_against_the_exact_step),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -45,9 +45,11 @@ enum {
     RP_CHECK_ACTIVE_SET = 1u << 11, /* sand qvi: the bare steep faces still change */
     RP_CHECK_FINITE = 1u << 12,   /* NaN or Inf */
     RP_CHECK_ITERATIONS = 1u << 13, /* stopped at max_iterations (with the others) */
-    RP_CHECK_PARALLEL = 1u << 14  /* water alg: flux off the steepest descent, (13) */
+    RP_CHECK_PARALLEL = 1u << 14, /* water alg: flux off the steepest descent, (13) */
+    RP_CHECK_EXACT_STEP = 1u << 15 /* water alg: h differs from direct's exact step
+                                       (step_alg.c) */
 };
-#define RP_CHECK_COUNT 15
+#define RP_CHECK_COUNT 16
 
 /* The name of check bit k ("criterion", "mass", ...), NULL past the end. */
 const char *rp_step_check_name(unsigned bit_index);
@@ -70,6 +72,7 @@ typedef struct {
     int nonfinite;           /* NaN or Inf met: the step is unusable */
     int nonfinite_iteration; /* where it was first met */
     double volume_out_m3;    /* volume that left through outlets in the step */
+    double exact_step_diff_m; /* water alg: max |h - h of the exact step| (step_alg.c) */
 } rp_step_report;
 
 /* What a method is given when it is made: plain numbers, checked by the
