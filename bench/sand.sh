@@ -18,7 +18,10 @@
 #                   edge (0.5 m on the unit square).
 #   sand_paper.csv  config/paper-fig1..5 (PAPER=0 skips them; they take
 #                   minutes each before): wall time, iterations, steps not
-#                   converged, mass error, the formulation used.
+#                   converged, mass error, the formulation used; and
+#   sand_paper_regions.csv  each final pile by region of its support
+#                   (bench/paper_stats.py: cells covered, volume, depth;
+#                   the share of the platform's step that is buried).
 #
 # Columns: case,build,formulation,wall_s_median,runs,iterations_total,
 # iterations_max_per_step,steps_not_converged,value,exact,error_pct
@@ -107,6 +110,7 @@ done
 
 # ---- the paper's scenes ---------------------------------------------------------
 echo "$HEAD" > "$OUT/sand_paper.csv"
+echo "case,build,region,cells,cells_covered_pct,volume_m3,max_depth_m" > "$OUT/sand_paper_regions.csv"
 if [ "${PAPER:-1}" != 0 ]; then
     for f in 1 2 3 4 5; do
         for b in $(builds); do
@@ -118,10 +122,18 @@ if [ "${PAPER:-1}" != 0 ]; then
                 > "$OUT/paper-$f-$bn.yaml"
             run "$OUT/sand_paper.csv" "paper-fig$f" "$bn" "$bd/repose" "$OUT/paper-$f-$bn.yaml" \
                 "$OUT/paper-$f-$bn" "${RUNS_PAPER:-1}" volumes.mass_error_max_abs -
+            # the final pile by region of the support (paper_stats.py)
+            kind=platform; [ "$f" = 3 ] && kind=ridge
+            if [ -f "$OUT/paper-$f-$bn/depth.tif" ] && gdal_translate -q -of AAIGrid \
+                    "$ROOT/data/$kind.tif" "$OUT/$kind.asc" 2>/dev/null && gdal_translate -q \
+                    -of AAIGrid "$OUT/paper-$f-$bn/depth.tif" "$OUT/paper-$f-$bn.asc" 2>/dev/null; then
+                python3 "$ROOT/bench/paper_stats.py" "$OUT/$kind.asc" "$OUT/paper-$f-$bn.asc" \
+                    "$kind" "paper-fig$f" "$bn" >> "$OUT/sand_paper_regions.csv"
+            fi
         done
     done
 fi
-for t in cone roof paper; do
+for t in cone roof paper paper_regions; do
     echo "bench: $OUT/sand_$t.csv"
     column -s, -t < "$OUT/sand_$t.csv" 2>/dev/null || cat "$OUT/sand_$t.csv"
 done

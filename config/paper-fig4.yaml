@@ -4,10 +4,11 @@
 # Snapshots (series.h5 and quicklook_001..003.png) at t = 1/3, 2/3 and 1
 # = gamma L / (3 w), 2 gamma L / (3 w), gamma L / w; quicklook_000.png is
 # the bare support (t = 0).  Open edges: sand that reaches them falls off.
-# The support is steeper than gamma on its flank, so the reduced
-# formulation cannot be used.  formulation: obstacle is the convex variant
-# that converges; the paper's full one (formulation: full) stops short of
-# convergence (measured on the Fig. 2 scene: README, "Sand").
+# The support is steeper than gamma on its flank, so auto takes the qvi
+# formulation (Prigozhin's quasi-variational inequality: sand never jumps
+# a bare gap); `--set solver.formulation=obstacle` or `=full` runs the
+# others.  Steps whose classification of bare steep faces does not settle
+# are reported (exit 12): README, "The paper's scenes".
 dem: ../data/platform.tif
 material: sand
 repose_angle_deg: 45
@@ -23,7 +24,6 @@ time:
   step: 0.16666666666666667
   output_every: 0.33333333333333333
 solver:
-  formulation: obstacle
-  max_iterations: 2000
+  formulation: auto
 output:
   dir: out/paper-fig4
