@@ -198,6 +198,13 @@ solver:
   # every lower neighbour by slope times face width) | steepest (all to the
   # steepest lower neighbour, as single-direction tools).  Direct only.
   routing: proportional
+  # window: sand only.  auto (default): each step is solved on the active
+  # window, the rectangle where the sand can be (its bounding box and that
+  # of the step's input, widened by the reach of a pile of the step's
+  # volume), with a closed edge inside the DEM; a step whose sand or flux
+  # comes within two cells of that edge is solved again on a wider window,
+  # so the answer is the whole DEM's.  off: every step on the whole DEM.
+  window: auto
 
 output:
   # dir: folder for the outputs, resolved against this file's folder.

@@ -18,6 +18,8 @@ static int is_open_face(uint8_t a, uint8_t b)
     return 1;
 }
 
+static void faces_and_counts(rp_domain *d);
+
 rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
                          const uint8_t *valid, int open_edge,
                          int nodata_is_outlet, rp_error *err)
@@ -76,6 +78,14 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
             d->type[k] = RP_CELL_OUTLET;
             d->h0[k] = isfinite(m) ? m : lowest;
         }
+    faces_and_counts(d);
+    return RP_OK;
+}
+
+/* The open faces and the counts of d from its types (grid.h). */
+static void faces_and_counts(rp_domain *d)
+{
+    const rp_grid *g = &d->g;
     for (int j = 0; j < g->ny; j++)
         for (int i = 1; i < g->nx; i++)
             d->open_fx[rp_fx(g, i, j)] =
@@ -84,10 +94,49 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
         for (int i = 0; i < g->nx; i++)
             d->open_fy[rp_fy(g, i, j)] =
                 (uint8_t)is_open_face(d->type[rp_idx(g, i, j - 1)], d->type[rp_idx(g, i, j)]);
-    for (size_t k = 0; k < n; k++) {
+    d->n_active = d->n_outlet = d->n_wall = 0;
+    for (size_t k = 0; k < rp_ncells(g); k++) {
         if (d->type[k] == RP_CELL_ACTIVE) d->n_active++;
         else if (d->type[k] == RP_CELL_OUTLET) d->n_outlet++;
         else d->n_wall++;
+    }
+}
+
+rp_status rp_domain_window(rp_domain *w, const rp_domain *full, int i0, int j0, int nx, int ny,
+                           rp_error *err)
+{
+    const rp_grid *G = &full->g;
+    memset(w, 0, sizeof *w);
+    if (i0 < 0 || j0 < 0 || nx < 1 || ny < 1 || i0 + nx > G->nx || j0 + ny > G->ny)
+        return rp_fail(err, RP_ERR_INPUT, "window %d x %d at (%d, %d) outside the %d x %d grid",
+                       nx, ny, i0, j0, G->nx, G->ny);
+    rp_grid g = {nx, ny, G->dx, G->dy};
+    w->g = g;
+    size_t n = rp_ncells(&g);
+    w->h0 = malloc(n * sizeof *w->h0);
+    w->type = malloc(n);
+    w->open_fx = calloc(rp_nfx(&g), 1);
+    w->open_fy = calloc(rp_nfy(&g), 1);
+    if (!w->h0 || !w->type || !w->open_fx || !w->open_fy) {
+        rp_domain_free(w);
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d window", nx, ny);
+    }
+    w->edge_faces = full->edge_faces;
+    const int wall_w = i0 > 0, wall_e = i0 + nx < G->nx, wall_s = j0 > 0,
+              wall_n = j0 + ny < G->ny;
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = rp_idx(&g, i, j), kf = rp_idx(G, i0 + i, j0 + j);
+            int inner = (wall_w && i == 0) || (wall_e && i == nx - 1) ||
+                        (wall_s && j == 0) || (wall_n && j == ny - 1);
+            w->type[k] = inner ? RP_CELL_WALL : full->type[kf];
+            w->h0[k] = inner ? 0.0 : full->h0[kf];
+        }
+    faces_and_counts(w);
+    if (w->n_active + w->n_outlet == 0) {
+        rp_domain_free(w);
+        return rp_fail(err, RP_ERR_INPUT, "window %d x %d at (%d, %d) holds no cell", nx, ny,
+                       i0, j0);
     }
     return RP_OK;
 }

@@ -29,6 +29,7 @@ const char *const rp_job_formulation_names[5] = {"auto", "reduced", "full", "obs
 const char *const rp_job_shape_names[4] = {"uniform", "disk", "ring", "raster"};
 const char *const rp_job_on_no_convergence_names[2] = {"warn", "fail"};
 const char *const rp_job_routing_names[2] = {"proportional", "steepest"}; /* direct.h's order */
+const char *const rp_job_window_names[2] = {"auto", "off"}; /* RP_WINDOW_* (step.h) */
 const char *const rp_job_raster_names[RP_JOB_N_RASTERS] = {
     "depth", "surface", "flux", "lakes"
 };
@@ -86,6 +87,7 @@ void rp_job_defaults(rp_job *job)
     job->solver.fail_on_no_convergence = 0;
     job->solver.connectivity = 4;
     job->solver.routing = 0;
+    job->solver.window = 0;
     job->lake_threshold_m = RP_LAKE_THRESHOLD_DEFAULT_M;
     job->rasters = RP_RASTER_ALL;
     job->flux = 1;
@@ -277,6 +279,11 @@ static rp_status check_material(const where *w, const rp_job *job, rp_error *err
         return fail_at(w, err, "solver.routing",
                        "solver.routing: %s is a routing of the direct method; alg has none",
                        rp_job_routing_names[job->solver.routing]);
+    } else if (job->solver.window != 0) {
+        return fail_at(w, err, "solver.window",
+                       "solver.window: %s is for sand, which solves where the sand can be; "
+                       "water's steps take the whole DEM: remove the key or set material: sand",
+                       rp_job_window_names[job->solver.window]);
     } else if (job->solver.formulation != 0) {
         return fail_at(w, err, "solver.formulation",
                        "solver.formulation: %s chooses how sand is modelled; water has its own "

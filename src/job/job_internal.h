@@ -24,6 +24,7 @@ extern const char *const rp_job_formulation_names[5]; /* auto, reduced, full, ob
 extern const char *const rp_job_shape_names[4];
 extern const char *const rp_job_on_no_convergence_names[2]; /* [0] warn, [1] fail */
 extern const char *const rp_job_routing_names[2];  /* proportional, steepest */
+extern const char *const rp_job_window_names[2];   /* auto, off */
 #define RP_JOB_N_RASTERS 4
 extern const char *const rp_job_raster_names[RP_JOB_N_RASTERS];
 

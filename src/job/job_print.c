@@ -230,6 +230,7 @@ static int pr_job(yaml_emitter_t *e, const rp_job *job)
                    o->fail_on_no_convergence ? 1 : 0)
         && pr_int(e, "connectivity", o->connectivity)
         && pr_name(e, "routing", rp_job_routing_names, 2, o->routing)
+        && pr_name(e, "window", rp_job_window_names, 2, o->window)
         && pr_map_end(e);
 
     return ok && pr_output(e, job) && pr_map_end(e)

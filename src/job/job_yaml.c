@@ -408,12 +408,12 @@ static rp_status rd_time_key(rd_ctx *r, int key, const yaml_node_t *kn,
 
 enum {
     V_METHOD, V_R1, V_R2, V_R3, V_R4, V_THETA, V_OMEGA, V_TOLERANCE, V_MAX_ITERATIONS,
-    V_ON_NO_CONVERGENCE, V_FORMULATION, V_FLAT_THRESHOLD, V_CONNECTIVITY, V_ROUTING,
+    V_ON_NO_CONVERGENCE, V_FORMULATION, V_FLAT_THRESHOLD, V_CONNECTIVITY, V_ROUTING, V_WINDOW,
     N_SOLVER_KEYS
 };
 static const char *const solver_keys[N_SOLVER_KEYS] = {
     "method", "r1", "r2", "r3", "r4", "theta", "omega", "tolerance", "max_iterations",
-    "on_no_convergence", "formulation", "flat_threshold_m", "connectivity", "routing"
+    "on_no_convergence", "formulation", "flat_threshold_m", "connectivity", "routing", "window"
 };
 
 /* Penalties must be positive, theta in (0, 2] and omega in (0, 2), where
@@ -476,6 +476,10 @@ static rp_status rd_solver_key(rd_ctx *r, int key, const yaml_node_t *kn,
     case V_ROUTING:
         if ((st = rd_enum(r, v, path, rp_job_routing_names, 2, &e)) == RP_OK)
             o->routing = e;
+        return st;
+    case V_WINDOW:
+        if ((st = rd_enum(r, v, path, rp_job_window_names, 2, &e)) == RP_OK)
+            o->window = e;
         return st;
     }
     return RP_OK;

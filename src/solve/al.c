@@ -125,7 +125,7 @@ void *rp_al_new(size_t size, const rp_domain *d, const rp_al_ops *ops, const rp_
     al->nfx = rp_nfx(g);
     al->nf = rp_stencil_nfaces(g);
     al->area = g->dx * g->dy;
-    al->omega_area = (double)(d->n_active + d->n_outlet) * al->area;
+    rp_al_set_omega(al, d->n_active + d->n_outlet);
     int oom = 0;
     for (size_t i = 0; i < n_arrays(al); i++) {
         entry e = entry_at(al, i);
@@ -176,6 +176,12 @@ void rp_al_free(rp_al *al)
     rp_csr_free(&al->Ah);
     rp_inner_destroy(al->inner);
     free(al);
+}
+
+void rp_al_set_omega(rp_al *al, size_t n_omega)
+{
+    al->n_omega = n_omega;
+    al->omega_area = (double)n_omega * al->area;
 }
 
 /* ---- the step data -------------------------------------------------------- */
@@ -375,6 +381,43 @@ rp_status rp_al_state_set(rp_al *al, const double *s, rp_error *err)
     al->dt_prev = s[n - 1];
     rp_mac_mask(al->d, al->q); /* eq. 15, whatever the file says */
     return RP_OK;
+}
+
+/* Where value v of an array of extent x on grid g (cells, slots or faces,
+ * x-faces first) lands on grid G whose cell (di, dj) is g's (0, 0). */
+static size_t moved(const rp_grid *g, const rp_grid *G, int x, size_t v, int di, int dj)
+{
+    if (x == RP_AL_FACES) {
+        size_t nfx = rp_nfx(g);
+        if (v < nfx) {
+            size_t i = v % (size_t)(g->nx + 1), j = v / (size_t)(g->nx + 1);
+            return rp_fx(G, (int)i + di, (int)j + dj);
+        }
+        v -= nfx;
+        size_t i = v % (size_t)g->nx, j = v / (size_t)g->nx;
+        return rp_nfx(G) + rp_fy(G, (int)i + di, (int)j + dj);
+    }
+    size_t per = x == RP_AL_SLOTS ? 4 : 1, k = v / per;
+    size_t i = k % (size_t)g->nx, j = k / (size_t)g->nx;
+    return per * rp_idx(G, (int)i + di, (int)j + dj) + v % per;
+}
+
+void rp_al_warm_from(rp_al *to, const rp_al *from, int di, int dj)
+{
+    const rp_grid *g = &from->d->g, *G = &to->d->g;
+    for (size_t i = 0; i < n_arrays(to); i++) {
+        entry et = entry_at(to, i), ef = entry_at(from, i);
+        if (!(et.flags & RP_AL_CARRIED))
+            continue;
+        const rp_al_array *t = i < N_CORE ? &core_arrays[i] : &to->ops->arrays[i - N_CORE];
+        double *a = get_ptr(&et);
+        const double *b = get_ptr(&ef);
+        memset(a, 0, et.bytes);
+        for (size_t v = 0; v < ef.len; v++)
+            a[moved(g, G, t->extent, v, di, dj)] = b[v];
+    }
+    to->dt_prev = from->dt_prev;
+    rp_mac_mask(to->d, to->q); /* eq. 15 on the new grid */
 }
 
 void rp_al_reset(rp_al *al)

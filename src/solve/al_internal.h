@@ -112,6 +112,8 @@ struct rp_al {
     size_t nc, nfx, nf;
     double area;           /* A = dx dy, the weight of every cell and face */
     double omega_area;     /* |Omega|: area of the ACTIVE and OUTLET cells, m^2 */
+    size_t n_omega;        /* their number: |Omega| = n_omega A (a solver on a window
+                              of a DEM may set the DEM's, rp_al_set_omega) */
 
     /* The step being solved (rp_al_prepare). */
     double dt, dt_prev;    /* s; dt_prev 0 before the first step (carried) */
@@ -174,6 +176,16 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
 size_t rp_al_state_size(const rp_al *al);
 void rp_al_state_get(const rp_al *al, double *state);
 rp_status rp_al_state_set(rp_al *al, const double *state, rp_error *err);
+
+/* |Omega| = n_omega A instead of d's own (a window of a larger DEM whose
+ * scales it keeps: sand.h, rp_sand_params.omega_cells). */
+void rp_al_set_omega(rp_al *al, size_t n_omega);
+
+/* The carried arrays of `to` from those of `from` (the same solver kind
+ * on a sub-rectangle of to's grid, its cell (0, 0) at to's (di, dj)):
+ * each value moves with its cell, slot or face; zeros where to's grid is
+ * new; dt_prev copied. */
+void rp_al_warm_from(rp_al *to, const rp_al *from, int di, int dj);
 
 /* Zero the warm start (after NaN/Inf: nothing of it can be trusted). */
 void rp_al_reset(rp_al *al);

@@ -427,6 +427,17 @@ static void survey_support(const rp_domain *d, double gamma, double *g0, size_t 
     *slope_c = fmax(gamma, ns ? sqrt(ss / (double)ns) : 0.0);
 }
 
+rp_status rp_sand_survey_support(const rp_domain *d, double gamma, rp_sand_survey *out,
+                                 rp_error *err)
+{
+    double *g0 = malloc(rp_stencil_nfaces(&d->g) * sizeof *g0);
+    if (!g0)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver");
+    survey_support(d, gamma, g0, &out->n_steep, &out->max_slope, &out->slope_c);
+    free(g0);
+    return RP_OK;
+}
+
 rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err)
 {
@@ -439,12 +450,13 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
         (st = rp_al_check_positive("sand", "r2", p->r2, NULL, err)) ||
         (st = rp_al_check_positive("sand", "r3", p->r3, NULL, err)))
         return st;
-    size_t nf = rp_stencil_nfaces(&d->g), n_steep;
-    double max_slope, slope_c, *g0 = malloc(nf * sizeof *g0);
-    if (!g0)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sand solver");
-    survey_support(d, p->gamma, g0, &n_steep, &max_slope, &slope_c);
-    free(g0);
+    rp_sand_survey sv;
+    if (p->support)
+        sv = *p->support;
+    else if ((st = rp_sand_survey_support(d, p->gamma, &sv, err)))
+        return st;
+    const size_t n_steep = sv.n_steep;
+    const double max_slope = sv.max_slope, slope_c = sv.slope_c;
     rp_sand_formulation form = p->formulation;
     if (form == RP_SAND_AUTO)
         form = n_steep ? RP_SAND_QVI : RP_SAND_REDUCED;
@@ -457,6 +469,8 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     rp_sand *s = rp_al_new(sizeof *s, d, &sand_ops, &ap, full, err);
     if (!s)
         return err ? err->code : RP_ERR_INTERNAL;
+    if (p->omega_cells)
+        rp_al_set_omega(&s->al, p->omega_cells);
     s->p = *p;
     s->p.formulation = form;
     s->full = full;
@@ -1095,12 +1109,11 @@ static void measure(rp_sand *s, residuals *r, int physics)
     const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
     const double qtiny = FLUX_TINY * s->al.depth_c * fmin(d->g.dx, d->g.dy) / s->al.dt;
     double sq = 0.0, s4 = 0.0, qmax = 0.0, qbare = 0.0;
-    size_t nomega = 0;
+    const size_t nomega = s->al.n_omega; /* a window's: the DEM's (sand.h) */
     memset(r, 0, sizeof *r);
     for (size_t k = 0; k < s->al.nc; k++) {
         if (d->type[k] == RP_CELL_WALL)
             continue;
-        nomega++;
         double dq[4], qb[4], qk[4];
         at_cell(s, s->al.q, k, qk);
         at_cell(s, s->al.qbar, k, qb);
@@ -1150,11 +1163,10 @@ static void measure(rp_sand *s, residuals *r, int physics)
 static void balance_r3(rp_sand *s, const residuals *r)
 {
     double sd = 0.0;
-    size_t nomega = 0;
+    const size_t nomega = s->al.n_omega;
     for (size_t k = 0; k < s->al.nc; k++) {
         if (s->al.d->type[k] == RP_CELL_WALL)
             continue;
-        nomega++;
         double dp[4];
         for (int u = 0; u < 4; u++)
             dp[u] = s->pp[4 * k + u] - s->pprev[4 * k + u];
@@ -1334,3 +1346,35 @@ static const rp_al_ops sand_ops = {
 /* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */
 
 RP_AL_ENTRY_POINTS(rp_sand, rp_sand)
+
+size_t rp_sand_state_size_on(const rp_grid *g)
+{
+    rp_al al = {.ops = &sand_ops, .nc = rp_ncells(g), .nfx = rp_nfx(g),
+                .nf = rp_stencil_nfaces(g)};
+    return rp_al_state_size(&al);
+}
+
+void rp_sand_warm_from(rp_sand *to, const rp_sand *from, int di, int dj)
+{
+    const rp_grid *g = &from->al.d->g, *G = &to->al.d->g;
+    int warm = 0;
+    for (size_t k = 0; k < 4 * from->al.nc && !warm; k++)
+        warm = from->nu[k] != 0.0;
+    rp_al_warm_from(&to->al, &from->al, di, dj);
+    if (!warm) /* cold: begin() starts every slot alike */
+        return;
+    rp_stencil_grad(to->al.d, to->al.d->h0, to->al.g, to->al.g + to->al.nfx);
+    for (size_t k = 0; k < to->al.nc; k++) {
+        if (!is_act(to, k))
+            continue;
+        int i = (int)(k % (size_t)G->nx) - di, j = (int)(k / (size_t)G->nx) - dj;
+        int inside = i >= 0 && j >= 0 && i < g->nx && j < g->ny;
+        size_t kf = inside ? rp_idx(g, i, j) : 0;
+        uint8_t had = inside && is_act(from, kf) ? from->cfo[kf] : 0;
+        double gv[4];
+        at_cell(to, to->al.g, k, gv);
+        for (int u = 0; u < 4; u++)
+            if (((to->cfo[k] >> u) & 1) && !((had >> u) & 1))
+                to->nu[4 * k + u] = -gv[u];
+    }
+}

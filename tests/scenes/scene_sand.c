@@ -85,7 +85,7 @@ static void scene_free(scene *s)
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 4.0, 1.0, 1.4, 1e-3, max_it, f, 1e-4, NULL, 0};
+    rp_sand_params p = {gamma, 4.0, 4.0, 4.0, 1.0, 1.4, 1e-3, max_it, f, 1e-4, NULL, 0, NULL, 0};
     return p;
 }
 

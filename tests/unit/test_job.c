@@ -403,7 +403,30 @@ static void test_material(void **state)
     load_ok(BASE "repose_angle_deg: 33.5\nmaterial: sand\n", &job);
     assert_int_equal(job.material, RP_MATERIAL_SAND);
     assert_true(job.repose_angle_deg == 33.5);
+    assert_int_equal(job.solver.window, RP_WINDOW_AUTO);
     rp_job_free(&job);
+}
+
+static void round_trip(const rp_job *job, const char *name);
+
+/* solver.window: auto (default) or off, for sand; water has no window. */
+static void test_solver_window(void **state)
+{
+    (void)state;
+    rp_job job;
+    load_ok(BASE "material: sand\nrepose_angle_deg: 30\nsolver: {window: off}\n", &job);
+    assert_int_equal(job.solver.window, RP_WINDOW_OFF);
+    round_trip(&job, "rt_window.yaml");
+    rp_job_free(&job);
+    load_ok(BASE "material: sand\nrepose_angle_deg: 30\nsolver: {window: auto}\n", &job);
+    assert_int_equal(job.solver.window, RP_WINDOW_AUTO);
+    rp_job_free(&job);
+    load_ok(BASE "solver: {window: auto}\n", &job);
+    rp_job_free(&job);
+    expect_error(BASE "material: sand\nrepose_angle_deg: 30\nsolver: {window: of}\n", RP_ERR_JOB,
+                 ":6:18: solver.window: must be one of auto, off, got <of>", NULL);
+    expect_error(BASE "solver:\n  window: off\n", RP_ERR_JOB,
+                 ":5:11: solver.window: off is for sand", NULL);
 }
 
 /* ---- sources ---- */
@@ -853,6 +876,7 @@ static void assert_jobs_equal(const rp_job *a, const rp_job *b)
     assert_true(a->solver.tolerance == b->solver.tolerance);
     assert_int_equal(a->solver.max_iterations, b->solver.max_iterations);
     assert_int_equal(a->solver.fail_on_no_convergence, b->solver.fail_on_no_convergence);
+    assert_int_equal(a->solver.window, b->solver.window);
     assert_string_equal(a->output_dir, b->output_dir);
     assert_true(a->lake_threshold_m == b->lake_threshold_m);
     assert_int_equal(a->rasters, b->rasters);
@@ -1378,6 +1402,7 @@ int main(void)
         cmocka_unit_test(test_long_string),
         cmocka_unit_test(test_out_of_range_warnings),
         cmocka_unit_test(test_relative_paths),
+        cmocka_unit_test(test_solver_window),
         cmocka_unit_test(test_round_trip_fields),
         cmocka_unit_test(test_to_yaml_layout),
         cmocka_unit_test(test_reference_yaml),

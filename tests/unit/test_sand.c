@@ -33,7 +33,7 @@ static int face_is_open(const rp_domain *d, size_t fa) { return rp_mac_face_flux
 
 static rp_sand_params params(double gamma, rp_sand_formulation f, int max_it)
 {
-    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL, 0};
+    rp_sand_params p = {gamma, 4.0, 4.0, 0.1, 1.0, 1.4, 1e-3, max_it, f, RP_FLAT_THRESHOLD_DEFAULT_M, NULL, 0, NULL, 0};
     return p;
 }
 

@@ -100,6 +100,17 @@ rp_status rp_domain_init(rp_domain *d, const rp_grid *g, const double *dem,
                          int nodata_is_outlet, rp_error *err);
 void rp_domain_free(rp_domain *d);
 
+/* The window [i0, i0 + nx) x [j0, j0 + ny) of the domain `full` as a
+ * domain of its own (solve/step_sand.c): cell (i, j) is full's (i0 + i,
+ * j0 + j), with its h0 and type; where the window reaches the grid's edge
+ * that edge is full's (edge_faces as full's); on each side where it does
+ * not, the window's outermost row or column becomes WALL, so that an edge
+ * inside the DEM is closed (no flux, eq. 15) and never drains.  Fails with
+ * RP_ERR_INPUT when the rectangle is not inside full's grid or leaves no
+ * cell that is not a WALL. */
+rp_status rp_domain_window(rp_domain *w, const rp_domain *full, int i0, int j0, int nx, int ny,
+                           rp_error *err);
+
 /* For the 8-neighbour stencil: lower each nodata OUTLET (valid[k] = 0, as
  * given to rp_domain_init) to the lowest valid h0 among its 8 neighbours
  * when that is lower, so that a cell touching nodata only at a corner

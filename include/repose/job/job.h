@@ -83,6 +83,8 @@ typedef struct {
     int fail_on_no_convergence; /* on_no_convergence: fail (1) or warn (0) */
     int connectivity;      /* direct's stencil: 4 (default) or 8; alg and sand: 4 only */
     int routing;           /* direct: 0 proportional (default), 1 steepest (direct.h) */
+    int window;            /* sand: 0 auto (default: the active window), 1 off (the
+                              whole DEM every step); RP_WINDOW_* (step.h) */
 } rp_solver_opts;
 
 typedef struct {

@@ -29,6 +29,15 @@ typedef enum {
                          point of convex projections (sand.c section 1) */
 } rp_sand_formulation;
 
+/* What the support says of itself (sand.c, section 1): the ACTIVE cells
+ * steeper than gamma, the steepest slope S_k, and the slope scale S_c =
+ * max(gamma, RMS face slope of h0) of the penalties (section 3). */
+typedef struct {
+    size_t n_steep;
+    double max_slope;
+    double slope_c;
+} rp_sand_survey;
+
 typedef struct {
     double gamma;          /* tan(repose angle), > 0 */
     double r1, r2, r3;     /* dimensionless penalties of (11), (12)-(13), (14) */
@@ -45,6 +54,14 @@ typedef struct {
                                 step exactly (core/graddiv.h) while its banded
                                 factor holds at most this many doubles, else by
                                 SOR; 0 takes RP_GRADDIV_MAX_BAND (256 MiB) */
+    /* A solver on a window of a larger DEM (step_sand.c) models the DEM,
+     * not the window: support (when not NULL) is the DEM's survey, from
+     * which the formulation is chosen (AUTO) and S_c taken; omega_cells
+     * (when not 0) is the DEM's number of ACTIVE and OUTLET cells, which
+     * sets |Omega| in d_c, q_c, r3 and the means of the criterion and
+     * the split residual (sections 3, 5).  NULL and 0: d's own. */
+    const rp_sand_survey *support;
+    size_t omega_cells;
 } rp_sand_params;
 
 typedef struct rp_sand rp_sand;
@@ -56,6 +73,10 @@ typedef struct rp_sand rp_sand;
  * into the support.  A parameter out of range is RP_ERR_INPUT naming it. */
 rp_status rp_sand_create(rp_sand **s, const rp_domain *d, const rp_sand_params *p,
                          rp_error *err);
+
+/* The survey of the support of d for gamma (section 1 of sand.c). */
+rp_status rp_sand_survey_support(const rp_domain *d, double gamma, rp_sand_survey *out,
+                                 rp_error *err);
 
 /* The formulation in use (never AUTO), the number of ACTIVE cells whose
  * support is steeper than gamma, and the steepest support slope. */
@@ -86,6 +107,18 @@ void rp_sand_free(rp_sand *s);
 size_t rp_sand_state_size(const rp_sand *s);
 void rp_sand_state_get(const rp_sand *s, double *state);
 rp_status rp_sand_state_set(rp_sand *s, const double *state, rp_error *err);
+
+/* rp_sand_state_size of a solver on a grid g (without making one). */
+size_t rp_sand_state_size_on(const rp_grid *g);
+
+/* The warm start of `to` from that of `from`, a solver on a sub-rectangle
+ * of to's grid whose cell (0, 0) is to's cell (di, dj) (a window grown,
+ * step_sand.c): every carried value moves with its cell or face, zeros
+ * where to's grid is new; dt_prev is kept.  When from's start is warm,
+ * the slots that could not carry flux in from but can in to get the
+ * cold start's nu = -G h0 (sand.c, begin), the value they hold on bare
+ * support in a solver that had them all along. */
+void rp_sand_warm_from(rp_sand *to, const rp_sand *from, int di, int dj);
 
 /* The one-point problem (21) of one cell, in closed form (sand.c,
  * section 2): minimize over m >= 0, z >= 0

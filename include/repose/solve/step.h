@@ -88,7 +88,12 @@ typedef struct {
     int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
     int routing;             /* direct: rp_direct_routing (0 = proportional) */
     int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
+    int window;              /* sand: RP_WINDOW_AUTO (0) or RP_WINDOW_OFF (step_sand.c) */
 } rp_step_params;
+
+/* rp_step_params.window: sand solves each step on the active window, the
+ * rectangle where the sand can be (step_sand.c), or on the whole DEM. */
+enum { RP_WINDOW_AUTO = 0, RP_WINDOW_OFF = 1 };
 
 /* What a method says of itself, for the log and summary.json. */
 typedef struct {
