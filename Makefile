@@ -33,7 +33,7 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/%)
 # keep the objects of test and tool binaries (make deletes intermediates)
 .SECONDARY:
 
-.PHONY: all test check-long unit scenes demo deps data bench bench-tables stability asan valgrind \
+.PHONY: all test check-long unit scenes demo deps data bench bench-sand-window bench-tables stability asan valgrind \
         clean fuzz check-layers install uninstall docs-images
 
 all: $(BUILD)/repose $(TOOL_BIN)
@@ -127,6 +127,13 @@ PY ?= $(shell test -x /usr/bin/python3 && echo /usr/bin/python3 || echo python3)
 bench: all data
 	@BUILD=$(BUILD) BENCH=$(BENCH) $(PY) bench/bench.py
 	@[ "$(BENCH)" = quick ] || BUILD=$(BUILD) sh bench/water_scale.sh
+
+# make bench-sand-window: sand's active window on a 1024 x 1024 crop of a
+# real DEM (../shared/data), 24 steps, solver.window auto (median of 3 runs)
+# against off (one run under --timeout, TIMEOUT_OFF s, default 900); about
+# 25 minutes.
+bench-sand-window: all
+	@BUILD=$(BUILD) sh bench/sand_window.sh
 
 # make bench-tables: the earlier per-scene tables (water.csv, sand.csv, fill
 # against richdem's rates; run.sh ends with water_scale.sh), not part of make

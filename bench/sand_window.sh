@@ -1,0 +1,56 @@
+#!/bin/sh
+# bench/sand_window.sh (make bench-sand-window; not part of make bench, it
+# takes about 25 minutes): sand's active window on a real DEM.  A point
+# source of 1e4 m3/s in a valley bottom of a 1024 x 1024 crop of the SRTM
+# tile N44W072 (../shared/data/dem, 3 arc-seconds, about 66 x 93 m cells),
+# 24 steps of 1 h: a pile of about 15 cells' radius (the crop's window
+# and the source's centre are fixed below).  Runs the job RUNS
+# times (default 3) with solver.window: auto and reports the median wall
+# time, then once with solver.window: off under --timeout TIMEOUT_OFF
+# (default 900 s) and reports how many steps it finished.  Skips (exit 77)
+# without the shared data.  Output in $BENCH_OUT (default build/bench).
+BUILD=${BUILD:-build}
+OUT=${BENCH_OUT:-$BUILD/bench}
+RUNS=${RUNS:-3}
+TIMEOUT_OFF=${TIMEOUT_OFF:-900}
+DEM=${DEM:-../shared/data/dem/N44W072.tif}
+[ -f "$DEM" ] || { echo "bench/sand_window.sh: no $DEM (the shared data beside the clone)"; exit 77; }
+mkdir -p "$OUT" && OUT=$(cd "$OUT" && pwd)
+W="$OUT/sand-window"
+mkdir -p "$W"
+gdal_translate -q -srcwin 88 88 1024 1024 "$DEM" "$W/crop.tif" || exit 1
+val() { python3 -c "import json,sys; o=json.load(open(sys.argv[1]))
+for k in sys.argv[2].split('.'): o=o[k]
+print(o)" "$1" "$2"; }
+median() { sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}'; }
+# the lowest cell of the crop's central 200 x 200 block (a river's bed at 250 m)
+job() { # job NAME WINDOW
+    cat > "$W/$1.yaml" <<Y
+dem: $W/crop.tif
+material: sand
+repose_angle_deg: 30
+sources:
+  - {shape: disk, center: [-71.58, 44.50417], radius_m: 50, discharge_m3_per_s: 1e4}
+time: {end: 24h, step: 1h}
+solver: {window: $2}
+output: {dir: $W/out-$1, rasters: [depth]}
+Y
+}
+job auto auto
+job off off
+: > "$W/times"
+for r in $(seq "$RUNS"); do
+    rm -rf "$W/out-auto"
+    "$BUILD/repose" run "$W/auto.yaml" --quiet --log "$W/auto-$r.log"
+    val "$W/out-auto/summary.json" wall_seconds >> "$W/times"
+done
+s="$W/out-auto/summary.json"
+echo "window auto: median wall $(median < "$W/times") s of $RUNS runs ($(tr '\n' ' ' < "$W/times")s);" \
+    "$(val "$s" iterations.steps_not_converged) of 24 steps not converged;" \
+    "pile $(val "$s" pile.height_max_m) m high, mass error $(val "$s" volumes.mass_error_max_abs)"
+rm -rf "$W/out-off"
+t0=$(date +%s)
+"$BUILD/repose" run "$W/off.yaml" --quiet --log "$W/off.log" --timeout "$TIMEOUT_OFF"
+rc=$?
+t1=$(date +%s)
+echo "window off: exit $rc after $((t1 - t0)) s; $(grep -c ' step [0-9]*/24 ' "$W/off.log") of 24 steps done"
