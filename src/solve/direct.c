@@ -1264,7 +1264,7 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     rp_rmg_graph G = {g->nx, g->ny, w->nconn, w->wfac[0], w->wfac[2], w->wfac[4], d->type};
     rp_rmg_report rr;
     rp_status st = rp_rmg_solve(&G, cells, m, pos, b, w->phi, RP_DIRECT_FLUX_TOL,
-                                RP_DIRECT_FLUX_MAX_ITERATIONS, w->o.cancel, &rr, err);
+                                RP_DIRECT_FLUX_MAX_ITERATIONS, NULL, &rr, err);
     if (st == RP_OK)
         st = rp_rmg_tree_flow(&G, cells, m, pos, b, w->pdir, err);
     if (st == RP_OK) {
@@ -1345,8 +1345,6 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
             st = rp_fail(err, RP_ERR_INTERNAL, "out of memory for the lake flux");
         else if (m > 1)
             st = region_flux(w, m, dt_s, qx, qy, &rep, err);
-        if (st == RP_OK && cancelled(w))
-            st = rp_fail(err, RP_ERR_INTERRUPTED, "direct flux interrupted");
     }
     for (size_t k = 0; k < n; k++)
         w->flags[k] &= (uint8_t)~F_SEEN;

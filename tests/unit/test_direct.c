@@ -691,6 +691,22 @@ static void test_cancel_and_no_flux(void **state)
     assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
     double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
     assert_int_not_equal(rp_direct_flux(w, 1.0, qx, qy, NULL, &err), RP_OK);
+    /* with the flux recorded, a stop that arrives after the step leaves
+     * its flux to finish (direct.h): the snapshot of a complete step is
+     * written, then the run checkpoints it */
+    rp_direct_opts of = o;
+    of.flux = 1;
+    rp_direct *wf;
+    assert_int_equal(rp_direct_create(&wf, &d, &of, &err), RP_OK);
+    memcpy(h, d.h0, n * sizeof *h);
+    assert_int_equal(rp_direct_step(wf, h, in, &out, &err), RP_OK);
+    stop = 1;
+    assert_int_equal(rp_direct_flux(wf, 1.0, qx, qy, NULL, &err), RP_OK);
+    double qmax = 0.0;
+    for (size_t f = 0; f < rp_nfx(&d.g); f++)
+        qmax = fmax(qmax, fabs(qx[f]));
+    assert_true(qmax > 0.0);
+    rp_direct_free(wf);
     o.connectivity = 6;
     rp_direct *w2 = NULL;
     assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_ERR_INPUT);

@@ -108,7 +108,14 @@ typedef struct {
  * carries its inflow to its rise and its outlet (region_mg.h), to
  * RP_DIRECT_FLUX_TOL.  Call it after rp_direct_step, before h changes.
  * rep (may be NULL) says how the lake solves went; a solve that stopped at
- * the cap is reported there (rep->complete = 0), with RP_OK. */
+ * the cap is reported there (rep->complete = 0), with RP_OK.  It does not
+ * look at the cancel flag: it is bounded (RP_DIRECT_FLUX_MAX_ITERATIONS
+ * multigrid-preconditioned iterations, well under a second on a lake of a
+ * million cells), and it can only be computed right after its step (from
+ * what the step moved), so a snapshot whose step is complete is finished
+ * and a stop then checkpoints that step; stopped inside the flux, a run
+ * had neither the snapshot nor a checkpoint (test_batch, SIGTERM during a
+ * tile's first snapshot). */
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep, rp_error *err);
 
