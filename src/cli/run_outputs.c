@@ -73,9 +73,9 @@ rp_status run_flux(run_state *r, rp_error *err)
     if (st == RP_OK && (failed & RP_CHECK_FLUX_SOLVE)) {
         /* never silent: the step counts as not converged */
         r->cm.steps_not_converged++;
-        run_log(r->o, 1, "warning: step %ld (t = %g s): a lake-flux solve stopped at its "
-                "iteration cap; the flux carries the inflow exactly but is swirl-free only to "
-                "the residual reached", r->cm.step, r->t);
+        run_log(r->o, 1, "warning: step %ld (t = %g s): a lake-flux solve stopped short (at "
+                "its iteration cap, or cut by a stop signal); the flux carries the inflow "
+                "exactly but is swirl-free only to the residual reached", r->cm.step, r->t);
     }
     return st;
 }

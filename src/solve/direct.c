@@ -1264,7 +1264,12 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     rp_rmg_graph G = {g->nx, g->ny, w->nconn, w->wfac[0], w->wfac[2], w->wfac[4], d->type};
     rp_rmg_report rr;
     rp_status st = rp_rmg_solve(&G, cells, m, pos, b, w->phi, RP_DIRECT_FLUX_TOL,
-                                RP_DIRECT_FLUX_MAX_ITERATIONS, NULL, &rr, err);
+                                RP_DIRECT_FLUX_MAX_ITERATIONS, w->o.cancel, &rr, err);
+    if (st == RP_ERR_INTERRUPTED) { /* stopped early: phi is the last iterate, b its
+                                       residual, which the tree carries exactly */
+        st = RP_OK;
+        rep->interrupted = 1;
+    }
     if (st == RP_OK)
         st = rp_rmg_tree_flow(&G, cells, m, pos, b, w->pdir, err);
     if (st == RP_OK) {

@@ -72,7 +72,7 @@ static rp_status direct_flux(void *self, double *qx, double *qy, unsigned *faile
     rp_direct_flux_report rep;
     rp_status st = rp_direct_flux(s->w, s->dt_s, qx, qy, &rep, err);
     if (st == RP_OK && !rep.complete && failed)
-        *failed |= RP_CHECK_FLUX_SOLVE; /* a lake solve stopped at its cap */
+        *failed |= RP_CHECK_FLUX_SOLVE; /* a lake solve stopped at its cap or by a stop */
     return st;
 }
 

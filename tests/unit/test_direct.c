@@ -12,6 +12,7 @@
 
 #include <cmocka.h>
 
+#include "repose/core/stencil.h"
 #include "repose/solve/direct.h"
 #include "repose/solve/fill.h"
 
@@ -691,21 +692,31 @@ static void test_cancel_and_no_flux(void **state)
     assert_int_equal(rp_direct_step(w, h, in, &out, &err), RP_OK);
     double *qx = calloc(rp_nfx(&d.g), sizeof *qx), *qy = calloc(rp_nfy(&d.g), sizeof *qy);
     assert_int_not_equal(rp_direct_flux(w, 1.0, qx, qy, NULL, &err), RP_OK);
-    /* with the flux recorded, a stop that arrives after the step leaves
-     * its flux to finish (direct.h): the snapshot of a complete step is
-     * written, then the run checkpoints it */
+    /* with the flux recorded, a stop that arrives after the step cuts the
+     * lake solves short but not the flux (direct.h): it still closes every
+     * cell's balance, and the report says it was cut */
     rp_direct_opts of = o;
     of.flux = 1;
     rp_direct *wf;
     assert_int_equal(rp_direct_create(&wf, &d, &of, &err), RP_OK);
+    double *h1 = malloc(n * sizeof *h1), *div = malloc(n * sizeof *div);
     memcpy(h, d.h0, n * sizeof *h);
-    assert_int_equal(rp_direct_step(wf, h, in, &out, &err), RP_OK);
+    memcpy(h1, h, n * sizeof *h);
+    assert_int_equal(rp_direct_step(wf, h1, in, &out, &err), RP_OK);
     stop = 1;
-    assert_int_equal(rp_direct_flux(wf, 1.0, qx, qy, NULL, &err), RP_OK);
-    double qmax = 0.0;
-    for (size_t f = 0; f < rp_nfx(&d.g); f++)
-        qmax = fmax(qmax, fabs(qx[f]));
-    assert_true(qmax > 0.0);
+    rp_direct_flux_report fr;
+    assert_int_equal(rp_direct_flux(wf, 1.0, qx, qy, &fr, &err), RP_OK);
+    assert_true(fr.interrupted && !fr.complete && fr.regions > 0);
+    rp_stencil_div(&d.g, qx, qy, div);
+    double worst = 0.0;
+    for (size_t k = 0; k < n; k++)
+        if (d.type[k] == RP_CELL_ACTIVE)
+            worst = fmax(worst, fabs(h[k] + in[k] / (d.g.dx * d.g.dy) - h1[k] - div[k]));
+    print_message("flux cut by the stop flag: %zu lakes, balance closed to %.1e m\n", fr.regions,
+                  worst);
+    assert_true(worst < 1e-9);
+    free(h1);
+    free(div);
     rp_direct_free(wf);
     o.connectivity = 6;
     rp_direct *w2 = NULL;

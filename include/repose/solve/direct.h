@@ -89,6 +89,7 @@ typedef struct {
                               inflow exactly, but is the least-norm (swirl-free)
                               one only to error_max, not to the tolerance */
     int complete;          /* regions_short == 0 */
+    int interrupted;       /* the cancel flag cut the lake solves short */
 } rp_direct_flux_report;
 
 /* The lake-flux tolerance: float32's unit round-off 2^-24, below which the
@@ -108,14 +109,16 @@ typedef struct {
  * carries its inflow to its rise and its outlet (region_mg.h), to
  * RP_DIRECT_FLUX_TOL.  Call it after rp_direct_step, before h changes.
  * rep (may be NULL) says how the lake solves went; a solve that stopped at
- * the cap is reported there (rep->complete = 0), with RP_OK.  It does not
- * look at the cancel flag: it is bounded (RP_DIRECT_FLUX_MAX_ITERATIONS
- * multigrid-preconditioned iterations, well under a second on a lake of a
- * million cells), and it can only be computed right after its step (from
- * what the step moved), so a snapshot whose step is complete is finished
- * and a stop then checkpoints that step; stopped inside the flux, a run
- * had neither the snapshot nor a checkpoint (test_batch, SIGTERM during a
- * tile's first snapshot). */
+ * the cap is reported there (rep->complete = 0), with RP_OK.  A set cancel
+ * flag does not fail it: the lake solves stop at once (the rest of each
+ * lake's balance carried exactly on its spanning tree, so dt div q = f - h
+ * still holds cell by cell, but the flux is not the least-norm one), with
+ * rep->interrupted and rep->complete = 0, so that a snapshot whose step is
+ * complete is written in time (a lake solve on N57E011's sea takes seconds)
+ * and the stop then checkpoints that step; failing here left a run with
+ * neither the snapshot nor a checkpoint (test_batch, SIGTERM during a
+ * tile's first snapshot).  The flux can only be computed right after its
+ * step, from what the step moved. */
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep, rp_error *err);
 
