@@ -342,9 +342,9 @@ static inline uint64_t sortable(double x)
     return (u >> 63) ? ~u : u | 0x8000000000000000ull;
 }
 
-/* The ACTIVE cells sorted by h0, highest first, ties by index (a stable
- * least-significant-digit radix sort on the IEEE bits of -h0, 16 bits a
- * pass, skipping passes where every key has the same digit). */
+static void sort_desc(uint32_t *a, uint32_t *tmp, size_t m, const double *key);
+
+/* The ACTIVE cells sorted by h0, highest first, ties by index (sort_desc). */
 static int sort_by_height(rp_direct *w)
 {
     const rp_domain *d = w->d;
@@ -354,45 +354,15 @@ static int sort_by_height(rp_direct *w)
     w->n_order = m;
     w->order = malloc((m ? m : 1) * sizeof *w->order);
     uint32_t *tmp = malloc((m ? m : 1) * sizeof *tmp);
-    size_t *count = malloc(65536 * sizeof *count);
-    if (!w->order || !tmp || !count) {
+    if (!w->order || !tmp) {
         free(tmp);
-        free(count);
         return -1;
     }
     for (size_t k = 0, a = 0; k < n; k++)
         if (d->type[k] == RP_CELL_ACTIVE)
             w->order[a++] = (uint32_t)k;
-    uint32_t *src = w->order, *dst = tmp;
-    for (int pass = 0; pass < 4; pass++) {
-        int shift = 16 * pass;
-        memset(count, 0, 65536 * sizeof *count);
-        for (size_t a = 0; a < m; a++) {
-            count[(sortable(-d->h0[src[a]]) >> shift) & 0xffff]++;
-        }
-        int trivial = 0;
-        for (size_t b = 0; b < 65536; b++)
-            if (count[b] == m)
-                trivial = 1;
-        if (trivial)
-            continue;
-        size_t acc = 0;
-        for (size_t b = 0; b < 65536; b++) {
-            size_t c = count[b];
-            count[b] = acc;
-            acc += c;
-        }
-        for (size_t a = 0; a < m; a++) {
-            dst[count[(sortable(-d->h0[src[a]]) >> shift) & 0xffff]++] = src[a];
-        }
-        uint32_t *t = src;
-        src = dst;
-        dst = t;
-    }
-    if (src != w->order)
-        memcpy(w->order, src, m * sizeof *w->order);
+    sort_desc(w->order, tmp, m, d->h0);
     free(tmp);
-    free(count);
     w->rank = malloc((n ? n : 1) * sizeof *w->rank);
     w->pending = calloc((m + 63) / 64 + 1, sizeof *w->pending);
     if (!w->rank || !w->pending)
