@@ -68,6 +68,16 @@ static int in_holed(int i, int j, int nx, int ny)
     return in_disk(i, j, nx, ny) && !((i / 16 + j / 16) % 3 == 0 && i % 16 < 12 && j % 16 < 12);
 }
 
+/* A disk cut by walls of land one cell thick (every 7th column, inside a
+ * smaller disk, with gaps every 64 rows): coarse blocks across a wall hold
+ * water on both sides of it, joined only around its ends (a coast of
+ * spits and sounds). */
+static int in_walled(int i, int j, int nx, int ny)
+{
+    double x = i - nx / 2.0, y = j - ny / 2.0;
+    return in_disk(i, j, nx, ny) && !(i % 7 == 3 && j % 64 > 8 && x * x + y * y < 0.15 * nx * ny);
+}
+
 static double urand(unsigned *s)
 {
     *s = *s * 1103515245u + 12345u;
@@ -268,7 +278,7 @@ static void big(int n, int conn, double aniso, int (*in)(int, int, int, int), in
 
 /* Work proportional to the cells: the iterations barely grow from 10^5 to
  * 1.4 x 10^6 cells; anisotropic cells (wx/wy = 3.4, a 3 arc-second grid
- * at 57 degrees north) and islands cost a few more. */
+ * at 57 degrees north), islands and thin walls of land cost a few more. */
 static void test_large_regions(void **state)
 {
     (void)state;
@@ -276,6 +286,7 @@ static void test_large_regions(void **state)
     big(1500, 4, 1.0, in_disk, 20);
     big(1000, 8, 1.0, in_holed, 25);
     big(1000, 4, 1.85, in_disk, 30);
+    big(1000, 4, 1.0, in_walled, 45); /* 67 before blocks were split into their parts */
 }
 
 /* A set flag stops the solve with RP_ERR_INTERRUPTED before any work. */

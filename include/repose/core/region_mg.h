@@ -14,7 +14,9 @@
  *
  * The method.  Conjugate gradients preconditioned by one V-cycle of
  * aggregation multigrid: level l + 1 joins the cells of level l that share
- * (i >> 1, j >> 1) (2 x 2 blocks of the grid), its operator is the
+ * (i >> 1, j >> 1) (2 x 2 blocks of the grid) and are connected inside
+ * the block (a block cut by land gives one coarse cell per part), its
+ * operator is the
  * Galerkin product P^T L P with P piecewise constant (again a graph
  * Laplacian, whose edge weights are the sums of the fine edges between two
  * blocks), levels go on until one block is left; smoothing is one forward
@@ -79,8 +81,8 @@ double rp_rmg_edge_weight(const rp_rmg_graph *g, int s);
  * max_iterations PCG iterations.  *cancel (may be NULL) is read before
  * every iteration: when it is non-zero the solve stops with
  * RP_ERR_INTERRUPTED (phi then holds the last iterate).  Working memory:
- * about 3 m doubles, a byte per cell and the coarse levels (under m/3
- * cells of about 110 bytes),
+ * about 3 m doubles, 9 bytes per cell and the coarse levels (about m/3
+ * cells of about 90 bytes),
  * allocated and freed here.  Returns RP_OK also when the cap stopped it
  * (rep->converged = 0). */
 rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
