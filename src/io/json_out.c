@@ -17,6 +17,8 @@
 
 #include <json-c/json.h>
 
+#include "partial.h"
+
 static json_object *J(rp_json *n)
 {
     return (json_object *)(void *)n;
@@ -154,11 +156,7 @@ rp_status rp_json_write(const char *path, const rp_json_doc *d, rp_json *root, r
         why = errno;
     }
     if (!ok) {
-        /* Never leave half a file: a summary would mark the run finished.
-         * Only a regular file is removed (not a device like /dev/full). */
-        struct stat sb;
-        if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-            unlink(path);
+        io_remove_partial(path);
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
     }
     return RP_OK;

@@ -20,6 +20,8 @@
 
 #include <cairo.h>
 
+#include "partial.h"
+
 #define W 960
 #define H 680
 #define PL 96   /* panel left, right, and the two panels' tops and bottoms */
@@ -220,9 +222,7 @@ rp_status rp_timeseries_write(const char *path, const rp_step_table *t, const ch
         cs = cairo_surface_write_to_png(sf, path);
     cairo_surface_destroy(sf);
     if (cs != CAIRO_STATUS_SUCCESS) {
-        struct stat sb;
-        if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-            unlink(path);
+        io_remove_partial(path);
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path,
                        cairo_status_to_string(cs));
     }
@@ -256,9 +256,7 @@ rp_status rp_steps_csv_write(const char *path, const rp_step_table *t, rp_error 
         why = errno;
     }
     if (!ok) {
-        struct stat sb;
-        if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-            unlink(path);
+        io_remove_partial(path);
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
     }
     return RP_OK;

@@ -25,6 +25,7 @@
 #include <gdal_utils.h>
 
 #include "gdal_scope.h"
+#include "partial.h"
 
 /* Margins around the map, pixels: title above, time and scale bar below,
  * colour bar to the right. */
@@ -376,13 +377,6 @@ static void decorate(cairo_surface_t *sf, const rp_quicklook *q, const map_layer
     cairo_destroy(cr);
 }
 
-static void remove_partial(const char *path)
-{
-    struct stat sb;
-    if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-        unlink(path);
-}
-
 rp_status rp_quicklook_write(const char *path, const rp_quicklook *q, rp_error *err)
 {
     if (!(q->ramp_top_m > 0.0))
@@ -418,7 +412,7 @@ rp_status rp_quicklook_write(const char *path, const rp_quicklook *q, rp_error *
     cairo_status_t cs = cairo_surface_write_to_png(sf, path);
     cairo_surface_destroy(sf);
     if (cs != CAIRO_STATUS_SUCCESS) {
-        remove_partial(path);
+        io_remove_partial(path);
         st = rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, cairo_status_to_string(cs));
     }
 done:

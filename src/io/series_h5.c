@@ -34,6 +34,8 @@
 #include <hdf5.h>
 #include <H5DSpublic.h> /* after hdf5.h, which it needs */
 
+#include "partial.h"
+
 /* Per-step variables, in the order of rp_step_record. */
 enum {
     SV_VOLUME_IN, SV_VOLUME_STORED, SV_VOLUME_OUT, SV_VOLUME_LOST, SV_MASS_ERROR, SV_LAKE_AREA,
@@ -320,13 +322,6 @@ static rp_status series_fail(rp_series *s, rp_error *err, const char *what)
 {
     s->broken = 1;
     return h5_fail(err, s->path, what);
-}
-
-static void remove_if_regular(const char *path)
-{
-    struct stat sb;
-    if (stat(path, &sb) == 0 && S_ISREG(sb.st_mode))
-        unlink(path);
 }
 
 /* ---- create --------------------------------------------------------- */
@@ -624,7 +619,7 @@ rp_status rp_series_create(rp_series **out, const char *path, const rp_series_op
         s->broken = created;
         series_free(s);
         if (created)
-            remove_if_regular(path);
+            io_remove_partial(path);
         return st;
     }
     *out = s;
