@@ -146,20 +146,8 @@ rp_status rp_json_write(const char *path, const rp_json_doc *d, rp_json *root, r
     FILE *f = fopen(path, "w");
     if (!f)
         return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(errno));
-    /* fsync fails with EINVAL on files that cannot be synchronised (a
-     * pipe, a terminal); what was written still stands. */
-    int ok = fwrite(text, 1, len, f) == len && fputc('\n', f) != EOF && fflush(f) == 0 &&
-             (fsync(fileno(f)) == 0 || errno == EINVAL);
-    int why = errno;
-    if (fclose(f) != 0 && ok) {
-        ok = 0;
-        why = errno;
-    }
-    if (!ok) {
-        io_remove_partial(path);
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
-    }
-    return RP_OK;
+    int ok = fwrite(text, 1, len, f) == len && fputc('\n', f) != EOF;
+    return io_finish_file(f, path, ok, err);
 }
 
 void rp_json_free(rp_json *root)

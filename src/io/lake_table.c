@@ -8,6 +8,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "partial.h"
+
 static void num(FILE *f, double v)
 {
     if (isfinite(v))
@@ -62,11 +64,5 @@ rp_status rp_lake_table_write(const char *path, const char *head_json, const cha
     fprintf(f, "%s]\n  }\n}\n", n ? "\n    " : "");
     /* flushed and synced, or no file: a half-written summary must not
      * look complete */
-    int bad = ferror(f) || fflush(f) != 0 || fsync(fileno(f)) != 0;
-    int e = errno;
-    if (fclose(f) != 0 || bad) {
-        unlink(path);
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(e ? e : errno));
-    }
-    return RP_OK;
+    return io_finish_file(f, path, 1, err);
 }

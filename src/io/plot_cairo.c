@@ -246,18 +246,5 @@ rp_status rp_steps_csv_write(const char *path, const rp_step_table *t, rp_error 
             ok = fprintf(f, ",%.17g", t->v[k][r]) > 0;
         ok = ok && fputc('\n', f) != EOF;
     }
-    int why = errno;
-    if (fflush(f) != 0 && ok) {
-        ok = 0;
-        why = errno;
-    }
-    if (fclose(f) != 0 && ok) {
-        ok = 0;
-        why = errno;
-    }
-    if (!ok) {
-        io_remove_partial(path);
-        return rp_fail(err, RP_ERR_OUTPUT, "cannot write <%s>: %s", path, strerror(why));
-    }
-    return RP_OK;
+    return io_finish_file(f, path, ok, err);
 }

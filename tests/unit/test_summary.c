@@ -16,6 +16,7 @@
 
 #include <json-c/json.h>
 
+#include "repose/io/lake_table.h"
 #include "repose/io/summary.h"
 #include "test_util.h"
 
@@ -372,6 +373,35 @@ static void test_write_failures(void **state)
     assert_non_null(strstr(err.msg, tu_dir));
 }
 
+/* The streamed lake table (fill's summary): a failed write names the path
+ * and removes only a regular file it wrote, never a device or a link. */
+static void test_lake_table_failures(void **state)
+{
+    (void)state;
+    rp_georef ref;
+    memset(&ref, 0, sizeof ref);
+    rp_error err = {0};
+    struct stat sb;
+    if (stat("/dev/full", &sb) == 0 && S_ISCHR(sb.st_mode)) {
+        assert_int_equal(rp_lake_table_write("/dev/full", "{}", "depressions", NULL, 0, 1, &ref, 1,
+                                             &err),
+                         RP_ERR_OUTPUT);
+        assert_non_null(strstr(err.msg, "cannot write </dev/full>: "));
+        assert_int_equal(stat("/dev/full", &sb), 0);
+        assert_true(S_ISCHR(sb.st_mode));
+    }
+    char path[4200];
+    snprintf(path, sizeof path, "%s/table.json", tu_dir);
+    assert_int_equal(rp_lake_table_write(path, "{\"a\": 1}", "depressions", NULL, 0, 1, &ref, 1,
+                                         &err),
+                     RP_OK);
+    json_object *o = json_object_from_file(path);
+    assert_non_null(o);
+    assert_int_equal((int)num(o, "a"), 1);
+    assert_int_equal(json_object_array_length(get(o, "depressions.rows")), 0);
+    json_object_put(o);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -379,6 +409,7 @@ int main(void)
         cmocka_unit_test(test_audit_fields),
         cmocka_unit_test(test_no_job_no_warnings),
         cmocka_unit_test(test_write_failures),
+        cmocka_unit_test(test_lake_table_failures),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
