@@ -721,7 +721,7 @@ rp_status rp_rmg_tree_flow(const rp_rmg_graph *g, const uint32_t *cells, size_t 
         uint32_t k = cells[a];
         int i = (int)(k % (uint32_t)g->nx), j = (int)(k / (uint32_t)g->nx);
         for (int s = 0; s < ns; s++) {
-            if (!open_dir(g, i, j, s))
+            if (!rp_rmg_edge_open(g, i, j, s))
                 continue;
             int32_t b = pos[(ptrdiff_t)k + (ptrdiff_t)RP_RMG_DJ[s] * g->nx + RP_RMG_DI[s]];
             if (b < 0 || parent_dir[b] != 254)
