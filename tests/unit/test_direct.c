@@ -384,7 +384,7 @@ static void test_big_lake_flux(void **state)
     print_message("balance: worst |dt div q - (f - h)| %.2e m of %.2e; uphill faces %zu; "
                   "worst circulation %.2e m^3/s over %zu squares (|q| up to %.2e m^2/s)\n",
                   worst, scale, uphill, circ, squares, qmax);
-    assert_true(worst <= 1e-9 * scale + 1e-12);
+    assert_true(worst <= 1e-12); /* round-off: 3.1e-14 m measured, of steps of 5e-2 m */
     assert_int_equal(uphill, 0);
     assert_true(squares > 50000);
     assert_true(circ <= 1e-6 * qmax * fmax(dx, dy));
