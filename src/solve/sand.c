@@ -64,7 +64,7 @@
  *   a face f is BARE STEEP when |G h|_f > gamma and the cell on its upper
  *     side (higher h) is bare (an OUTLET, a cell capped by (S16') earlier
  *     in the step, or h - h0 no more than the flat threshold or twice the
- *     accuracy of the support residual, 2 MASS_TOL d_c); it leaves both
+ *     accuracy of the support residual, 2 MASS_TOL d_s); it leaves both
  *     cells' norms and gets its own bound M_f, the drop from the upper
  *     cell's support to the lower cell's surface (its support if it is
  *     bare too) over the face's spacing: cell k's friction is gamma
@@ -183,7 +183,29 @@
  * Section IV's criterion with the square root, made dimensionless like
  * the water one (alg.c section 5):
  *   C = sqrt( sum_{Act+Out} |q^n - q^{n-1}|_k^2 / n_Omega ) / q_c,
- *   d_c = max(Qin dt / |Omega|, 1e-6 m), q_c = d_c sqrt(|Omega|) / dt.
+ *   d_c = max(Qin dt / |Omega|, 1e-6 m), q_c = d_c sqrt(|Omega|) / dt
+ * (C = sqrt(A sum |dq|^2) / Qin: it does not depend on |Omega|, nor does
+ * the split residual below; a DEM with empty cells around the pile leaves
+ * them unchanged).  The checks of the constraints need a depth, and that
+ * of the whole DEM is not the sand's: a source on 1024^2 cells spreads its
+ * step over |Omega| to 5.6 mm under a pile hundreds of metres high, and
+ * 1e-4 of that asks 5.6e-7 m of h >= h0 (23 of 24 such steps ran to
+ * max_iterations on it alone, their iterates still).  So they take the
+ * depth of the step over the region its sand can reach,
+ *   d_s = max(Qin dt / |Omega_s|, 1e-6 m),
+ *   Omega_s = the ACTIVE and OUTLET cells within R cells (per axis: a
+ *     square) of a cell with sand in h_prev (h - h0 above the flat
+ *     threshold) or with input in the step, R = rp_sand_reach_cells(Qin
+ *     dt) (sand.h: a cone at gamma holding the step's volume, plus 2,
+ *     at least 4),
+ * the mean depth the step adds where it lands (a fresh cone of V has a
+ * mean thickness gamma R / 3 over its disk, a little more than d_s over
+ * the square).  Omega_s depends on the scene, not on the DEM around it
+ * nor on the window (the window holds it: step_sand.c); with no input
+ * d_s is the floor, 1e-6 m, as d_c.  Where the sand runs further than R
+ * (down steep bare support) the step's true depth is smaller than d_s,
+ * by the ratio of the areas; MASS_TOL d_s then stays 1e-4 of the depth
+ * the step would have on flat ground.
  * It measures how little q moves, not how far q still is from its limit:
  * ADMM contracts linearly with a rate rho close to 1 (on the 41-cell cone
  * the pile was 2 % too high when C first fell below 1e-3, and C kept
@@ -199,7 +221,7 @@
  *     cone's apex has one-sided slopes of opposite sign, the mean is the
  *     flank's; a bare support rising above the pile may be steeper);
  *     REPOSE_TOL says why 0.25;
- *   support residual max (h0 - h)^+ <= MASS_TOL d_c (qvi: also |h - h0| on
+ *   support residual max (h0 - h)^+ <= MASS_TOL d_s (qvi: also |h - h0| on
  *     the cells (S16') holds bare);
  *   bare-flux residual: the largest through-flow (the lesser of a cell's
  *     inflow and outflow) of a cell whose surface is flatter than
@@ -208,8 +230,8 @@
  *     obstacle formulation's jumps over bare ground fail);
  *   qvi: the bare steep faces of the final h are those the last problem
  *     was solved with (section 1);
- *   full only: mass residual max |phi1| <= MASS_TOL d_c and downhill
- *     residual max over cells with flux above FLUX_TINY d_c dx / dt of
+ *   full only: mass residual max |phi1| <= MASS_TOL d_s and downhill
+ *     residual max over cells with flux above FLUX_TINY d_s dx / dt of
  *     phi2 without the slack, (<q, G h>_k + gamma |q|_k)^+ / (|q|_k max(|G h|_k, gamma)),
  *     <= DOWNHILL_TOL.
  */
@@ -232,6 +254,9 @@
  * 5 / 20 / 50.  (Water's alg takes 50, alg.c: its h step is no longer
  * diagonal and a lake needs the cycles to spread.) */
 enum { INNER_CYCLES = 5 };
+/* The constraints' residuals in units of d_s (section 5): the support and
+ * mass residuals to 1e-4 of the step's depth; a through-flow that moves
+ * less than FLUX_TINY of it per cell is round-off. */
 #define MASS_TOL 1e-4
 #define FLUX_TINY 1e-3
 #define DOWNHILL_TOL 1e-2
@@ -275,6 +300,10 @@ enum { QVI_ROUNDS = 30 };
  * leaves the q step an ill-conditioned grad-div problem that a fixed number
  * of sweeps no longer solves, and inexact ADMM stalls */
 #define BALANCE_RANGE 8.0
+/* d_s (section 5): the reach of a step in cells, as the active window's
+ * margin (step_sand.c), and the floor of the depth scale, al.c's */
+enum { REACH_MIN = 4, REACH_SLACK = 2 };
+#define DEPTH_S_FLOOR_M 1e-6
 
 static const rp_al_array sand_arrays[] = {
     /* carried after q and lam, in this order (the checkpoint's state) */
@@ -291,6 +320,7 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, cf, RP_AL_SLOT_INDICES, 0), RP_AL_ARRAY(rp_sand, cfo, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, gd_lam, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, gd_c, RP_AL_CELLS, 0),
     RP_AL_ARRAY(rp_sand, steep, RP_AL_CELL_BYTES, 0),
+    RP_AL_ARRAY(rp_sand, reach, RP_AL_CELL_BYTES, 0),
 };
 
 static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
@@ -513,10 +543,75 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope)
 
 /* ---- step data ------------------------------------------------------------------ */
 
-/* The penalties of section 3 for the step just prepared. */
+int rp_sand_reach_cells(double volume_m3, double gamma, double dx, double dy)
+{
+    double r = cbrt(3.0 * fmax(volume_m3, 0.0) / (M_PI * gamma)) / fmin(dx, dy);
+    double m = ceil(r) + REACH_SLACK;
+    return m < REACH_MIN ? REACH_MIN : m > 1e6 ? 1000000 : (int)m;
+}
+
+void rp_sand_depth_scale(const rp_sand *s, double *depth_m, double *area_m2)
+{
+    *depth_m = s->depth_s;
+    *area_m2 = s->area_s;
+}
+
+/* One line of n bytes at stride st: bit `to` set within m of a bit `from`
+ * (a dilation by 1 + 2 m, two sweeps). */
+static void dilate_line(uint8_t *b, size_t n, size_t st, int m, uint8_t from, uint8_t to)
+{
+    long last = -(long)m - 1;
+    for (size_t i = 0; i < n; i++) {
+        if (b[i * st] & from)
+            last = (long)i;
+        if ((long)i - last <= m)
+            b[i * st] |= to;
+    }
+    last = (long)n + m + 1;
+    for (size_t i = n; i-- > 0;) {
+        if (b[i * st] & from)
+            last = (long)i;
+        if (last - (long)i <= m)
+            b[i * st] |= to;
+    }
+}
+
+/* d_s and |Omega_s| of the step just prepared (section 5): the cells
+ * with sand in h_prev = f - w dt or with input, dilated by the reach R
+ * along rows, then columns (a square of 2 R + 1); their ACTIVE and OUTLET
+ * cells are Omega_s. */
+static void depth_scale(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    const rp_domain *d = al->d;
+    const rp_grid *g = &d->g;
+    const double thr = al->p.flat_threshold_m;
+    double qin = 0.0;
+    for (size_t k = 0; k < al->nc; k++) {
+        s->reach[k] = 0;
+        if (d->type[k] == RP_CELL_WALL)
+            continue;
+        qin += al->w[k] * al->area;
+        if (al->w[k] > 0.0 || (is_act(s, k) && al->f[k] - al->w[k] * al->dt - d->h0[k] > thr))
+            s->reach[k] = 1;
+    }
+    const int R = rp_sand_reach_cells(qin * al->dt, s->p.gamma, g->dx, g->dy);
+    for (int j = 0; j < g->ny; j++)
+        dilate_line(s->reach + rp_idx(g, 0, j), (size_t)g->nx, 1, R, 1, 2);
+    for (int i = 0; i < g->nx; i++)
+        dilate_line(s->reach + i, (size_t)g->ny, (size_t)g->nx, R, 2, 4);
+    size_t n = 0;
+    for (size_t k = 0; k < al->nc; k++)
+        n += d->type[k] != RP_CELL_WALL && (s->reach[k] & 4);
+    s->area_s = n ? (double)n * al->area : al->omega_area;
+    s->depth_s = fmax(qin * al->dt / s->area_s, DEPTH_S_FLOOR_M);
+}
+
+/* The penalties of section 3 for the step just prepared, and d_s. */
 static void scale(rp_al *al)
 {
     rp_sand *s = of(al);
+    depth_scale(s);
     const rp_domain *d = al->d;
     const double dt = al->dt;
     s->r2 = s->p.r2 * dt / (al->area * s->slope_c * s->slope_c);
@@ -963,7 +1058,7 @@ static int classify(rp_sand *s, const double *hh)
     const rp_domain *d = al->d;
     /* bare: the flat threshold, or the accuracy to which (S16') holds a
      * capped cell at h0 (section 5), when that is larger */
-    const double thr = fmax(al->p.flat_threshold_m, 2.0 * MASS_TOL * al->depth_c);
+    const double thr = fmax(al->p.flat_threshold_m, 2.0 * MASS_TOL * s->depth_s);
     const double gam = s->p.gamma;
     int changed = 0;
     memset(s->cap_new, 0, al->nc);
@@ -1107,7 +1202,7 @@ static void measure(rp_sand *s, residuals *r, int physics)
 {
     const rp_domain *d = s->al.d;
     const double gam = s->p.gamma, thr = s->al.p.flat_threshold_m;
-    const double qtiny = FLUX_TINY * s->al.depth_c * fmin(d->g.dx, d->g.dy) / s->al.dt;
+    const double qtiny = FLUX_TINY * s->depth_s * fmin(d->g.dx, d->g.dy) / s->al.dt;
     double sq = 0.0, s4 = 0.0, qmax = 0.0, qbare = 0.0;
     const size_t nomega = s->al.n_omega; /* a window's: the DEM's (sand.h) */
     memset(r, 0, sizeof *r);
@@ -1188,7 +1283,7 @@ static void balance_r3(rp_sand *s, const residuals *r)
 /* The checks of section 5 that r fails (RP_CHECK_* bits). */
 static unsigned failures(const rp_sand *s, const residuals *r)
 {
-    const double tol = s->al.p.tolerance, dmax = MASS_TOL * s->al.depth_c;
+    const double tol = s->al.p.tolerance, dmax = MASS_TOL * s->depth_s;
     unsigned f = 0;
     f |= r->crit <= tol ? 0 : RP_CHECK_CRITERION;
     f |= r->remaining <= tol ? 0 : RP_CHECK_REMAINING;
@@ -1199,6 +1294,14 @@ static unsigned failures(const rp_sand *s, const residuals *r)
     f |= r->downhill <= DOWNHILL_TOL ? 0 : RP_CHECK_DOWNHILL;
     f |= r->bare <= BARE_TOL ? 0 : RP_CHECK_BARE_FLUX;
     return f;
+}
+
+unsigned rp_sand_check(rp_sand *s)
+{
+    residuals r;
+    derive(s);
+    measure(s, &r, 1);
+    return failures(s, &r) & ~(unsigned)(RP_CHECK_CRITERION | RP_CHECK_REMAINING | RP_CHECK_SPLIT);
 }
 
 /* The stopping test of iteration n (section 5): measure, balance r3, and

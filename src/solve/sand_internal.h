@@ -53,6 +53,9 @@ struct rp_sand {
                             step, r3 and the capped cells only) */
 
     /* The step being solved. */
+    double depth_s;      /* d_s: the step's depth scale over its region (sand.c, section 5) */
+    double area_s;       /* |Omega_s|, m^2: the region the step's sand can reach */
+    uint8_t *reach;      /* cells: work bits of that region's dilation */
     double r2, r3;       /* dimensional penalties (sand.c, section 3) */
     double *r2k;         /* cells: r2 scaled by the local slope (sand.c, section 3) */
     double *pprev;       /* slots: p of the previous outer iteration */
@@ -71,5 +74,10 @@ rp_status rp_sand_assemble_h(rp_sand *s, rp_error *err);
 
 /* (p, zeta) = argmin L at the current q, h: (21) cell by cell. */
 void rp_sand_update_pz(rp_sand *s);
+
+/* The constraints' checks of section 5 (support, mass, repose, bare flux,
+ * downhill) at the current q (and h, full) of the step last solved: the
+ * RP_CHECK_* bits they fail, as rp_sand_step would report them. */
+unsigned rp_sand_check(rp_sand *s);
 
 #endif

@@ -14,13 +14,18 @@
  * each side inside the DEM.  Its solver models the DEM, not the window:
  * the formulation and the slope scale S_c come from the DEM's support and
  * |Omega| is the DEM's (rp_sand_params.support, omega_cells), so that
- * every penalty and tolerance is the one of the whole-DEM solve.
+ * every penalty and tolerance is the one of the whole-DEM solve (the
+ * constraints' depth scale d_s is the sand's own region's, inside the
+ * window on both).
  *
  * Margin: on flat ground a pile that takes the volume V of a step grows
  * by less than the radius of a cone of V at gamma, R = (3 V / (pi
  * gamma))^(1/3) (the cube root is subadditive: a cone of V0 + V is no
  * wider than one of V0 plus one of V); the margin is that in cells, plus
- * WINDOW_SLACK, and at least WINDOW_MIN_MARGIN.  On a support steeper than
+ * 2, and at least 4 (rp_sand_reach_cells, sand.h: the same reach sets the
+ * region of the solver's depth scale d_s, which the window therefore
+ * holds whole: its checks do not depend on the window, sand.c section
+ * 5).  On a support steeper than
  * gamma the sand may run further (down bare steep faces), so the margin is
  * a guess that the step checks: a step whose sand (h - h0 above the
  * threshold) or flux (moving more than the threshold's depth across a
@@ -49,8 +54,7 @@
 #include <string.h>
 
 enum {
-    WINDOW_MIN_MARGIN = 4, /* cells: a source's first steps, and a few iterations' spread */
-    WINDOW_SLACK = 2,      /* cells over the cone's radius (its staircase on the grid) */
+    WINDOW_MIN_MARGIN = 4, /* cells: the provisional window's (rp_sand_reach_cells' least) */
     WINDOW_GUARD = 2,      /* cells beside an inner edge that must stay bare and still */
     HEADER = 5             /* i0, j0, nx, ny, provisional: the checkpoint's window */
 };
@@ -196,9 +200,7 @@ static int step_margin(const step_sand *s, const double *w, double dt)
         if (s->d->type[k] != RP_CELL_WALL)
             v += w[k];
     v *= dt * g->dx * g->dy;
-    double r = cbrt(3.0 * v / (M_PI * s->gamma)) / fmin(g->dx, g->dy);
-    double m = ceil(r) + WINDOW_SLACK;
-    return m < WINDOW_MIN_MARGIN ? WINDOW_MIN_MARGIN : m > 1e6 ? 1000000 : (int)m;
+    return rp_sand_reach_cells(v, s->gamma, g->dx, g->dy);
 }
 
 /* The window of a step from h_prev and w: the box of the sand and the

@@ -446,6 +446,177 @@ static void test_bad_parameters_are_invalid_arguments(void **state)
     rp_domain_free(&d);
 }
 
+/* ---- 4. the constraints' depth scale d_s is the sand's, not the DEM's --- */
+
+/* A point source 4 cells west of a 1 m pit (2 x 2 cells; qvi) on a flat
+ * closed table of n x n cells (1 m, gamma 0.6), its cell (0, 0) at the
+ * big table's (off, off): two steps of 80 m3 in 600 s (a cone of about
+ * 6 cells' radius, never near an edge). */
+enum { EMB_SMALL = 32, EMB_BIG = 64, EMB_OFF = 16, EMB_STEPS = 2 };
+#define EMB_DT 600.0
+#define EMB_V 80.0
+
+typedef struct {
+    rp_domain d;
+    rp_sand *s;
+    double *h, *qx, *qy;
+    int iterations[EMB_STEPS];
+    unsigned failed;
+    int converged;
+    double depth_s, area_s, height;
+} emb_run;
+
+static void emb_solve(emb_run *r, int n, int off, int max_it)
+{
+    rp_grid g = {n, n, 1.0, 1.0};
+    size_t nc = rp_ncells(&g);
+    double *dem = calloc(nc, sizeof *dem), *w = calloc(nc, sizeof *w), *hp = malloc(nc * sizeof *hp);
+    uint8_t *valid = malloc(nc);
+    memset(valid, 1, nc);
+    const int si = off + 14, sj = off + 15;
+    for (int j = 0; j < 2; j++)
+        for (int i = 0; i < 2; i++)
+            dem[rp_idx(&g, si + 4 + i, sj + j)] = -1.0;
+    rp_error err;
+    assert_int_equal(rp_domain_init(&r->d, &g, dem, valid, 0, 0, &err), RP_OK);
+    w[rp_idx(&g, si, sj)] = EMB_V / EMB_DT;
+    rp_sand_params p = params(0.6, RP_SAND_AUTO, max_it);
+    p.r3 = 4.0;
+    assert_int_equal(rp_sand_create(&r->s, &r->d, &p, &err), RP_OK);
+    assert_int_equal(rp_sand_formulation_used(r->s), RP_SAND_QVI);
+    r->h = malloc(nc * sizeof *r->h);
+    r->qx = malloc(rp_nfx(&g) * sizeof *r->qx);
+    r->qy = malloc(rp_nfy(&g) * sizeof *r->qy);
+    memcpy(r->h, r->d.h0, nc * sizeof *r->h);
+    r->converged = 1;
+    for (int t = 0; t < EMB_STEPS; t++) {
+        rp_step_report rep;
+        memcpy(hp, r->h, nc * sizeof *hp);
+        assert_int_equal(rp_sand_step(r->s, EMB_DT, hp, w, r->h, r->qx, r->qy, &rep, &err), RP_OK);
+        r->iterations[t] = rep.iterations;
+        r->converged &= rep.converged;
+        r->failed = rep.failed_checks;
+    }
+    rp_sand_depth_scale(r->s, &r->depth_s, &r->area_s);
+    r->height = 0.0;
+    for (size_t k = 0; k < nc; k++)
+        r->height = fmax(r->height, r->h[k] - r->d.h0[k]);
+    free(dem);
+    free(w);
+    free(hp);
+    free(valid);
+}
+
+static void emb_free(emb_run *r)
+{
+    rp_sand_free(r->s);
+    rp_domain_free(&r->d);
+    free(r->h);
+    free(r->qx);
+    free(r->qy);
+}
+
+/* The same scene on a DEM and embedded in one four times larger (flat,
+ * the same level): the same d_s, comparable iterations (within 2x; the
+ * split penalty r3 still scales with the DEM's |Omega|, sand.c section 3:
+ * measured 304 + 157 and 205 + 143), the same pile within 1e-3 of its
+ * height (the criterion's tolerance); the big DEM's own mean depth (d_c,
+ * the scale the checks took before) is 4x smaller. */
+static void test_same_scene_on_a_four_times_larger_dem(void **state)
+{
+    (void)state;
+    emb_run a, b;
+    emb_solve(&a, EMB_SMALL, 0, 20000);
+    emb_solve(&b, EMB_BIG, EMB_OFF, 20000);
+    double dh = 0.0, outside = 0.0;
+    const rp_grid *gb = &b.d.g;
+    for (int j = 0; j < gb->ny; j++)
+        for (int i = 0; i < gb->nx; i++) {
+            double vb = b.h[rp_idx(gb, i, j)] - b.d.h0[rp_idx(gb, i, j)];
+            int ii = i - EMB_OFF, jj = j - EMB_OFF;
+            if (ii < 0 || jj < 0 || ii >= EMB_SMALL || jj >= EMB_SMALL) {
+                outside = fmax(outside, fabs(vb));
+                continue;
+            }
+            size_t k = rp_idx(&a.d.g, ii, jj);
+            dh = fmax(dh, fabs(vb - (a.h[k] - a.d.h0[k])));
+        }
+    double dc_big = EMB_V / (EMB_BIG * EMB_BIG);
+    print_message("pit scene on %d^2 and embedded in %d^2: d_s %.4g and %.4g m over %.0f and "
+                  "%.0f m2 (the big DEM's d_c %.4g m); iterations %d + %d and %d + %d; pile "
+                  "%.3f m, max |dh| %.2e m, %.2e m outside the small DEM\n",
+                  EMB_SMALL, EMB_BIG, a.depth_s, b.depth_s, a.area_s, b.area_s, dc_big,
+                  a.iterations[0], a.iterations[1], b.iterations[0], b.iterations[1], a.height,
+                  dh, outside);
+    assert_true(a.converged && b.converged);
+    assert_true(a.depth_s == b.depth_s && a.area_s == b.area_s);
+    assert_true(b.depth_s > 4.0 * dc_big);
+    for (int t = 0; t < EMB_STEPS; t++) {
+        double ra = a.iterations[t], rb = b.iterations[t];
+        assert_true(rb <= 2.0 * ra && ra <= 2.0 * rb);
+    }
+    assert_true(a.height > 1.0);
+    assert_true(dh <= 1e-3 * a.height);
+    assert_true(outside <= 1e-6);
+    emb_free(&a);
+    emb_free(&b);
+}
+
+/* The looser scale cannot hide a dig: on the big DEM's converged pile, a
+ * cell dug under its support by 3 MASS_TOL d_s (1e-4, sand.c) fails the
+ * support check, one dug by a third of it does not; and steps stopped
+ * early (whose iterates dig) carry the support bit whenever they dig
+ * by more than 1e-4 d_s, which some of them do, and at least one of
+ * them fails the support check alone: every other check passed there
+ * (measured: at 80 and 160 iterations, 6.4e-4 and 7.3e-5 m under the
+ * support, d_s 0.11 m), so without it the step would have converged. */
+static void test_digging_under_the_support_is_reported(void **state)
+{
+    (void)state;
+    emb_run b;
+    emb_solve(&b, EMB_BIG, EMB_OFF, 20000);
+    assert_true(b.converged);
+    assert_int_equal(rp_sand_check(b.s), 0);
+    rp_sand *s = b.s;
+    const rp_grid *g = &b.d.g;
+    /* a bare cell beyond the toe: raise the outflow through its east face
+     * so that it loses 3e-4 d_s (the cell east of it gains as much) */
+    const int i = EMB_OFF + 2, j = EMB_OFF + 2;
+    size_t k = rp_idx(g, i, j), fe = rp_fx(g, i + 1, j);
+    assert_true(fabs(b.h[k] - b.d.h0[k]) < 1e-6 && fabs(b.h[k + 1] - b.d.h0[k + 1]) < 1e-6);
+    const double tol = 1e-4 * b.depth_s, q0 = s->al.q[fe];
+    const double dq = 3.0 * tol * g->dx / s->al.dt;
+    s->al.q[fe] = q0 + dq;
+    unsigned f3 = rp_sand_check(s);
+    s->al.q[fe] = q0 + dq / 9.0;
+    unsigned f1 = rp_sand_check(s);
+    s->al.q[fe] = q0;
+    print_message("a cell dug %.2e m (3 x 1e-4 d_s) fails 0x%x, %.2e m fails 0x%x\n", 3.0 * tol,
+                  f3, tol / 3.0, f1);
+    assert_true(f3 & RP_CHECK_SUPPORT);
+    assert_false(f1 & RP_CHECK_SUPPORT);
+    emb_free(&b);
+    int dug = 0, alone = 0;
+    for (int it = 5; it <= 320; it *= 2) {
+        emb_run e;
+        emb_solve(&e, EMB_BIG, EMB_OFF, it);
+        double below = 0.0;
+        for (size_t c = 0; c < rp_ncells(&e.d.g); c++)
+            below = fmax(below, e.d.h0[c] - e.h[c]);
+        int digs = below > 1e-4 * e.depth_s;
+        print_message("stopped at %d iterations: %.2e m under the support (1e-4 d_s = %.2e m), "
+                      "failed 0x%x\n",
+                      it, below, 1e-4 * e.depth_s, e.failed);
+        dug |= digs;
+        assert_false(e.converged && digs);
+        if (digs)
+            assert_true(e.failed & RP_CHECK_SUPPORT);
+        alone |= digs && (e.failed & ~(unsigned)RP_CHECK_ITERATIONS) == RP_CHECK_SUPPORT;
+        emb_free(&e);
+    }
+    assert_true(dug && alone);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -459,6 +630,8 @@ int main(void)
         cmocka_unit_test(test_state_round_trip_gives_the_same_step),
         cmocka_unit_test(test_sor_fallback_gives_the_same_pile),
         cmocka_unit_test(test_bad_parameters_are_invalid_arguments),
+        cmocka_unit_test(test_same_scene_on_a_four_times_larger_dem),
+        cmocka_unit_test(test_digging_under_the_support_is_reported),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

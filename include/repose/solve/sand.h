@@ -91,16 +91,32 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope);
  * rep->converged = 1 iff, at one outer iteration, all of
  *   criterion (section IV with the square root, sand.c section 5) <= tolerance,
  *   split residual RMS |q - p| / q_c <= tolerance,
- *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_c (full),
+ *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_s (full),
  *   downhill residual of (12) <= 1e-2 (full),
  *   repose residual (|grad h| - gamma)/gamma on sand cells <= 0.25,
- *   support residual max (h0 - h)^+ <= 1e-4 d_c (reduced: h >= h0 is not
+ *   support residual max (h0 - h)^+ <= 1e-4 d_s (reduced: h >= h0 is not
  *     imposed there, it must come out);
+ * d_s = max(Qin dt / |Omega_s|, 1e-6 m) is the depth of the step's input
+ * spread over the region its sand can reach, Omega_s: the ACTIVE and
+ * OUTLET cells within rp_sand_reach_cells of a cell with sand in h_prev
+ * (h - h0 above flat_threshold_m) or with input (sand.c, section 5), so
+ * that the same pile is accepted on any DEM that holds it;
  * else the step stops at max_iterations with converged = 0. */
 rp_status rp_sand_step(rp_sand *s, double dt_s, const double *h_prev, const double *w_m_per_s,
                        double *h, double *qx, double *qy, rp_step_report *rep, rp_error *err);
 
 void rp_sand_free(rp_sand *s);
+
+/* How far the sand of a step can reach on flat ground, in cells: the
+ * radius of a cone at gamma holding the step's input volume V (m^3),
+ * (3 V / (pi gamma))^(1/3) over the shorter cell side, rounded up, plus
+ * 2 cells (its staircase on the grid), at least 4 (sand.c, section 5).
+ * The active window's margin (step_sand.c) and the region of d_s. */
+int rp_sand_reach_cells(double volume_m3, double gamma, double dx, double dy);
+
+/* d_s (rp_sand_step above) and |Omega_s| (m^2) of the step last
+ * prepared; 0 before the first step. */
+void rp_sand_depth_scale(const rp_sand *s, double *depth_m, double *area_m2);
 
 /* The warm start (q, p, nu, zeta, lambda, mu1, mu2, the last dt) as a
  * flat array of rp_sand_state_size doubles, for checkpoints. */
