@@ -6,7 +6,8 @@
 # 24 steps of 1 h: a pile of about 15 cells' radius (the crop's window
 # and the source's centre are fixed below).  Runs the job RUNS
 # times (default 3) with solver.window: auto and reports the median wall
-# time, then once with solver.window: off under --timeout TIMEOUT_OFF
+# time, the steps not converged and the outer iterations (which are not
+# noisy), then once with solver.window: off under --timeout TIMEOUT_OFF
 # (default 900 s) and reports how many steps it finished.  Skips (exit 77)
 # without the shared data.  Output in $BENCH_OUT (default build/bench).
 BUILD=${BUILD:-build}
@@ -47,6 +48,7 @@ done
 s="$W/out-auto/summary.json"
 echo "window auto: median wall $(median < "$W/times") s of $RUNS runs ($(tr '\n' ' ' < "$W/times")s);" \
     "$(val "$s" iterations.steps_not_converged) of 24 steps not converged;" \
+    "$(val "$s" iterations.total) outer iterations (at most $(val "$s" iterations.max_per_step) a step);" \
     "pile $(val "$s" pile.height_max_m) m high, mass error $(val "$s" volumes.mass_error_max_abs)"
 rm -rf "$W/out-off"
 t0=$(date +%s)
