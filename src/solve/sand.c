@@ -221,8 +221,14 @@
  *     cone's apex has one-sided slopes of opposite sign, the mean is the
  *     flank's; a bare support rising above the pile may be steeper);
  *     REPOSE_TOL says why 0.25;
- *   support residual max (h0 - h)^+ <= MASS_TOL d_s (qvi: also |h - h0| on
- *     the cells (S16') holds bare);
+ *   support residual max (min(h0, h_prev) - h)^+ <= MASS_TOL d_s (qvi: also
+ *     (h - h0)^+ on the cells (S16') holds bare): what the step digs, below
+ *     the support or below h_prev where an earlier step, accepted to its
+ *     own d_s, left a cell lower (a bare cell that no sand reaches keeps
+ *     h = h_prev, and d_s falls as a pile spreads: measured on the 1024^2
+ *     crop, step 4 kept 6.4e-4 m that step 3 had dug, 1.09e-4 of step 4's
+ *     d_s, while moving nothing there); a run's digging is at most the sum
+ *     of its steps' MASS_TOL d_s;
  *   bare-flux residual: the largest through-flow (the lesser of a cell's
  *     inflow and outflow) of a cell whose surface is flatter than
  *     FLAT_SLOPE gamma, over the largest of any cell, <= BARE_TOL (sand
@@ -1225,9 +1231,12 @@ static void measure(rp_sand *s, residuals *r, int physics)
             continue;
         cell_terms t;
         terms(s, k, &t);
-        r->below = fmax(r->below, d->h0[k] - s->al.h[k]);
+        /* the step digs no deeper than where it started: the support, or
+         * h_prev where an earlier step left it lower (section 5) */
+        double hp = s->al.f[k] - s->al.w[k] * s->al.dt;
+        r->below = fmax(r->below, fmin(d->h0[k], hp) - s->al.h[k]);
         if (s->qvi && s->cap[k]) /* (S16'): bare steep support keeps no sand */
-            r->below = fmax(r->below, fabs(s->al.h[k] - d->h0[k]));
+            r->below = fmax(r->below, s->al.h[k] - d->h0[k]);
         double qn = sqrt(norm2(t.q)), tf = through_flow(s, k);
         qmax = fmax(qmax, tf);
         /* sand does not cross a flat surface (a through-flow that moves

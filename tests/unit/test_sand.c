@@ -461,7 +461,9 @@ typedef struct {
     rp_sand *s;
     double *h, *qx, *qy;
     int iterations[EMB_STEPS];
-    unsigned failed;
+    unsigned failed[EMB_STEPS];
+    double dug[EMB_STEPS], tol[EMB_STEPS]; /* the step's own dig, max (min(h0, h_prev) - h)^+,
+                                               and 1e-4 d_s */
     int converged;
     double depth_s, area_s, height;
 } emb_run;
@@ -495,9 +497,13 @@ static void emb_solve(emb_run *r, int n, int off, int max_it)
         assert_int_equal(rp_sand_step(r->s, EMB_DT, hp, w, r->h, r->qx, r->qy, &rep, &err), RP_OK);
         r->iterations[t] = rep.iterations;
         r->converged &= rep.converged;
-        r->failed = rep.failed_checks;
+        r->failed[t] = rep.failed_checks;
+        r->dug[t] = 0.0;
+        for (size_t k = 0; k < nc; k++)
+            r->dug[t] = fmax(r->dug[t], fmin(r->d.h0[k], hp[k]) - r->h[k]);
+        rp_sand_depth_scale(r->s, &r->depth_s, &r->area_s);
+        r->tol[t] = 1e-4 * r->depth_s;
     }
-    rp_sand_depth_scale(r->s, &r->depth_s, &r->area_s);
     r->height = 0.0;
     for (size_t k = 0; k < nc; k++)
         r->height = fmax(r->height, r->h[k] - r->d.h0[k]);
@@ -566,10 +572,11 @@ static void test_same_scene_on_a_four_times_larger_dem(void **state)
  * cell dug under its support by 3 MASS_TOL d_s (1e-4, sand.c) fails the
  * support check, one dug by a third of it does not; and steps stopped
  * early (whose iterates dig) carry the support bit whenever they dig
- * by more than 1e-4 d_s, which some of them do, and at least one of
- * them fails the support check alone: every other check passed there
- * (measured: at 80 and 160 iterations, 6.4e-4 and 7.3e-5 m under the
- * support, d_s 0.11 m), so without it the step would have converged. */
+ * (below the support, or below h_prev where an earlier step left it
+ * lower) by more than 1e-4 d_s, which some of them do, and at least one
+ * fails the support check alone: every other check passed there
+ * (measured: step 2 at 80 iterations dug 6.1e-4 m, d_s
+ * 0.11 m), so without it the step would have converged. */
 static void test_digging_under_the_support_is_reported(void **state)
 {
     (void)state;
@@ -600,18 +607,16 @@ static void test_digging_under_the_support_is_reported(void **state)
     for (int it = 5; it <= 320; it *= 2) {
         emb_run e;
         emb_solve(&e, EMB_BIG, EMB_OFF, it);
-        double below = 0.0;
-        for (size_t c = 0; c < rp_ncells(&e.d.g); c++)
-            below = fmax(below, e.d.h0[c] - e.h[c]);
-        int digs = below > 1e-4 * e.depth_s;
-        print_message("stopped at %d iterations: %.2e m under the support (1e-4 d_s = %.2e m), "
-                      "failed 0x%x\n",
-                      it, below, 1e-4 * e.depth_s, e.failed);
-        dug |= digs;
-        assert_false(e.converged && digs);
-        if (digs)
-            assert_true(e.failed & RP_CHECK_SUPPORT);
-        alone |= digs && (e.failed & ~(unsigned)RP_CHECK_ITERATIONS) == RP_CHECK_SUPPORT;
+        for (int t = 0; t < EMB_STEPS; t++) {
+            int digs = e.dug[t] > e.tol[t];
+            print_message("stopped at %d iterations, step %d: dug %.2e m (1e-4 d_s = %.2e m), "
+                          "failed 0x%x\n",
+                          it, t + 1, e.dug[t], e.tol[t], e.failed[t]);
+            dug |= digs;
+            if (digs)
+                assert_true(e.failed[t] & RP_CHECK_SUPPORT);
+            alone |= digs && (e.failed[t] & ~(unsigned)RP_CHECK_ITERATIONS) == RP_CHECK_SUPPORT;
+        }
         emb_free(&e);
     }
     assert_true(dug && alone);

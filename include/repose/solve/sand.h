@@ -94,8 +94,8 @@ void rp_sand_support(const rp_sand *s, size_t *n_steep, double *max_slope);
  *   mass residual max |h - h_prev - (w - div q) dt| <= 1e-4 d_s (full),
  *   downhill residual of (12) <= 1e-2 (full),
  *   repose residual (|grad h| - gamma)/gamma on sand cells <= 0.25,
- *   support residual max (h0 - h)^+ <= 1e-4 d_s (reduced: h >= h0 is not
- *     imposed there, it must come out);
+ *   support residual max (min(h0, h_prev) - h)^+ <= 1e-4 d_s, what the
+ *     step digs (reduced: h >= h0 is not imposed there, it must come out);
  * d_s = max(Qin dt / |Omega_s|, 1e-6 m) is the depth of the step's input
  * spread over the region its sand can reach, Omega_s: the ACTIVE and
  * OUTLET cells within rp_sand_reach_cells of a cell with sand in h_prev
