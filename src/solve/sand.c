@@ -199,8 +199,8 @@
  *     dt) (sand.h: a cone at gamma holding the step's volume, plus 2,
  *     at least 4),
  * the mean depth the step adds where it lands (a fresh cone of V has a
- * mean thickness gamma R / 3 over its disk, a little more than d_s over
- * the square).  Omega_s depends on the scene, not on the DEM around it
+ * mean thickness gamma R / 3 over its disk, 1.3 to 3 times d_s over the
+ * square around it, for R from 100 cells down to 6).  Omega_s depends on the scene, not on the DEM around it
  * nor on the window (the window holds it: step_sand.c); with no input
  * d_s is the floor, 1e-6 m, as d_c.  Where the sand runs further than R
  * (down steep bare support) the step's true depth is smaller than d_s,
