@@ -451,6 +451,12 @@ static rp_status not_converged(run_state *r, long k, double t1, const rp_step_re
     return RP_OK;
 }
 
+/* Does step k, ending at t1, end at an output time (or the end)? */
+static int is_snapshot(const run_state *r, long k, double t1)
+{
+    return t1 >= r->cm.next_out_s * (1.0 - 1e-12) || k == r->nsteps;
+}
+
 static rp_status step_once(run_state *r, long k, rp_error *err)
 {
     const rp_job *job = r->job;
@@ -468,6 +474,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
+    if (r->method->flux_next) /* only a snapshot step's flux is asked (write_snapshot) */
+        r->method->flux_next(r->self, run_series_flux(r) && is_snapshot(r, k, t1));
     if (r->n_state) /* the warm start before the step: what a stop inside it keeps */
         r->method->state_get(r->self, r->state);
     rp_status st = r->method->step(r->self, dt, r->h_prev ? r->h_prev : r->h, r->w, r->h, &rep,
@@ -516,7 +524,7 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                           .residual = rep.criterion, .wall_seconds = wall};
     if ((st = rp_series_append_step(r->series, &rec, err)))
         return st;
-    r->snapshot = t1 >= r->cm.next_out_s * (1.0 - 1e-12) || k == r->nsteps;
+    r->snapshot = is_snapshot(r, k, t1);
     r->t = t1;
     r->cm.step = k;
     r->cm.t_s = t1;

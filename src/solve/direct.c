@@ -119,6 +119,9 @@ struct rp_direct {
     double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
                               east/north (a face by the cell west or south of it) */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
+    int record_next;    /* rp_direct_record_next: the next step records into the above */
+    int recorded;       /* the last step did (rp_direct_flux may follow) */
+    double *rec_e, *rec_n, *rec_bal; /* in a step: vol_e, vol_n, bal when it records, else NULL */
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
     size_t cap_scratch;
@@ -260,7 +263,7 @@ static void add_transfer(const rp_domain *d, double *ax, double *ay, double sx, 
 /* Record volume v (m^3) moving from cell k in direction s. */
 static inline void record(rp_direct *w, uint32_t k, int s, double v)
 {
-    double *e = w->vol_e, *no = w->vol_n;
+    double *e = w->rec_e, *no = w->rec_n;
     if (!e)
         return;
     const ptrdiff_t nx = w->d->g.nx;
@@ -424,6 +427,7 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->vol_n = calloc(n ? n : 1, sizeof *w->vol_n);
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
         ok = w->vol_e && w->vol_n && w->bal;
+        w->record_next = 1;
     }
     rp_pq_init(&w->pq);
     rp_pq_init(&w->heap);
@@ -740,15 +744,15 @@ static void join(rp_direct *w, const double *h, uint32_t c, lake *L, uint32_t P)
 {
     w->mark[c] = P;
     w->flags[c] |= F_FLOODED;
-    if (w->bal)
-        w->bal[c] = 0.0;
+    if (w->rec_bal)
+        w->rec_bal[c] = 0.0;
     L->n++;
     L->sum += h[c] - L->href;
     double x = w->excess[c];
     if (x > 0.0) {
         L->e += x;
-        if (w->bal)
-            w->bal[c] += x;
+        if (w->rec_bal)
+            w->rec_bal[c] += x;
         w->excess[c] = 0.0;
     }
 }
@@ -758,8 +762,8 @@ static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, d
                  double *out_m3)
 {
     record(w, p, s, v);
-    if (w->bal)
-        w->bal[p] -= v;
+    if (w->rec_bal)
+        w->rec_bal[p] -= v;
     if (w->d->type[o] == RP_CELL_OUTLET) {
         *out_m3 += v;
         return 0;
@@ -1020,8 +1024,8 @@ static rp_status flood_sink(rp_direct *w, const double *h, uint32_t s, double *o
         uint32_t P = lake_root(w, w->mark[s]);
         w->excess[s] = 0.0;
         w->lakes[P].e += x;
-        if (w->bal)
-            w->bal[s] += x;
+        if (w->rec_bal)
+            w->rec_bal[s] += x;
         return flood(w, h, P, NO_LAKE, out_m3, err);
     }
     uint32_t P = new_lake(w, h, s);
@@ -1050,8 +1054,8 @@ static void settle_lakes(rp_direct *w, double *h)
             if (!(w->flags[k] & F_FLOODED))
                 continue;
             double lev = w->lakes[lake_root(w, w->mark[k])].level;
-            if (w->bal)
-                w->bal[k] -= (lev - h[k]) * area;
+            if (w->rec_bal)
+                w->rec_bal[k] -= (lev - h[k]) * area;
             h[k] = lev;
         }
     drop_lakes(w);
@@ -1079,7 +1083,13 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->pending_lo = (uint32_t)w->n_order;
     drop_lakes(w); /* none, unless the last step was interrupted */
     w->rim_count = 0;
-    if (w->vol_e) {
+    /* what the step moves, only when its flux may be asked */
+    w->recorded = 0;
+    w->rec_e = w->rec_n = w->rec_bal = NULL;
+    if (w->vol_e && w->record_next) {
+        w->rec_e = w->vol_e;
+        w->rec_n = w->vol_n;
+        w->rec_bal = w->bal;
         memset(w->vol_e, 0, n * sizeof *w->vol_e);
         memset(w->vol_n, 0, n * sizeof *w->vol_n);
     }
@@ -1120,7 +1130,13 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
             return st;
     }
     settle_lakes(w, h);
+    w->recorded = w->rec_e != NULL;
     return RP_OK;
+}
+
+void rp_direct_record_next(rp_direct *w, int on)
+{
+    w->record_next = on && w->vol_e;
 }
 
 /* ---- the flux of a step ----
@@ -1296,6 +1312,9 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the solver was made without the flux");
     if (!w->last_h)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: no step yet");
+    if (!w->recorded)
+        return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the last step did not record its moves "
+                       "(rp_direct_record_next)");
     const double *h = w->last_h;
     /* the face volumes, by the cell west or south of each face; the
      * domain's edge faces carry nothing */

@@ -76,6 +76,12 @@ static rp_status direct_flux(void *self, double *qx, double *qy, unsigned *faile
     return st;
 }
 
+static void direct_flux_next(void *self, int wanted)
+{
+    step_direct *s = self;
+    rp_direct_record_next(s->w, wanted);
+}
+
 static size_t direct_state_size(const void *self)
 {
     (void)self;
@@ -119,6 +125,7 @@ const rp_step_method rp_step_direct = {
     .create = direct_create,
     .step = direct_step,
     .flux = direct_flux,
+    .flux_next = direct_flux_next,
     .state_size = direct_state_size,
     .state_get = direct_state_get,
     .state_set = direct_state_set,

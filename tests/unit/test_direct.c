@@ -667,6 +667,64 @@ static void test_steepest_routing(void **state)
     rp_domain_free(&d);
 }
 
+/* Random heights (lakes, sills, spills on 4 and 8 neighbours): steps that
+ * do not record their moves (rp_direct_record_next(w, 0)) end on the same
+ * surface bit for bit as steps that do; a flux after such a step fails;
+ * the flux of a recording step after skipped ones equals that of a solver
+ * that recorded every step, bit for bit (noise_fn above). */
+static void test_record_next(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 40, 30, 1.0, 1.0, noise_fn, 1);
+    size_t n = rp_ncells(&d.g);
+    rp_error err;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *wa, *wb;
+        assert_int_equal(rp_direct_create(&wa, &d, &o, &err), RP_OK);
+        assert_int_equal(rp_direct_create(&wb, &d, &o, &err), RP_OK);
+        double *ha = malloc(n * sizeof *ha), *hb = malloc(n * sizeof *hb);
+        double *in = malloc(n * sizeof *in), oa, ob;
+        double *qa = calloc(rp_nfx(&d.g), sizeof *qa), *qb = calloc(rp_nfx(&d.g), sizeof *qb);
+        double *ya = calloc(rp_nfy(&d.g), sizeof *ya), *yb = calloc(rp_nfy(&d.g), sizeof *yb);
+        memcpy(ha, d.h0, n * sizeof *ha);
+        memcpy(hb, d.h0, n * sizeof *hb);
+        for (size_t k = 0; k < n; k++)
+            in[k] = 0.3 + 0.1 * (double)(k % 7);
+        for (int s = 0; s < 6; s++) {
+            int rec = s == 5;
+            rp_direct_record_next(wb, rec);
+            assert_int_equal(rp_direct_step(wa, ha, in, &oa, &err), RP_OK);
+            assert_int_equal(rp_direct_step(wb, hb, in, &ob, &err), RP_OK);
+            assert_memory_equal(ha, hb, n * sizeof *ha);
+            assert_true(oa == ob);
+            if (!rec)
+                assert_int_equal(rp_direct_flux(wb, 60.0, qb, yb, NULL, &err), RP_ERR_INTERNAL);
+        }
+        assert_int_equal(rp_direct_flux(wa, 60.0, qa, ya, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(wb, 60.0, qb, yb, NULL, &err), RP_OK);
+        assert_memory_equal(qa, qb, rp_nfx(&d.g) * sizeof *qa);
+        assert_memory_equal(ya, yb, rp_nfy(&d.g) * sizeof *ya);
+        double qmax = 0.0;
+        for (size_t f = 0; f < rp_nfx(&d.g); f++)
+            qmax = fmax(qmax, fabs(qa[f]));
+        assert_true(qmax > 0.0); /* water moved: the comparison is not of zeros */
+        rp_direct_free(wa);
+        rp_direct_free(wb);
+        free(ha);
+        free(hb);
+        free(in);
+        free(qa);
+        free(qb);
+        free(ya);
+        free(yb);
+    }
+    rp_domain_free(&d);
+}
+
 /* The cancel flag stops a step (RP_ERR_INTERRUPTED); without the flux
  * recorded, asking for it is an error, not a silent zero. */
 static void test_cancel_and_no_flux(void **state)
@@ -742,6 +800,7 @@ int main(void)
         cmocka_unit_test(test_ties_at_rest_and_long_storm),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
+        cmocka_unit_test(test_record_next),
     };
     return cmocka_run_group_tests_name("direct", tests, NULL, NULL);
 }

@@ -75,6 +75,14 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
 rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
                                 double *out_m3, rp_error *err);
 
+/* Whether the steps from now on record what they move (on by default when
+ * made with the flux): a caller that knows no flux will be asked after a
+ * step turns it off for that step, which then costs a third less (no face
+ * volumes kept); its depths are the same bit for bit.  rp_direct_flux after
+ * a step that did not record fails (RP_ERR_INTERNAL).  No effect without
+ * the flux. */
+void rp_direct_record_next(rp_direct *w, int on);
+
 /* How the lake flux of the last rp_direct_flux was solved. */
 typedef struct {
     size_t regions;        /* flooded regions (one level, connected) of 2 cells or more */

@@ -127,6 +127,10 @@ typedef struct {
      * recipe asks only when an output needs it.  May add RP_CHECK_* bits
      * to *failed (may be NULL). */
     rp_status (*flux)(void *self, double *qx, double *qy, unsigned *failed, rp_error *err);
+    /* Optional (NULL: flux() may follow any step): the recipe says before
+     * each step whether it will ask flux() after it (0: it will not), so a
+     * method that prepares the flux during its step (direct) can skip that. */
+    void (*flux_next)(void *self, int wanted);
     /* The warm start carried between steps, for checkpoints. */
     size_t (*state_size)(const void *self);
     void (*state_get)(const void *self, double *state);
