@@ -262,10 +262,12 @@ static rp_status choose_method(run_state *r, rp_error *err)
     return RP_OK;
 }
 
-/* The work arrays, only those the run needs: the copy of h a step starts
- * from only for a method that cannot leave h as it was when interrupted;
- * the loss rates only with losses; the flux and its float buffers only
- * with the flux (output.flux).  Depth is never kept: it is h - h0. */
+/* The work arrays, only those the run needs, made before the method (which
+ * may keep what a step moves in the flux arrays, direct.h face_x): the
+ * loss rates only with losses; the flux and its float buffers only with
+ * the flux (output.flux).  The copy of h a step starts from is made after
+ * the method, only for one that cannot leave h as it was when interrupted
+ * (make_stepper).  Depth is never kept: it is h - h0. */
 static rp_status alloc_work(run_state *r, rp_error *err)
 {
     const rp_grid *g = &r->dom.g;
@@ -276,8 +278,6 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     r->f1 = malloc(n * sizeof *r->f1);
     r->labels = calloc(n, sizeof *r->labels);
     int ok = r->h && r->w && r->f1 && r->labels;
-    if (ok && !r->desc.in_place)
-        ok = (r->h_prev = malloc(n * sizeof *r->h_prev)) != NULL;
     if (ok && r->loss.n)
         ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
     if (ok && flux) {
@@ -297,7 +297,9 @@ static rp_status make_stepper(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     const rp_solver_opts *so = &job->solver;
-    rp_status st;
+    rp_status st = alloc_work(r, err);
+    if (st != RP_OK)
+        return st;
     rp_step_params p = {.gamma = job->material == RP_MATERIAL_SAND
                                      ? tan(job->repose_angle_deg * M_PI / 180.0)
                                      : 0.0,
@@ -306,7 +308,8 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .max_iterations = so->max_iterations, .formulation = so->formulation,
                         .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
                         .connectivity = so->connectivity, .routing = so->routing,
-                        .no_flux = !job->flux, .window = so->window};
+                        .no_flux = !job->flux, .window = so->window,
+                        .flux_x = r->qx, .flux_y = r->qy};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         /* a method's invalid argument is a solver value of the job (or one
          * this DEM cannot take, as formulation: reduced on a steep support) */
@@ -316,8 +319,8 @@ static rp_status make_stepper(run_state *r, rp_error *err)
         return st;
     }
     r->method->describe(r->self, &r->desc);
-    if ((st = alloc_work(r, err)))
-        return st;
+    if (!r->desc.in_place && !(r->h_prev = malloc(rp_ncells(&r->dom.g) * sizeof *r->h_prev)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the solver's copy of h");
     if (r->desc.note[0])
         tell(r, "note: %s", r->desc.note);
     r->n_state = r->method->state_size(r->self);

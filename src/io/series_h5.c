@@ -82,6 +82,14 @@ static const struct {
  * for a file 0.1 % smaller), and a reader of part of a slice decompresses
  * only the bands it needs.  HDF5 refuses chunks of 4 GB or more. */
 #define MAX_CHUNK_BYTES ((size_t)1 << 20)
+/* Rows of a field's chunk: a band of at most MAX_CHUNK_BYTES, at least one
+ * row, at most the grid. */
+static size_t band_rows(int nx, int ny)
+{
+    size_t rows = MAX_CHUNK_BYTES / ((size_t)nx * sizeof(float));
+    return rows < 1 ? 1 : rows > (size_t)ny ? (size_t)ny : rows;
+}
+
 /* Chunk length of the 1-D unlimited variables (time, step, ...). */
 #define CHUNK_1D 512
 
@@ -94,7 +102,9 @@ struct rp_series {
     int nx, ny;
     int n_fields;           /* 1 (depth) or F_N (depth and flux) */
     hsize_t n_time, n_step;
-    float *slice;   /* nx*ny, one field in file (north-up) order */
+    float *slice;   /* one band of a field's rows (band_rows), in file (north-up)
+                       order: a field is written band by band, chunk by chunk,
+                       so the run keeps no copy of a whole slice */
     int broken;     /* a write failed: the HDF5 handles are never closed */
 };
 
@@ -353,7 +363,7 @@ static rp_series *series_new(const char *path, const rp_georef *ref, int with_fl
     s->ny = ref->g.ny;
     s->n_fields = with_flux ? F_N : 1;
     s->path = strdup(path);
-    s->slice = malloc(rp_ncells(&ref->g) * sizeof *s->slice);
+    s->slice = malloc(band_rows(s->nx, s->ny) * (size_t)s->nx * sizeof *s->slice);
     if (!s->path || !s->slice) {
         series_free(s);
         return NULL;
@@ -505,8 +515,7 @@ static const char *make_fields(rp_series *s, const rp_series_opts *o, const crea
 {
     hsize_t hny = (hsize_t)s->ny, hnx = (hsize_t)s->nx;
     hsize_t fdims[3] = {0, hny, hnx}, fmax[3] = {H5S_UNLIMITED, hny, hnx};
-    size_t rows = MAX_CHUNK_BYTES / ((size_t)s->nx * sizeof(float));
-    rows = rows < 1 ? 1 : rows > (size_t)s->ny ? (size_t)s->ny : rows;
+    size_t rows = band_rows(s->nx, s->ny);
     hsize_t fchunk[3] = {1, (hsize_t)rows, hnx};
     float fill = o->fill;
     int has_crs = o->ref->crs_wkt && o->ref->crs_wkt[0];
@@ -696,14 +705,39 @@ rp_status rp_series_append_step(rp_series *s, const rp_step_record *rec, rp_erro
     return RP_OK;
 }
 
+/* Grow field d to n + 1 slices and write slice n from v (grid order, south
+ * row first) band by band: file row r is grid row ny-1-r. */
+static int append_bands(rp_series *s, hid_t d, hsize_t n, const float *v)
+{
+    const size_t nx = (size_t)s->nx, ny = (size_t)s->ny, rows = band_rows(s->nx, s->ny);
+    hsize_t size[3] = {n + 1, ny, nx};
+    if (H5Dset_extent(d, size) < 0)
+        return -1;
+    hid_t fs = H5Dget_space(d);
+    int rc = fs >= 0 ? 0 : -1;
+    for (size_t r0 = 0; r0 < ny && rc == 0; r0 += rows) {
+        size_t b = ny - r0 < rows ? ny - r0 : rows;
+        for (size_t r = 0; r < b; r++)
+            memcpy(s->slice + r * nx, v + (ny - 1 - (r0 + r)) * nx, nx * sizeof *s->slice);
+        hsize_t start[3] = {n, r0, 0}, count[3] = {1, b, nx};
+        hid_t ms = H5Screate_simple(3, count, NULL);
+        if (ms < 0 || H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL) < 0 ||
+            H5Dwrite(d, H5T_NATIVE_FLOAT, ms, fs, H5P_DEFAULT, s->slice) < 0)
+            rc = -1;
+        if (ms >= 0 && H5Sclose(ms) < 0)
+            rc = -1;
+    }
+    if (fs >= 0 && H5Sclose(fs) < 0)
+        rc = -1;
+    return rc;
+}
+
 rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,
                                   const float *flux_x, const float *flux_y,
                                   rp_error *err)
 {
     static const hsize_t one[1] = {1};
     const float *src[F_N] = {depth, flux_x, flux_y};
-    hsize_t slab[3] = {1, (hsize_t)s->ny, (hsize_t)s->nx};
-    size_t nx = (size_t)s->nx;
     hsize_t n = s->n_time;
 
     if (s->broken)
@@ -713,10 +747,7 @@ rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,
         if (!src[k])
             return rp_fail(err, RP_ERR_INTERNAL, "<%s>: no %s to write", s->path,
                            field_vars[k].name);
-        for (int r = 0; r < s->ny; r++) /* file row r is grid row ny-1-r */
-            memcpy(s->slice + (size_t)r * nx, src[k] + (size_t)(s->ny - 1 - r) * nx,
-                   nx * sizeof *s->slice);
-        if (append_at(s->d_field[k], 3, n, slab, H5T_NATIVE_FLOAT, s->slice) < 0)
+        if (append_bands(s, s->d_field[k], n, src[k]) < 0)
             return series_fail(s, err, field_vars[k].name);
     }
     if (append_at(s->d_time, 1, n, one, H5T_NATIVE_DOUBLE, &t_s) < 0)

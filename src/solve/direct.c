@@ -117,7 +117,10 @@ struct rp_direct {
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
     double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
-                              east/north (a face by the cell west or south of it) */
+                              east/north (a face by the cell west or south of it);
+                              the caller's flux arrays when given (opts.face_x, face_y) */
+    int own_faces;      /* vol_e, vol_n are direct's own */
+    int faces_laid;     /* they hold the flux of the last step on the faces (lay_faces) */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
     int record_next;    /* rp_direct_record_next: the next step records into the above */
     int recorded;       /* the last step did (rp_direct_flux may follow) */
@@ -133,6 +136,7 @@ void rp_direct_opts_default(rp_direct_opts *o)
     o->routing = RP_ROUTE_PROPORTIONAL;
     o->flux = 1;
     o->cancel = NULL;
+    o->face_x = o->face_y = NULL;
 }
 
 static int cancelled(const rp_direct *w)
@@ -423,8 +427,9 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->nbmask[k] = bits;
     }
     if (ok && o->flux) {
-        w->vol_e = calloc(n ? n : 1, sizeof *w->vol_e);
-        w->vol_n = calloc(n ? n : 1, sizeof *w->vol_n);
+        w->own_faces = !(o->face_x && o->face_y);
+        w->vol_e = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_e) : o->face_x;
+        w->vol_n = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_n) : o->face_y;
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
         ok = w->vol_e && w->vol_n && w->bal;
         w->record_next = 1;
@@ -452,8 +457,10 @@ void rp_direct_free(rp_direct *w)
     free(w->members);
     free(w->sinks);
     free(w->fifo);
-    free(w->vol_e);
-    free(w->vol_n);
+    if (w->own_faces) {
+        free(w->vol_e);
+        free(w->vol_n);
+    }
     free(w->nbmask);
     free(w->bal);
     free(w->phi);
@@ -1085,6 +1092,7 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->rim_count = 0;
     /* what the step moves, only when its flux may be asked */
     w->recorded = 0;
+    w->faces_laid = 0;
     w->rec_e = w->rec_n = w->rec_bal = NULL;
     if (w->vol_e && w->record_next) {
         w->rec_e = w->vol_e;
@@ -1298,6 +1306,29 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     return st;
 }
 
+/* The step's volumes, kept by cell in the caller's face arrays, laid out
+ * on the faces in place as flux (m^2/s): a face (i + 1, j) sits at k + j + 1
+ * and (i, j + 1) at k + nx, never before its cell, so a pass from the last
+ * cell back moves each value before anything overwrites it; the edge faces
+ * get 0.  The same divisions as the copy into separate arrays. */
+static void lay_faces(rp_direct *w, double dt_s)
+{
+    const rp_grid *g = &w->d->g;
+    double *e = w->vol_e, *no = w->vol_n;
+    for (int j = g->ny - 1; j >= 0; j--)
+        for (int i = g->nx - 1; i >= 0; i--) {
+            size_t k = rp_idx(g, i, j);
+            double ve = e[k], vn = no[k];
+            e[rp_fx(g, i + 1, j)] = i + 1 < g->nx ? ve / (g->dy * dt_s) : 0.0;
+            no[rp_fy(g, i, j + 1)] = j + 1 < g->ny ? vn / (g->dx * dt_s) : 0.0;
+        }
+    for (int j = 0; j < g->ny; j++)
+        e[rp_fx(g, 0, j)] = 0.0;
+    for (int i = 0; i < g->nx; i++)
+        no[rp_fy(g, i, 0)] = 0.0;
+    w->faces_laid = 1;
+}
+
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep_out, rp_error *err)
 {
@@ -1316,18 +1347,26 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the last step did not record its moves "
                        "(rp_direct_record_next)");
     const double *h = w->last_h;
-    /* the face volumes, by the cell west or south of each face; the
-     * domain's edge faces carry nothing */
-    memset(qx, 0, rp_nfx(g) * sizeof *qx);
-    memset(qy, 0, rp_nfy(g) * sizeof *qy);
-    for (int j = 0; j < g->ny; j++)
-        for (int i = 0; i < g->nx; i++) {
-            size_t k = rp_idx(g, i, j);
-            if (i + 1 < g->nx)
-                qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
-            if (j + 1 < g->ny)
-                qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
-        }
+    if (w->faces_laid) /* the caller's arrays, laid out by an earlier call */
+        return qx == w->vol_e && qy == w->vol_n
+                   ? RP_OK
+                   : rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
+    if (qx == w->vol_e && qy == w->vol_n) { /* the caller's arrays (opts.face_x, face_y) */
+        lay_faces(w, dt_s);
+    } else {
+        /* the face volumes, by the cell west or south of each face; the
+         * domain's edge faces carry nothing */
+        memset(qx, 0, rp_nfx(g) * sizeof *qx);
+        memset(qy, 0, rp_nfy(g) * sizeof *qy);
+        for (int j = 0; j < g->ny; j++)
+            for (int i = 0; i < g->nx; i++) {
+                size_t k = rp_idx(g, i, j);
+                if (i + 1 < g->nx)
+                    qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
+                if (j + 1 < g->ny)
+                    qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
+            }
+    }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
     rp_status st = RP_OK;

@@ -40,6 +40,8 @@ static rp_status direct_create(void **self, const rp_domain *d, const rp_step_pa
     o.routing = (rp_direct_routing)p->routing;
     o.flux = !p->no_flux;
     o.cancel = p->cancel;
+    o.face_x = p->flux_x; /* the recipe's flux arrays hold the step's moves */
+    o.face_y = p->flux_y;
     rp_status st = rp_direct_create(&s->w, d, &o, err);
     if (st != RP_OK) {
         direct_free(s);

@@ -622,6 +622,64 @@ static void test_ties_at_rest_and_long_storm(void **state)
     rp_domain_free(&d);
 }
 
+/* The flux laid out in the caller's own arrays (opts.face_x, face_y, which
+ * hold the step's moves by cell in between) equals the flux into separate
+ * arrays bit for bit, on 4 and 8 neighbours; asking again gives it again. */
+static void test_flux_in_caller_arrays(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 37, 23, 1.5, 2.5, ties_fn, 1);
+    size_t n = rp_ncells(&d.g), nfx = rp_nfx(&d.g), nfy = rp_nfy(&d.g);
+    rp_error err;
+    double *in = malloc(n * sizeof *in), *h1 = malloc(n * sizeof *h1), *h2 = malloc(n * sizeof *h2);
+    double *ax = malloc(nfx * sizeof *ax), *ay = malloc(nfy * sizeof *ay);
+    double *bx = malloc(nfx * sizeof *bx), *by = malloc(nfy * sizeof *by);
+    for (size_t k = 0; k < n; k++)
+        in[k] = 0.3 * d.g.dx * d.g.dy;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w1, *w2;
+        assert_int_equal(rp_direct_create(&w1, &d, &o, &err), RP_OK);
+        o.face_x = bx;
+        o.face_y = by;
+        assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_OK);
+        memcpy(h1, d.h0, n * sizeof *h1);
+        memcpy(h2, d.h0, n * sizeof *h2);
+        double out1, out2;
+        for (int s = 0; s < 3; s++) {
+            assert_int_equal(rp_direct_step(w1, h1, in, &out1, &err), RP_OK);
+            assert_int_equal(rp_direct_step(w2, h2, in, &out2, &err), RP_OK);
+            assert_true(out1 == out2);
+        }
+        assert_int_equal(rp_direct_flux(w1, 60.0, ax, ay, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+        for (int again = 0; again < 2; again++) {
+            size_t moving = 0;
+            for (size_t f = 0; f < nfx; f++) {
+                assert_true(ax[f] == bx[f]);
+                moving += ax[f] != 0.0;
+            }
+            for (size_t f = 0; f < nfy; f++)
+                assert_true(ay[f] == by[f]);
+            assert_true(moving > n / 4);
+            assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+        }
+        rp_direct_free(w1);
+        rp_direct_free(w2);
+    }
+    free(in);
+    free(h1);
+    free(h2);
+    free(ax);
+    free(ay);
+    free(bx);
+    free(by);
+    rp_domain_free(&d);
+}
+
 static double tilted_fn(int i, int j, int nx, int ny)
 {
     (void)ny;
@@ -798,6 +856,7 @@ int main(void)
         cmocka_unit_test(test_corner_drain),
         cmocka_unit_test(test_eight_long_storm_is_fill),
         cmocka_unit_test(test_ties_at_rest_and_long_storm),
+        cmocka_unit_test(test_flux_in_caller_arrays),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
         cmocka_unit_test(test_record_next),

@@ -462,6 +462,50 @@ static void test_one_cell(void **state)
     }
 }
 
+/* A field of several chunk bands (1 MB of rows each: 437 rows of 600
+ * cells, the last band short) is written band by band: every value lands
+ * at its place, north row first, in each of two snapshots. */
+static void test_many_bands(void **state)
+{
+    (void)state;
+    enum { MX = 600, MY = 1000 };
+    rp_georef ref;
+    make_ref(&ref);
+    ref.g.nx = MX;
+    ref.g.ny = MY;
+    ref.crs_wkt = (char *)"";
+    size_t n = (size_t)MX * MY;
+    float *f = malloc(n * sizeof *f), *got = malloc(2 * n * sizeof *got);
+    assert_non_null(f);
+    assert_non_null(got);
+    char path[512];
+    snprintf(path, sizeof path, "%s/bands.h5", tu_dir);
+    rp_series *s = NULL;
+    rp_error err = {0};
+    assert_int_equal(create_series(&s, path, &ref, NULL, NULL, NULL, &err), RP_OK);
+    for (int t = 0; t < 2; t++) {
+        for (size_t k = 0; k < n; k++)
+            f[k] = (float)k + 0.5f * (float)t;
+        assert_int_equal(rp_series_append_fields(s, t, f, f, f, &err), RP_OK);
+    }
+    assert_int_equal(rp_series_close(s, &err), RP_OK);
+    hid_t h = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(h >= 0);
+    hid_t d = H5Dopen2(h, "flux_y", H5P_DEFAULT);
+    assert_true(H5Dread(d, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, got) >= 0);
+    H5Dclose(d);
+    H5Fclose(h);
+    for (int t = 0; t < 2; t++)
+        for (int r = 0; r < MY; r++)
+            for (int i = 0; i < MX; i++) {
+                size_t k = (size_t)(MY - 1 - r) * MX + (size_t)i; /* file row r: grid row MY-1-r */
+                assert_true(got[(size_t)t * n + (size_t)r * MX + (size_t)i] ==
+                            (float)k + 0.5f * (float)t);
+            }
+    free(f);
+    free(got);
+}
+
 /* The CF attributes: time coordinates from time.start, bounds, fill
  * values, grid mapping of a UTM CRS with its projection parameters. */
 static void test_cf_attributes(void **state)
@@ -585,6 +629,7 @@ int main(void)
         cmocka_unit_test(test_failures),
         cmocka_unit_test(test_disk_fills_mid_run),
         cmocka_unit_test(test_one_cell),
+        cmocka_unit_test(test_many_bands),
         cmocka_unit_test(test_cf_attributes),
         cmocka_unit_test(test_without_flux),
     };

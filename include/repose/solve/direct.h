@@ -45,9 +45,15 @@ typedef struct {
                                       then fails), saving 24 bytes per cell and time */
     volatile sig_atomic_t *cancel; /* non-NULL: read in every long loop; non-zero
                                       stops the step or flux with RP_ERR_INTERRUPTED */
+    double *face_x, *face_y;       /* with the flux: the caller's flux arrays (rp_nfx,
+                                      rp_nfy doubles), which then hold what each step
+                                      moved (by cell, not the face layout) until
+                                      rp_direct_flux is given these same arrays and
+                                      lays the flux out on them in place; saves direct
+                                      16 bytes a cell.  NULL: direct's own */
 } rp_direct_opts;
 
-/* 4, proportional, flux on, no cancel flag. */
+/* 4, proportional, flux on, no cancel flag, direct's own face arrays. */
 void rp_direct_opts_default(rp_direct_opts *o);
 
 /* Work space for domain d (which must outlive it); o NULL = the defaults.

@@ -91,6 +91,9 @@ typedef struct {
     int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
     int routing;             /* direct: rp_direct_routing (0 = proportional) */
     int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
+    double *flux_x, *flux_y; /* direct: the arrays flux() will be given, which it may
+                                use between a step and flux() (direct.h face_x);
+                                NULL: none */
     int window;              /* sand: RP_WINDOW_AUTO (0) or RP_WINDOW_OFF (step_sand.c) */
 } rp_step_params;
 
