@@ -155,12 +155,30 @@ rp_status rp_sources_init(rp_sources *s, const rp_source_spec *spec, size_t n_sp
     s->start_s = calloc(n_spec, sizeof *s->start_s);
     s->end_s = calloc(n_spec, sizeof *s->end_s);
     s->series = calloc(n_spec, sizeof *s->series);
-    if (!s->rate || !s->start_s || !s->end_s || !s->series) {
+    s->uniform = calloc(n_spec, sizeof *s->uniform);
+    s->type = d->type;
+    if (!s->rate || !s->start_s || !s->end_s || !s->series || !s->uniform) {
         rp_sources_free(s);
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
     }
     for (size_t a = 0; a < n_spec; a++) {
         s->n = a + 1;
+        if (spec[a].shape == RP_SHAPE_UNIFORM && !spec[a].is_discharge) {
+            /* the rate lay_one would lay on every cell but WALLs */
+            s->uniform[a] = spec[a].n_series ? 1.0 : spec[a].rate_m_per_s;
+            if (!copy_series(&s->series[a], &spec[a])) {
+                rp_sources_free(s);
+                return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the sources");
+            }
+            if (d->n_wall >= s->n_cells) {
+                rp_sources_free(s);
+                return rp_fail(err, RP_ERR_INPUT, "%s: the source covers no cell of the DEM",
+                               spec[a].where ? spec[a].where : "source");
+            }
+            s->start_s[a] = spec[a].start_s;
+            s->end_s[a] = spec[a].end_s;
+            continue;
+        }
         s->rate[a] = malloc(s->n_cells * sizeof(double));
         if (!s->rate[a] || !copy_series(&s->series[a], &spec[a])) {
             rp_sources_free(s);
@@ -192,6 +210,12 @@ void rp_sources_rate(const rp_sources *s, double t0_s, double t1_s, double *w)
         double frac = rp_sources_integral(s, a, t0_s, t1_s) / len;
         if (frac == 0.0)
             continue;
+        if (!s->rate[a]) { /* uniform: what lay_one would have laid, cell by cell */
+            const double r = s->uniform[a];
+            for (size_t k = 0; k < s->n_cells; k++)
+                w[k] += frac * (s->type[k] == RP_CELL_WALL ? 0.0 : r);
+            continue;
+        }
         for (size_t k = 0; k < s->n_cells; k++)
             w[k] += frac * s->rate[a][k];
     }
@@ -203,6 +227,7 @@ void rp_sources_free(rp_sources *s)
         for (size_t a = 0; a < s->n; a++)
             free(s->rate[a]);
     free(s->rate);
+    free(s->uniform);
     if (s->series)
         for (size_t a = 0; a < s->n; a++) {
             free(s->series[a].t_s);

@@ -59,7 +59,11 @@ typedef struct {
 typedef struct {
     size_t n;          /* number of sources */
     double **rate;     /* rate[s][k] in m/s at unit intensity (the constant's
-                          value folded in when there is no hyetograph) */
+                          value folded in when there is no hyetograph); NULL
+                          for a uniform source, whose rate is uniform[s] on
+                          every cell but WALLs (8 bytes a cell less) */
+    double *uniform;
+    const uint8_t *type; /* the domain's cell types (for uniform sources) */
     double *start_s, *end_s;
     rp_series_fn *series; /* series[s]: the intensity over time */
     size_t n_cells;
