@@ -25,9 +25,12 @@ command -v h5diff >/dev/null || { echo "bench/direct_same.sh: h5diff (hdf5-tools
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 # copies, so that a rebuild meanwhile changes neither
-cp "$REF" "$T/ref.bin" && cp "$NEW" "$T/new.bin" || exit 2
+cp "$REF" "$T/ref.bin" && cp "$NEW" "$T/new.bin" && cp "$MK" "$T/mk.bin" && cp "$RD" "$T/rd.bin" ||
+    exit 2
 REF=$T/ref.bin
 NEW=$T/new.bin
+MK=$T/mk.bin
+RD=$T/rd.bin
 shared="$(cd "$(dirname "$0")/../.." && pwd)/shared/data/dem"
 SIZE=${SIZE:-400}
 dems=""

@@ -74,7 +74,7 @@ typedef struct {
     double *h_prev;          /* NULL for a method that steps in place (desc.in_place) */
     double *e;               /* potential loss rate; NULL without losses */
     double *qx, *qy;         /* the faces' flux; NULL without it (output.flux: false) */
-    float *f1, *f2, *f3;     /* f2, f3 only with the flux */
+    float *f1, *f2, *f3;     /* f2, f3 only with the flux, in w's storage */
     int32_t *labels;
     int flux_fresh;          /* qx, qy hold the last step's flux */
     double ql_top;           /* the quicklooks' colour ramp top so far, m */

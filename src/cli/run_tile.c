@@ -283,9 +283,12 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     if (ok && flux) {
         r->qx = calloc(rp_nfx(g), sizeof *r->qx);
         r->qy = calloc(rp_nfy(g), sizeof *r->qy);
-        r->f2 = malloc(n * sizeof *r->f2);
-        r->f3 = malloc(n * sizeof *r->f3);
-        ok = r->qx && r->qy && r->f2 && r->f3;
+        /* the flux's two float fields live in the rates' array: the rates
+         * are laid at the start of each step and read only by it, the
+         * fields written and read only between steps (8 bytes a cell) */
+        r->f2 = (float *)r->w;
+        r->f3 = (float *)r->w + n;
+        ok = r->qx && r->qy;
     }
     if (!ok)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d grid", g->nx, g->ny);
@@ -865,7 +868,7 @@ static void run_state_free(run_state *r, int keep_stage)
         free(r->notes[k]);
     free(r->notes);
     void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy,
-                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml, r->cmp_json};
+                      r->state, r->f1, r->labels, r->yaml, r->cmp_json};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);
     if (r->have_cmp)
