@@ -21,6 +21,10 @@
 #             cell of a 1024^2 grid).
 # No quicklooks except in the row that says so (their PNG drawing is the
 # outputs' cost, not the step's).
+# PARTS (default "lake steps n57") picks the parts to run; SIZES (default
+# 1024) the sizes of the steps part: with two sizes (SIZES="1024 2048") it
+# also prints the memory of the 24 steps per added cell between them, which
+# the process's own memory does not enter.
 # Synthetic DEMs are generated (cached in $BUILD/bench).  Not a test: it prints.
 set -u
 BUILD=${BUILD:-build}
@@ -28,6 +32,8 @@ R=$BUILD/repose
 MK=$BUILD/mkbench
 RUNS=${RUNS:-3}
 SIZES=${SIZES:-1024}
+PARTS=${PARTS:-lake steps n57}
+part() { case " $PARTS " in *" $1 "*) return 0 ;; esac; return 1; }
 mkdir -p "$BUILD/bench"
 CACHE=$(cd "$BUILD/bench" && pwd) # job files take paths from their own folder
 T=$(mktemp -d)
@@ -75,6 +81,7 @@ bpc() { # kb cells: bytes per cell above the process alone
 
 # lake: a step with a snapshot (series.h5 fields and the four rasters;
 # no quicklooks, whose PNG drawing is timed in its own row) against repose fill
+if part lake; then
 L=$(dem lake 1200)
 job "$T/lake.yaml" "$L" 2000 1h 1h 1h true "[depth, surface, flux, lakes]"
 job "$T/lakeq.yaml" "$L" 2000 1h 1h 1h true "[depth, surface, flux, lakes]" true
@@ -91,9 +98,12 @@ ratioq=$(awk -v a="$(median lakeq 1)" -v b="$(median fill 1)" 'BEGIN { printf "%
 row "repose fill, lake 1200^2" fill "" ""
 row "one step + snapshot, lake 1200^2" lake "${ratio}x" "at most 5x fill"
 row "  the same with quicklooks" lakeq "${ratioq}x" "(two PNG pictures more)"
+fi
 
 # steps: 24 steps against one, the same water; and fsm: one step to rest
+prev_n=""
 for n in $SIZES; do
+    part steps || break
     for kind in nested fractal; do
         D=$(dem "$kind" "$n")
         job "$T/one.yaml" "$D" 2.0833333333 24h 24h 24h true "[depth]"
@@ -111,6 +121,11 @@ for n in $SIZES; do
         whole=$(awk -v k="$(median day 3)" -v n="$n" 'BEGIN { printf "%.0f", k * 1024 / (n * n) }')
         echo "    peak memory of the 24 steps: $(bpc "$(median day 3)" $((n * n))) bytes per cell above the process alone, $whole with it (goal: at most 100)"
         echo "    one step of 0.5 m without the flux: $(bpc "$(median rest 3)" $((n * n))) bytes per cell above the process alone"
+        if [ -n "$prev_n" ]; then
+            pk=$(cat "$T/peak-$kind-$prev_n")
+            echo "    peak memory of the 24 steps per cell added from ${prev_n}^2 to ${n}^2: $(awk -v a="$(median day 3)" -v b="$pk" -v n="$n" -v m="$prev_n" 'BEGIN { printf "%.0f", (a - b) * 1024 / (n * n - m * m) }') bytes (goal: at most 100)"
+        fi
+        median day 3 > "$T/peak-$kind-$n"
         # docs/PEERS.md, Fill-Spill-Merge compute seconds at 1024^2 and 4096^2
         case "$kind:$n" in
         nested:1024) fsm=0.61 ;; fractal:1024) fsm=1.21 ;;
@@ -123,10 +138,13 @@ for n in $SIZES; do
             row "0.5 m to rest, $kind ${n}^2" rest "" "no FSM figure"
         fi
     done
+    prev_n=$n
 done
 
 # N57E011: 24 h in 1 h steps
-if [ -f "$shared/N57E011.tif" ]; then
+if ! part n57; then
+    :
+elif [ -f "$shared/N57E011.tif" ]; then
     job "$T/n57.yaml" "$shared/N57E011.tif" 10 24h 1h 1h true "[depth, surface, flux, lakes]"
     : > "$T/n57"
     timed n57 "$R" run "$T/n57.yaml" --quiet

@@ -62,8 +62,10 @@
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
  * and each cell's place in it 8, lake numbers 4, flags 1, open directions
- * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16 and lake
- * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
+ * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16
+ * (none of direct's own when the caller lends its flux arrays, opts.face_x)
+ * and lake balances 8, written only in steps whose flux may be asked
+ * (rp_direct_record_next).  In a step: a lake record (88 bytes) per sink that flooded,
  * and the rims (16 bytes an item).  h is written only when the step is
  * complete, so an interrupted step leaves it as it was.
  */
@@ -298,19 +300,21 @@ static inline void record(rp_direct *w, uint32_t k, int s, double v)
 static int receivers(rp_direct *w, const double *h, uint32_t k, nbr nb[8],
                      double wgt[8], double *wsum)
 {
-    const rp_domain *d = w->d;
-    nbr all[8];
-    int n = neighbours(w, k, all), m = 0;
+    const uint8_t *type = w->d->type, *flags = w->flags;
+    int m = 0;
     double s = 0.0, hk = lake_height(w, h, k), hn[8];
-    for (int a = 0; a < n; a++) {
-        uint32_t o = all[a].nb;
-        double ho = lake_height(w, h, o);
-        int lower = d->type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
+    /* the open neighbours in the order of neighbours(), read straight off
+     * the mask; a dry one's height without the lake lookup */
+    for (unsigned bits = w->nbmask[k]; bits; bits &= bits - 1) {
+        int dir = __builtin_ctz(bits);
+        uint32_t o = (uint32_t)((ptrdiff_t)k + w->off[dir]);
+        double ho = (flags[o] & F_FLOODED) ? w->lakes[lake_root(w, w->mark[o])].level : h[o];
+        int lower = type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
         if (!lower)
             continue;
-        nb[m] = all[a];
+        nb[m] = (nbr){o, dir};
         hn[m] = ho;
-        wgt[m] = (hk - ho) * w->wfac[all[a].s];
+        wgt[m] = (hk - ho) * w->wfac[dir];
         s += wgt[m];
         m++;
     }
