@@ -123,6 +123,7 @@ struct rp_direct {
                               the caller's flux arrays when given (opts.face_x, face_y) */
     int own_faces;      /* vol_e, vol_n are direct's own */
     int faces_laid;     /* they hold the flux of the last step on the faces (lay_faces) */
+    rp_direct_flux_report laid_rep; /* the report of the rp_direct_flux that laid them */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
     int record_next;    /* rp_direct_record_next: the next step records into the above */
     int recorded;       /* the last step did (rp_direct_flux may follow) */
@@ -1351,10 +1352,13 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the last step did not record its moves "
                        "(rp_direct_record_next)");
     const double *h = w->last_h;
-    if (w->faces_laid) /* the caller's arrays, laid out by an earlier call */
-        return qx == w->vol_e && qy == w->vol_n
-                   ? RP_OK
-                   : rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
+    if (w->faces_laid) { /* the caller's arrays, laid out by an earlier call */
+        if (qx != w->vol_e || qy != w->vol_n)
+            return rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
+        if (rep_out)
+            *rep_out = w->laid_rep;
+        return RP_OK;
+    }
     if (qx == w->vol_e && qy == w->vol_n) { /* the caller's arrays (opts.face_x, face_y) */
         lay_faces(w, dt_s);
     } else {
@@ -1393,5 +1397,6 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     rep.complete = rep.regions_short == 0;
     if (rep_out)
         *rep_out = rep;
+    w->laid_rep = rep;
     return st;
 }

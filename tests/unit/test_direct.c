@@ -665,7 +665,9 @@ static void test_flux_in_caller_arrays(void **state)
             for (size_t f = 0; f < nfy; f++)
                 assert_true(ay[f] == by[f]);
             assert_true(moving > n / 4);
-            assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+            rp_direct_flux_report rep2;
+            assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, &rep2, &err), RP_OK);
+            assert_true(rep2.complete); /* asked again: the report of the solve that laid it */
         }
         rp_direct_free(w1);
         rp_direct_free(w2);
