@@ -262,10 +262,12 @@ static rp_status choose_method(run_state *r, rp_error *err)
     return RP_OK;
 }
 
-/* The work arrays, only those the run needs: the copy of h a step starts
- * from only for a method that cannot leave h as it was when interrupted;
- * the loss rates only with losses; the flux and its float buffers only
- * with the flux (output.flux).  Depth is never kept: it is h - h0. */
+/* The work arrays, only those the run needs, made before the method (which
+ * may keep what a step moves in the flux arrays, direct.h face_x): the
+ * loss rates only with losses; the flux and its float buffers only with
+ * the flux (output.flux).  The copy of h a step starts from is made after
+ * the method, only for one that cannot leave h as it was when interrupted
+ * (make_stepper).  Depth is never kept: it is h - h0. */
 static rp_status alloc_work(run_state *r, rp_error *err)
 {
     const rp_grid *g = &r->dom.g;
@@ -276,16 +278,17 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     r->f1 = malloc(n * sizeof *r->f1);
     r->labels = calloc(n, sizeof *r->labels);
     int ok = r->h && r->w && r->f1 && r->labels;
-    if (ok && !r->desc.in_place)
-        ok = (r->h_prev = malloc(n * sizeof *r->h_prev)) != NULL;
     if (ok && r->loss.n)
         ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
     if (ok && flux) {
         r->qx = calloc(rp_nfx(g), sizeof *r->qx);
         r->qy = calloc(rp_nfy(g), sizeof *r->qy);
-        r->f2 = malloc(n * sizeof *r->f2);
-        r->f3 = malloc(n * sizeof *r->f3);
-        ok = r->qx && r->qy && r->f2 && r->f3;
+        /* the flux's two float fields live in the rates' array: the rates
+         * are laid at the start of each step and read only by it, the
+         * fields written and read only between steps (8 bytes a cell) */
+        r->f2 = (float *)r->w;
+        r->f3 = (float *)r->w + n;
+        ok = r->qx && r->qy;
     }
     if (!ok)
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a %d x %d grid", g->nx, g->ny);
@@ -297,7 +300,9 @@ static rp_status make_stepper(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     const rp_solver_opts *so = &job->solver;
-    rp_status st;
+    rp_status st = alloc_work(r, err);
+    if (st != RP_OK)
+        return st;
     rp_step_params p = {.gamma = job->material == RP_MATERIAL_SAND
                                      ? tan(job->repose_angle_deg * M_PI / 180.0)
                                      : 0.0,
@@ -306,7 +311,8 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .max_iterations = so->max_iterations, .formulation = so->formulation,
                         .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
                         .connectivity = so->connectivity, .routing = so->routing,
-                        .no_flux = !job->flux, .window = so->window};
+                        .no_flux = !job->flux, .window = so->window,
+                        .flux_x = r->qx, .flux_y = r->qy};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         /* a method's invalid argument is a solver value of the job (or one
          * this DEM cannot take, as formulation: reduced on a steep support) */
@@ -316,8 +322,8 @@ static rp_status make_stepper(run_state *r, rp_error *err)
         return st;
     }
     r->method->describe(r->self, &r->desc);
-    if ((st = alloc_work(r, err)))
-        return st;
+    if (!r->desc.in_place && !(r->h_prev = malloc(rp_ncells(&r->dom.g) * sizeof *r->h_prev)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the solver's copy of h");
     if (r->desc.note[0])
         tell(r, "note: %s", r->desc.note);
     r->n_state = r->method->state_size(r->self);
@@ -451,6 +457,12 @@ static rp_status not_converged(run_state *r, long k, double t1, const rp_step_re
     return RP_OK;
 }
 
+/* Does step k, ending at t1, end at an output time (or the end)? */
+static int is_snapshot(const run_state *r, long k, double t1)
+{
+    return t1 >= r->cm.next_out_s * (1.0 - 1e-12) || k == r->nsteps;
+}
+
 static rp_status step_once(run_state *r, long k, rp_error *err)
 {
     const rp_job *job = r->job;
@@ -468,6 +480,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
+    if (r->method->flux_next) /* only a snapshot step's flux is asked (write_snapshot) */
+        r->method->flux_next(r->self, run_series_flux(r) && is_snapshot(r, k, t1));
     if (r->n_state) /* the warm start before the step: what a stop inside it keeps */
         r->method->state_get(r->self, r->state);
     rp_status st = r->method->step(r->self, dt, r->h_prev ? r->h_prev : r->h, r->w, r->h, &rep,
@@ -516,7 +530,7 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                           .residual = rep.criterion, .wall_seconds = wall};
     if ((st = rp_series_append_step(r->series, &rec, err)))
         return st;
-    r->snapshot = t1 >= r->cm.next_out_s * (1.0 - 1e-12) || k == r->nsteps;
+    r->snapshot = is_snapshot(r, k, t1);
     r->t = t1;
     r->cm.step = k;
     r->cm.t_s = t1;
@@ -854,7 +868,7 @@ static void run_state_free(run_state *r, int keep_stage)
         free(r->notes[k]);
     free(r->notes);
     void *arrays[] = {r->dem_v, r->valid, r->h, r->h_prev, r->w, r->e, r->qx, r->qy,
-                      r->state, r->f1, r->f2, r->f3, r->labels, r->yaml, r->cmp_json};
+                      r->state, r->f1, r->labels, r->yaml, r->cmp_json};
     for (size_t a = 0; a < sizeof arrays / sizeof *arrays; a++)
         free(arrays[a]);
     if (r->have_cmp)

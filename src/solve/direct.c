@@ -62,8 +62,10 @@
  *
  * Memory (bytes per cell, kept between steps): excess 8, the height order
  * and each cell's place in it 8, lake numbers 4, flags 1, open directions
- * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16 and lake
- * balances 8.  In a step: a lake record (88 bytes) per sink that flooded,
+ * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16
+ * (none of direct's own when the caller lends its flux arrays, opts.face_x)
+ * and lake balances 8, written only in steps whose flux may be asked
+ * (rp_direct_record_next).  In a step: a lake record (88 bytes) per sink that flooded,
  * and the rims (16 bytes an item).  h is written only when the step is
  * complete, so an interrupted step leaves it as it was.
  */
@@ -117,8 +119,15 @@ struct rp_direct {
     const double *last_h; /* the surface of the last step, for rp_direct_flux */
     /* What the last step moved, for rp_direct_flux (NULL when o.flux = 0): */
     double *vol_e, *vol_n; /* m^3 through each cell's east and north face, positive
-                              east/north (a face by the cell west or south of it) */
+                              east/north (a face by the cell west or south of it);
+                              the caller's flux arrays when given (opts.face_x, face_y) */
+    int own_faces;      /* vol_e, vol_n are direct's own */
+    int faces_laid;     /* they hold the flux of the last step on the faces (lay_faces) */
+    rp_direct_flux_report laid_rep; /* the report of the rp_direct_flux that laid them */
     double *bal;        /* per flooded cell: water in minus rise minus spill, m^3 */
+    int record_next;    /* rp_direct_record_next: the next step records into the above */
+    int recorded;       /* the last step did (rp_direct_flux may follow) */
+    double *rec_e, *rec_n, *rec_bal; /* in a step: vol_e, vol_n, bal when it records, else NULL */
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
     size_t cap_scratch;
@@ -130,6 +139,7 @@ void rp_direct_opts_default(rp_direct_opts *o)
     o->routing = RP_ROUTE_PROPORTIONAL;
     o->flux = 1;
     o->cancel = NULL;
+    o->face_x = o->face_y = NULL;
 }
 
 static int cancelled(const rp_direct *w)
@@ -260,7 +270,7 @@ static void add_transfer(const rp_domain *d, double *ax, double *ay, double sx, 
 /* Record volume v (m^3) moving from cell k in direction s. */
 static inline void record(rp_direct *w, uint32_t k, int s, double v)
 {
-    double *e = w->vol_e, *no = w->vol_n;
+    double *e = w->rec_e, *no = w->rec_n;
     if (!e)
         return;
     const ptrdiff_t nx = w->d->g.nx;
@@ -291,19 +301,21 @@ static inline void record(rp_direct *w, uint32_t k, int s, double v)
 static int receivers(rp_direct *w, const double *h, uint32_t k, nbr nb[8],
                      double wgt[8], double *wsum)
 {
-    const rp_domain *d = w->d;
-    nbr all[8];
-    int n = neighbours(w, k, all), m = 0;
+    const uint8_t *type = w->d->type, *flags = w->flags;
+    int m = 0;
     double s = 0.0, hk = lake_height(w, h, k), hn[8];
-    for (int a = 0; a < n; a++) {
-        uint32_t o = all[a].nb;
-        double ho = lake_height(w, h, o);
-        int lower = d->type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
+    /* the open neighbours in the order of neighbours(), read straight off
+     * the mask; a dry one's height without the lake lookup */
+    for (unsigned bits = w->nbmask[k]; bits; bits &= bits - 1) {
+        int dir = __builtin_ctz(bits);
+        uint32_t o = (uint32_t)((ptrdiff_t)k + w->off[dir]);
+        double ho = (flags[o] & F_FLOODED) ? w->lakes[lake_root(w, w->mark[o])].level : h[o];
+        int lower = type[o] == RP_CELL_OUTLET ? ho <= hk : ho < hk;
         if (!lower)
             continue;
-        nb[m] = all[a];
+        nb[m] = (nbr){o, dir};
         hn[m] = ho;
-        wgt[m] = (hk - ho) * w->wfac[all[a].s];
+        wgt[m] = (hk - ho) * w->wfac[dir];
         s += wgt[m];
         m++;
     }
@@ -420,10 +432,12 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->nbmask[k] = bits;
     }
     if (ok && o->flux) {
-        w->vol_e = calloc(n ? n : 1, sizeof *w->vol_e);
-        w->vol_n = calloc(n ? n : 1, sizeof *w->vol_n);
+        w->own_faces = !(o->face_x && o->face_y);
+        w->vol_e = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_e) : o->face_x;
+        w->vol_n = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_n) : o->face_y;
         w->bal = calloc(n ? n : 1, sizeof *w->bal);
         ok = w->vol_e && w->vol_n && w->bal;
+        w->record_next = 1;
     }
     rp_pq_init(&w->pq);
     rp_pq_init(&w->heap);
@@ -448,8 +462,10 @@ void rp_direct_free(rp_direct *w)
     free(w->members);
     free(w->sinks);
     free(w->fifo);
-    free(w->vol_e);
-    free(w->vol_n);
+    if (w->own_faces) {
+        free(w->vol_e);
+        free(w->vol_n);
+    }
     free(w->nbmask);
     free(w->bal);
     free(w->phi);
@@ -740,15 +756,15 @@ static void join(rp_direct *w, const double *h, uint32_t c, lake *L, uint32_t P)
 {
     w->mark[c] = P;
     w->flags[c] |= F_FLOODED;
-    if (w->bal)
-        w->bal[c] = 0.0;
+    if (w->rec_bal)
+        w->rec_bal[c] = 0.0;
     L->n++;
     L->sum += h[c] - L->href;
     double x = w->excess[c];
     if (x > 0.0) {
         L->e += x;
-        if (w->bal)
-            w->bal[c] += x;
+        if (w->rec_bal)
+            w->rec_bal[c] += x;
         w->excess[c] = 0.0;
     }
 }
@@ -758,8 +774,8 @@ static int spill(rp_direct *w, const double *h, uint32_t p, int s, uint32_t o, d
                  double *out_m3)
 {
     record(w, p, s, v);
-    if (w->bal)
-        w->bal[p] -= v;
+    if (w->rec_bal)
+        w->rec_bal[p] -= v;
     if (w->d->type[o] == RP_CELL_OUTLET) {
         *out_m3 += v;
         return 0;
@@ -1020,8 +1036,8 @@ static rp_status flood_sink(rp_direct *w, const double *h, uint32_t s, double *o
         uint32_t P = lake_root(w, w->mark[s]);
         w->excess[s] = 0.0;
         w->lakes[P].e += x;
-        if (w->bal)
-            w->bal[s] += x;
+        if (w->rec_bal)
+            w->rec_bal[s] += x;
         return flood(w, h, P, NO_LAKE, out_m3, err);
     }
     uint32_t P = new_lake(w, h, s);
@@ -1050,8 +1066,8 @@ static void settle_lakes(rp_direct *w, double *h)
             if (!(w->flags[k] & F_FLOODED))
                 continue;
             double lev = w->lakes[lake_root(w, w->mark[k])].level;
-            if (w->bal)
-                w->bal[k] -= (lev - h[k]) * area;
+            if (w->rec_bal)
+                w->rec_bal[k] -= (lev - h[k]) * area;
             h[k] = lev;
         }
     drop_lakes(w);
@@ -1079,7 +1095,14 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->pending_lo = (uint32_t)w->n_order;
     drop_lakes(w); /* none, unless the last step was interrupted */
     w->rim_count = 0;
-    if (w->vol_e) {
+    /* what the step moves, only when its flux may be asked */
+    w->recorded = 0;
+    w->faces_laid = 0;
+    w->rec_e = w->rec_n = w->rec_bal = NULL;
+    if (w->vol_e && w->record_next) {
+        w->rec_e = w->vol_e;
+        w->rec_n = w->vol_n;
+        w->rec_bal = w->bal;
         memset(w->vol_e, 0, n * sizeof *w->vol_e);
         memset(w->vol_n, 0, n * sizeof *w->vol_n);
     }
@@ -1120,7 +1143,13 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
             return st;
     }
     settle_lakes(w, h);
+    w->recorded = w->rec_e != NULL;
     return RP_OK;
+}
+
+void rp_direct_record_next(rp_direct *w, int on)
+{
+    w->record_next = on && w->vol_e;
 }
 
 /* ---- the flux of a step ----
@@ -1282,6 +1311,29 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     return st;
 }
 
+/* The step's volumes, kept by cell in the caller's face arrays, laid out
+ * on the faces in place as flux (m^2/s): a face (i + 1, j) sits at k + j + 1
+ * and (i, j + 1) at k + nx, never before its cell, so a pass from the last
+ * cell back moves each value before anything overwrites it; the edge faces
+ * get 0.  The same divisions as the copy into separate arrays. */
+static void lay_faces(rp_direct *w, double dt_s)
+{
+    const rp_grid *g = &w->d->g;
+    double *e = w->vol_e, *no = w->vol_n;
+    for (int j = g->ny - 1; j >= 0; j--)
+        for (int i = g->nx - 1; i >= 0; i--) {
+            size_t k = rp_idx(g, i, j);
+            double ve = e[k], vn = no[k];
+            e[rp_fx(g, i + 1, j)] = i + 1 < g->nx ? ve / (g->dy * dt_s) : 0.0;
+            no[rp_fy(g, i, j + 1)] = j + 1 < g->ny ? vn / (g->dx * dt_s) : 0.0;
+        }
+    for (int j = 0; j < g->ny; j++)
+        e[rp_fx(g, 0, j)] = 0.0;
+    for (int i = 0; i < g->nx; i++)
+        no[rp_fy(g, i, 0)] = 0.0;
+    w->faces_laid = 1;
+}
+
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep_out, rp_error *err)
 {
@@ -1296,19 +1348,33 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the solver was made without the flux");
     if (!w->last_h)
         return rp_fail(err, RP_ERR_INTERNAL, "direct flux: no step yet");
+    if (!w->recorded)
+        return rp_fail(err, RP_ERR_INTERNAL, "direct flux: the last step did not record its moves "
+                       "(rp_direct_record_next)");
     const double *h = w->last_h;
-    /* the face volumes, by the cell west or south of each face; the
-     * domain's edge faces carry nothing */
-    memset(qx, 0, rp_nfx(g) * sizeof *qx);
-    memset(qy, 0, rp_nfy(g) * sizeof *qy);
-    for (int j = 0; j < g->ny; j++)
-        for (int i = 0; i < g->nx; i++) {
-            size_t k = rp_idx(g, i, j);
-            if (i + 1 < g->nx)
-                qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
-            if (j + 1 < g->ny)
-                qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
-        }
+    if (w->faces_laid) { /* the caller's arrays, laid out by an earlier call */
+        if (qx != w->vol_e || qy != w->vol_n)
+            return rp_fail(err, RP_ERR_INTERNAL, "direct flux: asked again into other arrays");
+        if (rep_out)
+            *rep_out = w->laid_rep;
+        return RP_OK;
+    }
+    if (qx == w->vol_e && qy == w->vol_n) { /* the caller's arrays (opts.face_x, face_y) */
+        lay_faces(w, dt_s);
+    } else {
+        /* the face volumes, by the cell west or south of each face; the
+         * domain's edge faces carry nothing */
+        memset(qx, 0, rp_nfx(g) * sizeof *qx);
+        memset(qy, 0, rp_nfy(g) * sizeof *qy);
+        for (int j = 0; j < g->ny; j++)
+            for (int i = 0; i < g->nx; i++) {
+                size_t k = rp_idx(g, i, j);
+                if (i + 1 < g->nx)
+                    qx[rp_fx(g, i + 1, j)] = w->vol_e[k] / (g->dy * dt_s);
+                if (j + 1 < g->ny)
+                    qy[rp_fy(g, i, j + 1)] = w->vol_n[k] / (g->dx * dt_s);
+            }
+    }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
     rp_status st = RP_OK;
@@ -1331,5 +1397,6 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     rep.complete = rep.regions_short == 0;
     if (rep_out)
         *rep_out = rep;
+    w->laid_rep = rep;
     return st;
 }

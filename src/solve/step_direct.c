@@ -40,6 +40,8 @@ static rp_status direct_create(void **self, const rp_domain *d, const rp_step_pa
     o.routing = (rp_direct_routing)p->routing;
     o.flux = !p->no_flux;
     o.cancel = p->cancel;
+    o.face_x = p->flux_x; /* the recipe's flux arrays hold the step's moves */
+    o.face_y = p->flux_y;
     rp_status st = rp_direct_create(&s->w, d, &o, err);
     if (st != RP_OK) {
         direct_free(s);
@@ -74,6 +76,12 @@ static rp_status direct_flux(void *self, double *qx, double *qy, unsigned *faile
     if (st == RP_OK && !rep.complete && failed)
         *failed |= RP_CHECK_FLUX_SOLVE; /* a lake solve stopped at its cap or by a stop */
     return st;
+}
+
+static void direct_flux_next(void *self, int wanted)
+{
+    step_direct *s = self;
+    rp_direct_record_next(s->w, wanted);
 }
 
 static size_t direct_state_size(const void *self)
@@ -119,6 +127,7 @@ const rp_step_method rp_step_direct = {
     .create = direct_create,
     .step = direct_step,
     .flux = direct_flux,
+    .flux_next = direct_flux_next,
     .state_size = direct_state_size,
     .state_get = direct_state_get,
     .state_set = direct_state_set,

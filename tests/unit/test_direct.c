@@ -622,6 +622,66 @@ static void test_ties_at_rest_and_long_storm(void **state)
     rp_domain_free(&d);
 }
 
+/* The flux laid out in the caller's own arrays (opts.face_x, face_y, which
+ * hold the step's moves by cell in between) equals the flux into separate
+ * arrays bit for bit, on 4 and 8 neighbours; asking again gives it again. */
+static void test_flux_in_caller_arrays(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 37, 23, 1.5, 2.5, ties_fn, 1);
+    size_t n = rp_ncells(&d.g), nfx = rp_nfx(&d.g), nfy = rp_nfy(&d.g);
+    rp_error err;
+    double *in = malloc(n * sizeof *in), *h1 = malloc(n * sizeof *h1), *h2 = malloc(n * sizeof *h2);
+    double *ax = malloc(nfx * sizeof *ax), *ay = malloc(nfy * sizeof *ay);
+    double *bx = malloc(nfx * sizeof *bx), *by = malloc(nfy * sizeof *by);
+    for (size_t k = 0; k < n; k++)
+        in[k] = 0.3 * d.g.dx * d.g.dy;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w1, *w2;
+        assert_int_equal(rp_direct_create(&w1, &d, &o, &err), RP_OK);
+        o.face_x = bx;
+        o.face_y = by;
+        assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_OK);
+        memcpy(h1, d.h0, n * sizeof *h1);
+        memcpy(h2, d.h0, n * sizeof *h2);
+        double out1, out2;
+        for (int s = 0; s < 3; s++) {
+            assert_int_equal(rp_direct_step(w1, h1, in, &out1, &err), RP_OK);
+            assert_int_equal(rp_direct_step(w2, h2, in, &out2, &err), RP_OK);
+            assert_true(out1 == out2);
+        }
+        assert_int_equal(rp_direct_flux(w1, 60.0, ax, ay, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, NULL, &err), RP_OK);
+        for (int again = 0; again < 2; again++) {
+            size_t moving = 0;
+            for (size_t f = 0; f < nfx; f++) {
+                assert_true(ax[f] == bx[f]);
+                moving += ax[f] != 0.0;
+            }
+            for (size_t f = 0; f < nfy; f++)
+                assert_true(ay[f] == by[f]);
+            assert_true(moving > n / 4);
+            rp_direct_flux_report rep2;
+            assert_int_equal(rp_direct_flux(w2, 60.0, bx, by, &rep2, &err), RP_OK);
+            assert_true(rep2.complete); /* asked again: the report of the solve that laid it */
+        }
+        rp_direct_free(w1);
+        rp_direct_free(w2);
+    }
+    free(in);
+    free(h1);
+    free(h2);
+    free(ax);
+    free(ay);
+    free(bx);
+    free(by);
+    rp_domain_free(&d);
+}
+
 static double tilted_fn(int i, int j, int nx, int ny)
 {
     (void)ny;
@@ -664,6 +724,64 @@ static void test_steepest_routing(void **state)
     free(in);
     free(qx);
     free(qy);
+    rp_domain_free(&d);
+}
+
+/* Random heights (lakes, sills, spills on 4 and 8 neighbours): steps that
+ * do not record their moves (rp_direct_record_next(w, 0)) end on the same
+ * surface bit for bit as steps that do; a flux after such a step fails;
+ * the flux of a recording step after skipped ones equals that of a solver
+ * that recorded every step, bit for bit (noise_fn above). */
+static void test_record_next(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 40, 30, 1.0, 1.0, noise_fn, 1);
+    size_t n = rp_ncells(&d.g);
+    rp_error err;
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *wa, *wb;
+        assert_int_equal(rp_direct_create(&wa, &d, &o, &err), RP_OK);
+        assert_int_equal(rp_direct_create(&wb, &d, &o, &err), RP_OK);
+        double *ha = malloc(n * sizeof *ha), *hb = malloc(n * sizeof *hb);
+        double *in = malloc(n * sizeof *in), oa, ob;
+        double *qa = calloc(rp_nfx(&d.g), sizeof *qa), *qb = calloc(rp_nfx(&d.g), sizeof *qb);
+        double *ya = calloc(rp_nfy(&d.g), sizeof *ya), *yb = calloc(rp_nfy(&d.g), sizeof *yb);
+        memcpy(ha, d.h0, n * sizeof *ha);
+        memcpy(hb, d.h0, n * sizeof *hb);
+        for (size_t k = 0; k < n; k++)
+            in[k] = 0.3 + 0.1 * (double)(k % 7);
+        for (int s = 0; s < 6; s++) {
+            int rec = s == 5;
+            rp_direct_record_next(wb, rec);
+            assert_int_equal(rp_direct_step(wa, ha, in, &oa, &err), RP_OK);
+            assert_int_equal(rp_direct_step(wb, hb, in, &ob, &err), RP_OK);
+            assert_memory_equal(ha, hb, n * sizeof *ha);
+            assert_true(oa == ob);
+            if (!rec)
+                assert_int_equal(rp_direct_flux(wb, 60.0, qb, yb, NULL, &err), RP_ERR_INTERNAL);
+        }
+        assert_int_equal(rp_direct_flux(wa, 60.0, qa, ya, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(wb, 60.0, qb, yb, NULL, &err), RP_OK);
+        assert_memory_equal(qa, qb, rp_nfx(&d.g) * sizeof *qa);
+        assert_memory_equal(ya, yb, rp_nfy(&d.g) * sizeof *ya);
+        double qmax = 0.0;
+        for (size_t f = 0; f < rp_nfx(&d.g); f++)
+            qmax = fmax(qmax, fabs(qa[f]));
+        assert_true(qmax > 0.0); /* water moved: the comparison is not of zeros */
+        rp_direct_free(wa);
+        rp_direct_free(wb);
+        free(ha);
+        free(hb);
+        free(in);
+        free(qa);
+        free(qb);
+        free(ya);
+        free(yb);
+    }
     rp_domain_free(&d);
 }
 
@@ -740,8 +858,10 @@ int main(void)
         cmocka_unit_test(test_corner_drain),
         cmocka_unit_test(test_eight_long_storm_is_fill),
         cmocka_unit_test(test_ties_at_rest_and_long_storm),
+        cmocka_unit_test(test_flux_in_caller_arrays),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
+        cmocka_unit_test(test_record_next),
     };
     return cmocka_run_group_tests_name("direct", tests, NULL, NULL);
 }

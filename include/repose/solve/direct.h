@@ -45,9 +45,15 @@ typedef struct {
                                       then fails), saving 24 bytes per cell and time */
     volatile sig_atomic_t *cancel; /* non-NULL: read in every long loop; non-zero
                                       stops the step or flux with RP_ERR_INTERRUPTED */
+    double *face_x, *face_y;       /* with the flux: the caller's flux arrays (rp_nfx,
+                                      rp_nfy doubles), which then hold what each step
+                                      moved (by cell, not the face layout) until
+                                      rp_direct_flux is given these same arrays and
+                                      lays the flux out on them in place; saves direct
+                                      16 bytes a cell.  NULL: direct's own */
 } rp_direct_opts;
 
-/* 4, proportional, flux on, no cancel flag. */
+/* 4, proportional, flux on, no cancel flag, direct's own face arrays. */
 void rp_direct_opts_default(rp_direct_opts *o);
 
 /* Work space for domain d (which must outlive it); o NULL = the defaults.
@@ -74,6 +80,14 @@ rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
  * times dt dx dy), so that a caller needs no array of volumes. */
 rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, double scale,
                                 double *out_m3, rp_error *err);
+
+/* Whether the steps from now on record what they move (on by default when
+ * made with the flux): a caller that knows no flux will be asked after a
+ * step turns it off for that step, which then costs a third less (no face
+ * volumes kept); its depths are the same bit for bit.  rp_direct_flux after
+ * a step that did not record fails (RP_ERR_INTERNAL).  No effect without
+ * the flux. */
+void rp_direct_record_next(rp_direct *w, int on);
 
 /* How the lake flux of the last rp_direct_flux was solved. */
 typedef struct {

@@ -91,6 +91,9 @@ typedef struct {
     int connectivity;        /* direct: 4 or 8 (0 = 4); others: 4 only */
     int routing;             /* direct: rp_direct_routing (0 = proportional) */
     int no_flux;             /* 1: flux() will never be asked (output.flux: false) */
+    double *flux_x, *flux_y; /* direct: the arrays flux() will be given, which it may
+                                use between a step and flux() (direct.h face_x);
+                                NULL: none */
     int window;              /* sand: RP_WINDOW_AUTO (0) or RP_WINDOW_OFF (step_sand.c) */
 } rp_step_params;
 
@@ -127,6 +130,10 @@ typedef struct {
      * recipe asks only when an output needs it.  May add RP_CHECK_* bits
      * to *failed (may be NULL). */
     rp_status (*flux)(void *self, double *qx, double *qy, unsigned *failed, rp_error *err);
+    /* Optional (NULL: flux() may follow any step): the recipe says before
+     * each step whether it will ask flux() after it (0: it will not), so a
+     * method that prepares the flux during its step (direct) can skip that. */
+    void (*flux_next)(void *self, int wanted);
     /* The warm start carried between steps, for checkpoints. */
     size_t (*state_size)(const void *self);
     void (*state_get)(const void *self, double *state);
