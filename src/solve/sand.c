@@ -159,7 +159,17 @@
  * cells, and with r3 = rho3 dt / A the best rho3 moved with the grid).
  * Then r3 is balanced every BALANCE_EVERY iterations (balance_r3) and
  * frozen after BALANCE_UNTIL; each step starts again from the scaled
- * value.  Under the similarity of alg.c section 3 every term scales alike.  lam is stored
+ * value.
+ * Per cell the split's penalty is r3_k = w_k r3 (a diagonal penalty
+ * metric, still ADMM): w_k = OUT_WEIGHT on an ACTIVE cell with no sand
+ * and p_k = 0, 1 elsewhere, set at every balancing (reweight) and frozen
+ * with r3.  Where the answer is q = p = 0, ADMM's multiplier error in a
+ * mode of curvature lambda of dt D^T D contracts by lambda / (lambda + r3_k):
+ * with r3 chosen for the pile (the geometric mean above) the rough modes
+ * there (lambda up to 8 dt / A) contracted by 1 - O(dx) per iteration,
+ * and the toe of the 41-cell cone sat below the support (h < h0, the
+ * support residual) for 870 of its 1,069 iterations after every other
+ * check had passed.  Under the similarity of alg.c section 3 every term scales alike.  lam is stored
  * in m/s and rescaled when dt changes; mu1, mu2, nu are per unit of
  * their constraint.  Chosen defaults (job: solver.r1..r3) were measured on
  * the cone and table tests (tests/unit/test_sand.c, README "Sand").
@@ -264,6 +274,11 @@ enum { RATE_WINDOW = RP_SAND_RATE_WINDOW, BALANCE_EVERY = 10, BALANCE_UNTIL = 20
  * iteration and more time.  On capped cells (qvi) it stays 1: relaxed,
  * the slope-3 hill stalled with 1.1e-3 of digging. */
 #define RELAX_ALPHA 1.8
+/* The split's penalty on cells without sand, over r3 (section 3).
+ * Measured on the cone from a point source (iterations of its step,
+ * defaults otherwise): 41 cells 1,069 / 398 / 223 / 181 / 161 with 1 / 4 /
+ * 16 / 64 / 256, 81 cells 2,090 / 924 / 924 / 924 with 1 / 16 / 64 / 256. */
+#define OUT_WEIGHT 64.0
 #define FLAT_SLOPE 0.5
 /* qvi: convex projections per step before the classification of the bare
  * steep faces is given up as not settling (section 1). */
@@ -284,7 +299,8 @@ static const rp_al_array sand_arrays[] = {
     RP_AL_ARRAY(rp_sand, mu1, RP_AL_CELLS, RP_AL_CARRIED | RP_AL_NONNEG),
     RP_AL_ARRAY(rp_sand, mu2, RP_AL_CELLS, RP_AL_CARRIED),
     /* work */
-    RP_AL_ARRAY(rp_sand, r2k, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_sand, pprev, RP_AL_SLOTS, 0),
+    RP_AL_ARRAY(rp_sand, r2k, RP_AL_CELLS, 0), RP_AL_ARRAY(rp_sand, r3w, RP_AL_CELLS, 0),
+    RP_AL_ARRAY(rp_sand, pprev, RP_AL_SLOTS, 0),
     RP_AL_ARRAY(rp_sand, mf, RP_AL_FACES, 0), RP_AL_ARRAY(rp_sand, mf_new, RP_AL_FACES, 0),
     RP_AL_ARRAY(rp_sand, bare, RP_AL_CELL_BYTES, 0), RP_AL_ARRAY(rp_sand, cap, RP_AL_CELL_BYTES, 0),
     RP_AL_ARRAY(rp_sand, cap_new, RP_AL_CELL_BYTES, 0),
@@ -298,6 +314,8 @@ static const rp_al_ops sand_ops; /* the Lagrangian's callbacks, at the end */
 static rp_sand *of(rp_al *al) { return (rp_sand *)al; }
 
 static int is_act(const rp_sand *s, size_t k) { return s->al.d->type[k] == RP_CELL_ACTIVE; }
+/* The split's penalty at cell k (section 3). */
+static double r3_at(const rp_sand *s, size_t k) { return s->r3 * s->r3w[k]; }
 /* A face that may carry flux: open, or an EDGE face (grid.h, section 1). */
 static int face_open(const rp_sand *s, size_t fa) { return rp_mac_face_flux(s->al.d, fa); }
 
@@ -529,6 +547,8 @@ static void scale(rp_al *al)
         s->r2k[k] = s->p.r2 * dt / (al->area * sk * sk);
     }
     s->r3 = s->p.r3 * dt / (sqrt(al->area) * sqrt(al->omega_area));
+    for (size_t k = 0; k < al->nc; k++) /* reweight sets the cells without sand */
+        s->r3w[k] = 1.0;
     s->rounds = 0;
     s->hist_start = 0;
     s->started = 0;
@@ -648,7 +668,7 @@ double rp_sand_lagrangian(rp_sand *s)
             p4[e4] = t.q[e4] - t.p[e4];
             n4 += 0.5 * s->nu[4 * k + e4] * p4[e4];
         }
-        e += n4 + s->r3 * norm2(p4);
+        e += n4 + r3_at(s, k) * norm2(p4);
         if (s->qvi && s->cap[k]) { /* (S16') */
             double p5 = s->al.h[k] - d->h0[k];
             e += s->mu2[k] * p5 + s->al.r1 * p5 * p5;
@@ -676,7 +696,7 @@ double rp_sand_lagrangian(rp_sand *s)
 rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
 {
     const rp_domain *d = s->al.d;
-    const double A = s->al.area, dt = s->al.dt, r1 = s->full ? s->al.r1 : 0.0, r3 = s->r3;
+    const double A = s->al.area, dt = s->al.dt, r1 = s->full ? s->al.r1 : 0.0;
     const double gam = s->p.gamma;
     rp_csr *M = &s->al.Aq;
     double *b = s->al.bq;
@@ -736,6 +756,7 @@ rp_status rp_sand_assemble_q(rp_sand *s, rp_error *err)
             for (int u = 0; u < n; u++)
                 b[e[u]] -= A * ((s->mu1[k] + 2.0 * r2 * c2) * ae[u] + s->mu2[k] * te[u]);
         }
+        const double r3 = r3_at(s, k);
         for (int u = 0; u < n; u++) {
             if (build)
                 miss |= rp_csr_add(M, e[u], e[u], A * r3);
@@ -857,7 +878,7 @@ static double relaxed(const rp_sand *s, double q, size_t k, int u)
  * threshold of each bare slot by its M_f (its own face's half). */
 static void shrink_qvi(const rp_sand *s, size_t k, const double P[4], double p[4])
 {
-    const double gam = s->p.gamma, r3 = s->r3;
+    const double gam = s->p.gamma, r3 = r3_at(s, k);
     size_t cf[4];
     double dc[4], Pg[4];
     int op[4];
@@ -879,9 +900,10 @@ void rp_sand_update_pz(rp_sand *s)
 {
     if (s->downhill || s->qvi) /* (21) needs <q, G h>_k, (S16'') h; shrinkage only q */
         derive(s);
-    const double gam = s->p.gamma, r3 = s->r3;
+    const double gam = s->p.gamma;
     for (size_t k = 0; k < s->al.nc; k++) {
         double *p = s->pp + 4 * k;
+        const double r3 = r3_at(s, k);
         if (!is_act(s, k)) {
             memset(p, 0, 4 * sizeof *p);
             continue;
@@ -923,7 +945,7 @@ static void update_multipliers(rp_al *al)
         cell_terms t;
         terms(s, k, &t);
         for (int u = 0; u < 4; u++)
-            s->nu[4 * k + u] += 2.0 * th * s->r3 * (relaxed(s, t.q[u], k, u) - t.p[u]);
+            s->nu[4 * k + u] += 2.0 * th * r3_at(s, k) * (relaxed(s, t.q[u], k, u) - t.p[u]);
         if (s->qvi && s->cap[k]) /* (S16') */
             s->mu2[k] += 2.0 * th * s->al.r1 * (s->al.h[k] - s->al.d->h0[k]);
         if (floored(s, k)) /* (S16'') */
@@ -1170,7 +1192,7 @@ static void balance_r3(rp_sand *s, const residuals *r)
         double dp[4];
         for (int u = 0; u < 4; u++)
             dp[u] = s->pp[4 * k + u] - s->pprev[4 * k + u];
-        sd += norm2(dp);
+        sd += s->r3w[k] * s->r3w[k] * norm2(dp);
     }
     /* both relative: flux in q_c, multiplier change in gamma */
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
@@ -1183,6 +1205,29 @@ static void balance_r3(rp_sand *s, const residuals *r)
         s->r3 /= BALANCE_STEP;
         s->mat_ok = 0;
     }
+}
+
+/* The split's penalty per cell (section 3): OUT_WEIGHT r3 on an ACTIVE
+ * cell with no sand (h - h0 within the bare threshold of classify) and no
+ * friction flux (p = 0 on its four slots), r3 elsewhere.  Returns 1 when
+ * a cell changed (Aq is then factored again). */
+static int reweight(rp_sand *s)
+{
+    const rp_al *al = &s->al;
+    const double thr = fmax(al->p.flat_threshold_m, 2.0 * MASS_TOL * al->depth_c);
+    int changed = 0;
+    for (size_t k = 0; k < al->nc; k++) {
+        const double *p = s->pp + 4 * k;
+        int out = is_act(s, k) && al->h[k] - al->d->h0[k] <= thr && p[0] == 0.0 &&
+                  p[1] == 0.0 && p[2] == 0.0 && p[3] == 0.0;
+        double w = out ? OUT_WEIGHT : 1.0;
+        if (w != s->r3w[k]) {
+            s->r3w[k] = w;
+            s->mat_ok = 0;
+            changed = 1;
+        }
+    }
+    return changed;
 }
 
 /* The checks of section 5 that r fails (RP_CHECK_* bits). */
@@ -1208,8 +1253,11 @@ static int test(rp_al *al, int n, rp_step_report *rep)
     rp_sand *s = of(al);
     residuals res;
     measure(s, &res, 0);
-    if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL)
+    if (n % BALANCE_EVERY == 0 && n <= BALANCE_UNTIL) {
         balance_r3(s, &res);
+        if (!s->full && reweight(s))
+            s->hist_start = n; /* a new penalty: the rate is measured again */
+    }
     /* how far the iterates still have to go: C rho / (1 - rho), rho the
      * contraction per iteration over the last RATE_WINDOW (section 5) */
     s->hist[n % (RATE_WINDOW + 1)] = res.crit;
@@ -1321,7 +1369,7 @@ static rp_status solve_q(rp_al *al, long *work, rp_error *err)
             s->gd_c[k] = al->area * al->dt * (1.0 + 2.0 * (r1 + r5) * al->dt);
             for (int u = 0; u < 4; u++)
                 if ((s->cfo[k] >> u) & 1)
-                    s->gd_lam[s->cf[4 * k + u]] += al->area * s->r3;
+                    s->gd_lam[s->cf[4 * k + u]] += al->area * r3_at(s, k);
         }
         if ((st = rp_graddiv_factor(s->gd, s->gd_lam, s->gd_c, err)))
             return st;

@@ -55,6 +55,8 @@ struct rp_sand {
     /* The step being solved. */
     double r2, r3;       /* dimensional penalties (sand.c, section 3) */
     double *r2k;         /* cells: r2 scaled by the local slope (sand.c, section 3) */
+    double *r3w;         /* cells: the split's penalty at the cell over r3: 1, or
+                            OUT_WEIGHT where there is no sand (sand.c, section 3) */
     double *pprev;       /* slots: p of the previous outer iteration */
     double hist[RP_SAND_RATE_WINDOW + 1]; /* the criterion's last values */
     int hist_start;      /* the iteration they start after (qvi restarts them) */
