@@ -515,6 +515,7 @@ rp_status rp_sand_create(rp_sand **out, const rp_domain *d, const rp_sand_params
     s->slope_c = slope_c;
     rp_stencil_grad(d, d->h0, s->al.g, s->al.g + s->al.nfx);
     for (size_t k = 0; k < s->al.nc; k++) {
+        s->r3w[k] = 1.0; /* until a step's reweight (section 3) */
         s->steep[k] = is_act(s, k) && support_slope_cell(d, k, s->al.g) > p->gamma * (1.0 + 1e-9);
         double dc[4];
         int op[4];
