@@ -289,7 +289,8 @@ enum { QVI_ROUNDS = 30 };
 /* r3 stays within BALANCE_RANGE of its scaled value either way: a small r3
  * leaves the q step an ill-conditioned grad-div problem that a fixed number
  * of sweeps no longer solves, and inexact ADMM stalls.  The exact q step
- * (graddiv.h) has no such limit: BALANCE_RANGE_EXACT.  Measured with it
+ * (graddiv.h) has no such limit: BALANCE_RANGE_EXACT, in the reduced and
+ * qvi formulations where it was measured (obstacle keeps 8).  Measured
  * (iterations of one step, OUT_WEIGHT 64): the cone 181 / 924 at 41 / 81
  * cells with 8, 181 / 529 with 16 and 32 (balancing stopped at r3 = 20
  * dt / |Omega| on both grids, 8 had held it at twice that on 81); the
@@ -1187,7 +1188,7 @@ static void measure(rp_sand *s, residuals *r, int physics)
  * residual |q - p| against the dual one 2 r3 |p - p_prev|; when one
  * exceeds BALANCE_RATIO times the other, r3 moves by BALANCE_STEP toward
  * balance, within BALANCE_RANGE (BALANCE_RANGE_EXACT with the exact q
- * step) of its scaled value.  nu is kept (it is
+ * step in reduced and qvi) of its scaled value.  nu is kept (it is
  * the unscaled multiplier), so the iteration stays ADMM with a varying
  * penalty. */
 static void balance_r3(rp_sand *s, const residuals *r)
@@ -1206,7 +1207,7 @@ static void balance_r3(rp_sand *s, const residuals *r)
     double dual = 2.0 * s->r3 * sqrt(sd / (double)nomega) / s->p.gamma;
     double primal = r->split;
     double base = s->p.r3 * s->al.dt / (sqrt(s->al.area) * sqrt(s->al.omega_area));
-    const double range = s->gd ? BALANCE_RANGE_EXACT : BALANCE_RANGE;
+    const double range = s->gd && !s->full ? BALANCE_RANGE_EXACT : BALANCE_RANGE;
     if (primal > BALANCE_RATIO * dual && s->r3 < range * base) {
         s->r3 *= BALANCE_STEP;
         s->mat_ok = 0;
