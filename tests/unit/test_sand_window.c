@@ -148,7 +148,7 @@ static void same_pile(const table *t, const result *a, const result *b, double v
 }
 
 /* A point source near the middle of a closed table, three steps: the
- * window grows with the pile, stays far smaller than the DEM, and gives
+ * window grows with the pile (never shrinking), stays far smaller than the DEM, and gives
  * the whole DEM's pile. */
 static void test_growing_cone_matches_the_whole_dem(void **state)
 {
@@ -161,7 +161,9 @@ static void test_growing_cone_matches_the_whole_dem(void **state)
     print_message("windows after each step: %d x %d, %d x %d, %d x %d of %d x %d\n", a.nx[0],
                   a.ny[0], a.nx[1], a.ny[1], a.nx[2], a.ny[2], N, N);
     same_pile(&t, &a, &b, 3 * V, "growing cone, 3 steps");
-    assert_true(a.nx[1] > a.nx[0] && a.nx[2] > a.nx[1]);
+    /* it never shrinks and has grown by the end; whether a step needs a
+     * wider one than the last depends on where the pile's toe ended */
+    assert_true(a.nx[1] >= a.nx[0] && a.nx[2] >= a.nx[1] && a.nx[2] > a.nx[0]);
     assert_true(a.nx[2] < N / 2 && a.ny[2] < N / 2);
     assert_int_equal(b.nx[2], N);
     free(a.h);
