@@ -129,9 +129,9 @@ bench: all data
 	@[ "$(BENCH)" = quick ] || BUILD=$(BUILD) sh bench/water_scale.sh
 
 # make bench-sand-window: sand's active window on a 1024 x 1024 crop of a
-# real DEM (../shared/data), 24 steps, solver.window auto (median of 3 runs)
-# against off (one run under --timeout, TIMEOUT_OFF s, default 900); about
-# 25 minutes.
+# real DEM (../shared/data), 24 steps, solver.window auto (median of 3 runs,
+# about a minute; TOLERANCE=1e-5 about three) against off (one run under
+# --timeout, TIMEOUT_OFF s, default 900, which is most of its time).
 bench-sand-window: all
 	@BUILD=$(BUILD) sh bench/sand_window.sh
 
