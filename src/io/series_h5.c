@@ -265,6 +265,24 @@ static hid_t make_dataset(hid_t file, const char *name, hid_t type, int rank,
     return make_dataset_fill(file, name, type, rank, dims, maxdims, chunk, compress, NULL);
 }
 
+/* Write the block count at start of d (rank 1 or 3) from v. */
+static int write_block(hid_t d, int rank, const hsize_t *start, const hsize_t *count,
+                       hid_t mem_type, const void *v)
+{
+    int rc = -1;
+    hid_t fs = H5Dget_space(d);
+    hid_t ms = H5Screate_simple(rank, count, NULL);
+    if (fs >= 0 && ms >= 0 &&
+        H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL) >= 0 &&
+        H5Dwrite(d, mem_type, ms, fs, H5P_DEFAULT, v) >= 0)
+        rc = 0;
+    if (ms >= 0 && H5Sclose(ms) < 0)
+        rc = -1;
+    if (fs >= 0 && H5Sclose(fs) < 0)
+        rc = -1;
+    return rc;
+}
+
 /* Grow dimension 0 of d to n + 1 and write one element (rank 1) or one
  * slice (rank 3: count given in slab) at index n. */
 static int append_at(hid_t d, int rank, hsize_t n, const hsize_t *slab, hid_t mem_type,
@@ -278,18 +296,7 @@ static int append_at(hid_t d, int rank, hsize_t n, const hsize_t *slab, hid_t me
     }
     if (H5Dset_extent(d, size) < 0)
         return -1;
-    int rc = -1;
-    hid_t fs = H5Dget_space(d);
-    hid_t ms = H5Screate_simple(rank, count, NULL);
-    if (fs >= 0 && ms >= 0 &&
-        H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL) >= 0 &&
-        H5Dwrite(d, mem_type, ms, fs, H5P_DEFAULT, v) >= 0)
-        rc = 0;
-    if (ms >= 0 && H5Sclose(ms) < 0)
-        rc = -1;
-    if (fs >= 0 && H5Sclose(fs) < 0)
-        rc = -1;
-    return rc;
+    return write_block(d, rank, start, count, mem_type, v);
 }
 
 /* Free s, closing its HDF5 handles unless a write has failed; returns -1
@@ -708,23 +715,15 @@ static int append_bands(rp_series *s, hid_t d, hsize_t n, const float *v)
     hsize_t size[3] = {n + 1, ny, nx};
     if (H5Dset_extent(d, size) < 0)
         return -1;
-    hid_t fs = H5Dget_space(d);
-    int rc = fs >= 0 ? 0 : -1;
-    for (size_t r0 = 0; r0 < ny && rc == 0; r0 += rows) {
+    for (size_t r0 = 0; r0 < ny; r0 += rows) {
         size_t b = ny - r0 < rows ? ny - r0 : rows;
         for (size_t r = 0; r < b; r++)
             memcpy(s->slice + r * nx, v + (ny - 1 - (r0 + r)) * nx, nx * sizeof *s->slice);
         hsize_t start[3] = {n, r0, 0}, count[3] = {1, b, nx};
-        hid_t ms = H5Screate_simple(3, count, NULL);
-        if (ms < 0 || H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL) < 0 ||
-            H5Dwrite(d, H5T_NATIVE_FLOAT, ms, fs, H5P_DEFAULT, s->slice) < 0)
-            rc = -1;
-        if (ms >= 0 && H5Sclose(ms) < 0)
-            rc = -1;
+        if (write_block(d, 3, start, count, H5T_NATIVE_FLOAT, s->slice) < 0)
+            return -1;
     }
-    if (fs >= 0 && H5Sclose(fs) < 0)
-        rc = -1;
-    return rc;
+    return 0;
 }
 
 rp_status rp_series_append_fields(rp_series *s, double t_s, const float *depth,
