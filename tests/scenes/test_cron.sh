@@ -55,7 +55,15 @@ kill -TERM $pid; wait $pid; rc=$?
 
 # --resume continues and ends where the uninterrupted run ended.
 begin "--resume ends on the uninterrupted run's depth and volumes"
-"$R" run "$T/slow.yaml" --quiet --resume || bad "resume"
+"$R" run "$T/slow.yaml" --quiet --resume; rc=$?
+# exit 12 is right only when the SIGTERM landed inside a snapshot's
+# lake-flux solve: the stop cuts that solve short, the first run warns of it
+# and counts the step as not converged (run_outputs.c)
+if [ $rc -eq 12 ] && grep -q "a lake-flux solve stopped short" "$T/slow.log"; then
+    echo "     exit 12: the SIGTERM cut step $(grep -o 'after step [0-9]*' "$T/slow.log" | head -n 1 | cut -d' ' -f3)'s snapshot flux, as the first run warned"
+elif [ $rc -ne 0 ]; then
+    bad "resume: exit $rc"
+fi
 d=$("$BUILD/rasterdiff" "$T/slow/depth.tif" "$T/ref/depth.tif")
 [ "$d" = "0 0" ] && echo "     depth equals the uninterrupted run's (max, rms diff: $d)" \
     || bad "resume differs from the uninterrupted run: $d"
