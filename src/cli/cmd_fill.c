@@ -216,6 +216,10 @@ static rp_status fill_read(fill_run *F, rp_error *err)
         rp_error_prefix(err, "DEM <%s>", o->dem);
         return st;
     }
+    /* as a run's domain (run_tile.c): on 8 neighbours a cell touching a
+     * nodata outlet only at a corner drains into it at its own height */
+    if (o->connectivity == 8 && o->repose_angle_deg == 0.0)
+        rp_domain_outlets_8(&F->d, F->valid);
     size_t n = rp_ncells(&F->d.g);
     for (size_t k = 0; k < n; k++)
         F->n_nodata += !F->valid[k];

@@ -106,6 +106,33 @@ rp fill "$T/hole.asc" "$T/hw" --nodata wall >/dev/null 2>&1 || bad "hole, wall"
 [ "$(value "$T/hw/depth.tif" 1 1)" = 7 ] || bad "a pit round a nodata wall is not filled to 9"
 [ "$(value "$T/hw/depth.tif" 2 2)" = -9999 ] || bad "nodata cell not written as nodata"
 
+begin "8 neighbours: a pit touching a nodata outlet only at a corner drains into it, as in a run"
+# The pit of 1 touches the nodata cell only at its north-west corner; that
+# cell's face neighbours are 5.  On 8 neighbours water leaves the pit
+# through the corner at the pit's own height (README, Stencil: a nodata
+# outlet stands no higher than any of its 8 valid neighbours), so the pit
+# stays dry, as a run with solver.connectivity: 8 leaves it; on 4 it fills
+# to 5.  `repose fill` once took the outlet at its 4-neighbour height (5).
+cat >"$T/corner.asc" <<'EOF'
+ncols 5
+nrows 5
+xllcorner 0
+yllcorner 0
+cellsize 1
+NODATA_value -9999
+9 9 9 9 9
+9 5 5 9 9
+9 5 -9999 5 9
+9 9 5 1 9
+9 9 9 9 9
+EOF
+rp fill "$T/corner.asc" "$T/c8" --connectivity 8 >/dev/null 2>&1 || bad "corner, 8 neighbours"
+rp fill "$T/corner.asc" "$T/c4" --connectivity 4 >/dev/null 2>&1 || bad "corner, 4 neighbours"
+[ "$(value "$T/c8/surface.tif" 3 3)" = 1 ] ||
+    bad "8 neighbours: the pit beside a nodata corner is filled to $(value "$T/c8/surface.tif" 3 3), not left at 1"
+[ "$(value "$T/c4/surface.tif" 3 3)" = 5 ] ||
+    bad "4 neighbours: the pit beside a nodata corner is at $(value "$T/c4/surface.tif" 3 3), not filled to 5"
+
 begin "no outlet: the DEM comes back unfilled, with a warning"
 # No outlet at all: no steady state; the DEM comes back unfilled, with a warning.
 rp fill "$T/pit.asc" "$T/closed" --boundary closed --nodata wall >/dev/null 2>"$T/stderr" ||
