@@ -167,12 +167,24 @@ typedef struct {
     uint8_t *fl;      /* F_SEEN | F_EDGE */
     ptrdiff_t off[8];
     int noff;
+    const uint8_t *type; /* the domain's cell types */
+    int walls;           /* 8 neighbours and some WALL: corners may be shut */
 } flood;
 
 /* Faces first, then corners: the order in which neighbours are visited,
  * which fixes insertion order and so the tie-breaking. */
 static const int NB_DI[8] = {1, 0, -1, 0, 1, -1, -1, 1};
 static const int NB_DJ[8] = {0, 1, 0, -1, 1, 1, -1, -1};
+
+/* Is the way from c to its corner neighbour s (s >= 4, inside the grid)
+ * shut, both cells beside the corner being WALLs?  Water does not pass
+ * there, as in the direct step's stencil (direct.c, neighbours_slow). */
+static inline int corner_shut(const flood *F, size_t c, int s)
+{
+    return s >= 4 && F->walls &&
+           F->type[(size_t)((ptrdiff_t)c + NB_DI[s])] == RP_CELL_WALL &&
+           F->type[(size_t)((ptrdiff_t)c + (ptrdiff_t)NB_DJ[s] * F->nx)] == RP_CELL_WALL;
+}
 
 /* The unvisited neighbours of c, in NB order, into nb; their count. */
 static inline int unseen_neighbours(const flood *F, size_t c, size_t nb[8])
@@ -181,7 +193,7 @@ static inline int unseen_neighbours(const flood *F, size_t c, size_t nb[8])
     if (!(F->fl[c] & F_EDGE)) {
         for (int s = 0; s < F->noff; s++) {
             size_t n = (size_t)((ptrdiff_t)c + F->off[s]);
-            if (!(F->fl[n] & F_SEEN))
+            if (!(F->fl[n] & F_SEEN) && !corner_shut(F, c, s))
                 nb[m++] = n;
         }
         return m;
@@ -192,7 +204,7 @@ static inline int unseen_neighbours(const flood *F, size_t c, size_t nb[8])
         if (a < 0 || b < 0 || a >= F->nx || b >= F->ny)
             continue;
         size_t n = (size_t)b * (size_t)F->nx + (size_t)a;
-        if (!(F->fl[n] & F_SEEN))
+        if (!(F->fl[n] & F_SEEN) && !corner_shut(F, c, s))
             nb[m++] = n;
     }
     return m;
@@ -204,7 +216,7 @@ static inline int queued_beside(const flood *F, size_t n, double level)
     if (!(F->fl[n] & F_EDGE)) {
         for (int s = 0; s < F->noff; s++) {
             size_t m = (size_t)((ptrdiff_t)n + F->off[s]);
-            if ((F->fl[m] & F_QUEUED) && F->z[m] <= level)
+            if ((F->fl[m] & F_QUEUED) && F->z[m] <= level && !corner_shut(F, n, s))
                 return 1;
         }
         return 0;
@@ -215,7 +227,7 @@ static inline int queued_beside(const flood *F, size_t n, double level)
         if (a < 0 || b < 0 || a >= F->nx || b >= F->ny)
             continue;
         size_t m = (size_t)b * (size_t)F->nx + (size_t)a;
-        if ((F->fl[m] & F_QUEUED) && F->z[m] <= level)
+        if ((F->fl[m] & F_QUEUED) && F->z[m] <= level && !corner_shut(F, n, s))
             return 1;
     }
     return 0;
@@ -231,7 +243,7 @@ static int touches_active(const flood *F, const rp_domain *d, size_t k)
     for (int s = 0; s < F->noff; s++) {
         int a = i + NB_DI[s], b = j + NB_DJ[s];
         if (a >= 0 && b >= 0 && a < F->nx && b < F->ny &&
-            d->type[(size_t)b * (size_t)F->nx + (size_t)a] == RP_CELL_ACTIVE)
+            d->type[(size_t)b * (size_t)F->nx + (size_t)a] == RP_CELL_ACTIVE && !corner_shut(F, k, s))
             return 1;
     }
     return 0;
@@ -248,6 +260,8 @@ static int flood_init(flood *F, const rp_domain *d, int connectivity, double *z,
     F->z = z;
     F->fl = fl;
     F->noff = connectivity;
+    F->type = d->type;
+    F->walls = connectivity == 8 && d->n_wall > 0;
     for (int s = 0; s < 8; s++)
         F->off[s] = (ptrdiff_t)NB_DJ[s] * g->nx + NB_DI[s];
     size_t n = rp_ncells(g);

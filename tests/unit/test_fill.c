@@ -367,7 +367,8 @@ static uint32_t lcg(uint32_t *s)
 }
 
 /* The oracle: relax H(k) = max(h0(k), min over neighbours H(n)) from
- * H = inf (outlets h0) until nothing changes (a Bellman-Ford sweep). */
+ * H = inf (outlets h0) until nothing changes (a Bellman-Ford sweep).  A
+ * corner between two WALLs is no way (the direct step's stencil). */
 static void oracle(const rp_domain *d, int conn, double *H)
 {
     const rp_grid *g = &d->g;
@@ -389,6 +390,9 @@ static void oracle(const rp_domain *d, int conn, double *H)
                     if (a < 0 || b < 0 || a >= g->nx || b >= g->ny)
                         continue;
                     size_t kn = rp_idx(g, a, b);
+                    if (s >= 4 && d->type[rp_idx(g, a, j)] == RP_CELL_WALL &&
+                        d->type[rp_idx(g, i, b)] == RP_CELL_WALL)
+                        continue;
                     if (d->type[kn] != RP_CELL_WALL && H[kn] < m)
                         m = H[kn];
                 }
@@ -686,6 +690,47 @@ static void test_corner_nodata_outlet(void **state)
     }
 }
 
+/* On 8 neighbours a corner is shut when both cells beside it are nodata
+ * WALLs, as in the direct step's stencil (README, Stencil): the pit of 1
+ * below may not leave through its north-west corner to the 2 that drains
+ * to the edge's 0, and fills to its rim of 9, where a long storm of a run
+ * leaves it.  With one side cell valid the corner is open and the pit
+ * fills only to the 2 it spills over.  `fill` once let water through
+ * every corner between two walls. */
+static void test_corner_shut_by_walls(void **state)
+{
+    (void)state;
+    static const char *const shut[] = {
+        "9 0 9 9 9",
+        "9 2 x 9 9",
+        "9 x 1 9 9",
+        "9 9 9 9 9",
+        "9 9 9 9 9",
+    };
+    static const char *const open[] = {
+        "9 0 9 9 9",
+        "9 2 x 9 9",
+        "9 9 1 9 9",
+        "9 9 9 9 9",
+        "9 9 9 9 9",
+    };
+    size_t pit = (size_t)2 * 5 + 2;
+    rp_domain d;
+    make_domain(&d, shut, 5, 5, 1, 0);
+    double *f8 = fill_all(&d, 8, NULL);
+    double *f4 = fill_all(&d, 4, NULL);
+    assert_true(f8[pit] == 9.0);
+    assert_true(f4[pit] == 9.0);
+    free(f8);
+    free(f4);
+    rp_domain_free(&d);
+    make_domain(&d, open, 5, 5, 1, 0);
+    f8 = fill_all(&d, 8, NULL);
+    assert_true(f8[pit] == 2.0);
+    free(f8);
+    rp_domain_free(&d);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -697,6 +742,7 @@ int main(void)
         cmocka_unit_test(test_no_outlet),
         cmocka_unit_test(test_connectivity),
         cmocka_unit_test(test_corner_nodata_outlet),
+        cmocka_unit_test(test_corner_shut_by_walls),
         cmocka_unit_test(test_ties_determinism),
         cmocka_unit_test(test_random_against_oracle),
         cmocka_unit_test(test_bad_args),
