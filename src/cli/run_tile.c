@@ -930,6 +930,22 @@ static void absolute_path(const char *path, char *buf, size_t size)
 
 typedef rp_status (*run_phase)(run_state *r, rp_error *err);
 
+/* A stop (SIGINT, SIGTERM, --timeout) while the run is being set up,
+ * before its first step: there is no step to keep, so no checkpoint; the
+ * staging folder goes (a resumed run's is kept, with its checkpoint, by
+ * run_end), and the command that was run starts it again.  Without this
+ * the stop waited for the whole set-up (on 3000 x 3000 cells the DEM, the
+ * height order and the first quicklook: 4 to 6 s) and a checkpoint of
+ * step 0. */
+static rp_status stopped_in_setup(run_state *r, rp_error *err)
+{
+    char why[128];
+    run_stop_reason(r->o, why, sizeof why);
+    return rp_fail(err, RP_ERR_INTERRUPTED, "%s while the run was being set up, before its first "
+                   "step: nothing to keep; `%s` starts it again", why,
+                   r->o->command ? r->o->command : "repose run JOB --resume");
+}
+
 rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
 {
     static const run_phase recipe[] = {
@@ -954,7 +970,17 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
     run_timer(o, 1);
     rp_error err = {RP_OK, ""};
     rp_status st = RP_OK;
-    for (size_t k = 0; k < sizeof recipe / sizeof *recipe && st == RP_OK && !r.skipped; k++)
+    int setup = 1;
+    for (size_t k = 0; k < sizeof recipe / sizeof *recipe && st == RP_OK && !r.skipped; k++) {
+        if (recipe[k] == time_loop) /* from here on a stop keeps the last whole step */
+            setup = 0;
+        if (setup && *o->stop) {
+            st = stopped_in_setup(&r, &err);
+            break;
+        }
         st = recipe[k](&r, &err);
+        if (setup && st == RP_ERR_INTERRUPTED) /* a method's create cut short */
+            st = stopped_in_setup(&r, &err);
+    }
     return run_end(&r, st, &err, res);
 }

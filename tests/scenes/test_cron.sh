@@ -108,6 +108,28 @@ took=$(elapsed "$t0" "$t1")
     && pass "--timeout 2s on a slow step: exit 10 ${took} s after the lock (2 s + the stop), the reason said" \
     || { fail "--timeout 2s: exit $rc after ${took} s"; cat "$T/errt"; }
 
+# A stop while the run is being set up (reading a DEM of a million cells,
+# ordering its cells, the first quicklook), before its first step: exit 10
+# at the end of the set-up phase in progress, the reason said, no
+# checkpoint (there is no step to keep).  It used to wait for the whole
+# set-up and checkpoint step 0: 4 to 6 s after SIGTERM on 3000 x 3000.
+"$BUILD/mkbench" fractal 1000 "$T/fr.tif" >/dev/null || exit 1
+cat > "$T/early.yaml" <<EOF2
+dem: fr.tif
+sources:
+  - shape: uniform
+    rate_mm_per_h: 30
+time: {end: 10h, step: 1h}
+output: {dir: early}
+EOF2
+t0=$(now); "$R" run "$T/early.yaml" --quiet --timeout 0.1s 2>"$T/erre"; rc=$?; t1=$(now)
+took=$(elapsed "$t0" "$t1")
+[ $rc -eq 10 ] && grep -q "timeout 0.1s reached while the run was being set up, before its first step" "$T/erre" \
+    && [ ! -f "$T/early/.repose-partial/checkpoint.h5" ] && [ ! -f "$T/early/summary.json" ] \
+    && awk -v t="$took" 'BEGIN { exit !(t < 2.1) }' \
+    && pass "--timeout 0.1s during the set-up: exit 10 after ${took} s, no checkpoint, the reason said" \
+    || { fail "--timeout 0.1s during the set-up: exit $rc after ${took} s"; cat "$T/erre"; }
+
 # A run cut inside a step resumes to the uninterrupted run's answer: the
 # checkpoint keeps the warm start of before the abandoned step.
 "$BUILD/mkdem" demo "$T/small16.tif" 16 || exit 1 # alg: 0.3-1 s a step, 16 steps
