@@ -979,8 +979,6 @@ rp_status run_tile(const rp_job *job, const run_opts *o, tile_result *res)
             break;
         }
         st = recipe[k](&r, &err);
-        if (setup && st == RP_ERR_INTERRUPTED) /* a method's create cut short */
-            st = stopped_in_setup(&r, &err);
     }
     return run_end(&r, st, &err, res);
 }

@@ -423,10 +423,6 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
     w->flags = calloc(n ? n : 1, 1);
     w->nbmask = malloc(n ? n : 1);
     int ok = w->excess && w->mark && w->flags && w->nbmask && sort_by_height(w) == 0;
-    if (ok && cancelled(w)) { /* the sort is the long part of create */
-        rp_direct_free(w);
-        return rp_fail(err, RP_ERR_INTERRUPTED, "direct: stopped while ordering the cells");
-    }
     for (size_t k = 0; ok && k < n; k++) {
         nbr nb[8];
         int m = neighbours_slow(w, (uint32_t)k, nb);
