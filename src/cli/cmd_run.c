@@ -212,5 +212,11 @@ int rp_cmd_validate(int argc, char **argv)
     }
     fputs(y, stdout);
     free(y);
+    /* the resolved job is validate's product: a short write is an error */
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "repose validate: cannot write the job to standard output: %s\n",
+                strerror(errno));
+        return RP_ERR_OUTPUT;
+    }
     return RP_OK;
 }

@@ -132,4 +132,11 @@ begin "validate prints a resolved job that loads again"
 "$R" validate "$T/good.yaml" > "$T/resolved.yaml" 2>"$T/err" || bad "validate"
 "$R" validate "$T/resolved.yaml" >/dev/null 2>&1 || bad "resolved job does not validate"
 
+# validate's output is the resolved job: one that cannot be written (a full
+# disk: /dev/full) is an output error, not a success with nothing printed
+if [ -w /dev/full ]; then
+    expect "validate into a full disk exits 6" 6 "cannot write the job to standard output" \
+        sh -c '"$1" validate "$2" >/dev/full' sh "$R" "$T/good.yaml"
+fi
+
 finish
