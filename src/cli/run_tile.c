@@ -475,6 +475,11 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
     for (size_t c = 0; c < n; c++)
         if (d->type[c] != RP_CELL_WALL)
             vin += r->w[c] * dt * area;
+    if (!isfinite(vin)) /* a rate whose volume overflows: the balance would be Inf - Inf */
+        return rp_fail(err, RP_ERR_NUMERIC,
+                       "step %ld (t = %g s): the step's input volume is not finite (the sources' "
+                       "rates times the step and the cells' area overflow a double); no output "
+                       "written", k, t1);
     if (r->h_prev)
         memcpy(r->h_prev, r->h, n * sizeof *r->h);
     rp_step_report rep;
@@ -510,6 +515,11 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
         lost = rp_losses_apply(d, r->e, dt, r->h);
     }
     account(r, vin, lost, &rep);
+    if (!isfinite(r->stored) || !isfinite(r->cm.volume_out) || !isfinite(r->mass_err))
+        return rp_fail(err, RP_ERR_NUMERIC,
+                       "step %ld (t = %g s): the volumes are not finite (stored %g, out %g m^3, "
+                       "mass error %g); no output written", k, t1, r->stored, r->cm.volume_out,
+                       r->mass_err);
     if ((st = lakes_of(r, err)))
         return st;
     double wall = run_now_s() - t0s;

@@ -132,6 +132,22 @@ begin "validate prints a resolved job that loads again"
 "$R" validate "$T/good.yaml" > "$T/resolved.yaml" 2>"$T/err" || bad "validate"
 "$R" validate "$T/resolved.yaml" >/dev/null 2>&1 || bad "resolved job does not validate"
 
+# A rate whose step volume overflows a double, on a DEM whose water all
+# leaves at once (no lake, h stays finite): the volumes in and out were Inf
+# and the mass error NaN, and the run exited 0 (12 on a DEM with interior
+# cells) with null volumes in summary.json; it is a numerical failure, exit
+# 7, naming the step.
+printf 'ncols 4\nnrows 4\nxllcorner 0\nyllcorner 0\ncellsize 10\nNODATA_value -9999\n-9999 -9999 -9999 -9999\n-9999 -9999 -9999 -9999\n5 5 5 5\n5 5 5 5\n' > "$T/edge.asc"
+job overflow "dem: edge.asc
+sources:
+  - shape: uniform
+    rate_mm_per_h: 1e308
+time: {end: 2h, step: 1h}
+output: {dir: overflow, quicklooks: false}"
+expect "a rate whose volume overflows: exit 7 naming the step" 7 "not finite (" "$R" run "$T/overflow.yaml"
+grep -q "error: step [12] (t = [0-9]* s)" "$T/err" || bad "the overflow's message names no step"
+[ -f "$T/overflow/summary.json" ] && bad "the overflowing run left a summary.json"
+
 # validate's output is the resolved job: one that cannot be written (a full
 # disk: /dev/full) is an output error, not a success with nothing printed
 if [ -w /dev/full ]; then
