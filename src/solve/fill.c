@@ -581,8 +581,24 @@ static uint32_t find_root(run *r, uint32_t x)
     return x;
 }
 
-rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
-                        int32_t *labels, int *n_labels, rp_error *err)
+/* On the 8-stencil two runs of neighbouring rows that share no column
+ * touch at one corner only; the corner is shut, as in the direct step and
+ * the fill, when both cells beside it are WALL (type may be NULL: none
+ * is).  a is the run of row j, b the run of row j - 1. */
+static int corner_joins(const rp_grid *g, const uint8_t *type, int j, const run *a,
+                        const run *b)
+{
+    if (!type || (b->i1 >= a->i0 && b->i0 <= a->i1))
+        return 1; /* no walls, or they share a column: face neighbours */
+    /* the corner between (ia, j) and (ib, j - 1); beside it (ib, j) and (ia, j - 1) */
+    int ia = b->i1 < a->i0 ? a->i0 : a->i1, ib = b->i1 < a->i0 ? b->i1 : b->i0;
+    size_t w = (size_t)g->nx;
+    return !(type[(size_t)j * w + (size_t)ib] == RP_CELL_WALL &&
+             type[(size_t)(j - 1) * w + (size_t)ia] == RP_CELL_WALL);
+}
+
+static rp_status label_mask(const rp_grid *g, const uint8_t *mask, const uint8_t *type,
+                            int connectivity, int32_t *labels, int *n_labels, rp_error *err)
 {
     if (connectivity != 4 && connectivity != 8)
         return rp_fail(err, RP_ERR_INTERNAL, "lake labels: connectivity must be 4 or 8, not %d",
@@ -623,6 +639,8 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
             while (below < below_end && r[below].i1 < i0 - wide)
                 below++;
             for (size_t b = below; b < below_end && r[b].i0 <= i - 1 + wide; b++) {
+                if (wide && !corner_joins(g, type, j, &r[nr], &r[b]))
+                    continue;
                 uint32_t x = find_root(r, (uint32_t)nr), y = find_root(r, (uint32_t)b);
                 if (x != y) {
                     if (x < y) r[y].up = x;
@@ -663,6 +681,12 @@ rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
     return RP_OK;
 }
 
+rp_status rp_label_mask(const rp_grid *g, const uint8_t *mask, int connectivity,
+                        int32_t *labels, int *n_labels, rp_error *err)
+{
+    return label_mask(g, mask, NULL, connectivity, labels, n_labels, err);
+}
+
 /* depth of cell k from a depth array, or from a surface (surface - h0) */
 static inline double depth_at(const rp_domain *d, const double *v, int is_surface, size_t k)
 {
@@ -681,7 +705,7 @@ static rp_status label_lakes(const rp_domain *d, const double *v, int is_surface
         return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
     for (size_t k = 0; k < n; k++)
         mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth_at(d, v, is_surface, k) > threshold_m);
-    rp_status st = rp_label_mask(&d->g, mask, connectivity, labels, n_lakes, err);
+    rp_status st = label_mask(&d->g, mask, d->type, connectivity, labels, n_lakes, err);
     free(mask);
     return st;
 }

@@ -731,6 +731,33 @@ static void test_corner_shut_by_walls(void **state)
     rp_domain_free(&d);
 }
 
+/* Lake labels on 8 neighbours join two cells across a corner unless both
+ * cells beside it are WALL, as the fill and the direct step do. */
+static void test_labels_corner_shut(void **state)
+{
+    (void)state;
+    static const char *const shut[] = {"9 9 9 9", "9 1 x 9", "9 x 1 9", "9 9 9 9"};
+    static const char *const half[] = {"9 9 9 9", "9 1 x 9", "9 9 1 9", "9 9 9 9"};
+    static const char *const mirror[] = {"9 9 9 9", "9 x 1 9", "9 1 x 9", "9 9 9 9"};
+    const char *const *dems[3] = {shut, half, mirror};
+    const int want8[3] = {2, 1, 2};
+    for (int c = 0; c < 3; c++) {
+        rp_domain d;
+        make_domain(&d, dems[c], 4, 4, 1, 0);
+        double depth[16] = {0};
+        for (int k = 0; k < 16; k++)
+            depth[k] = d.type[k] != RP_CELL_WALL && d.h0[k] == 1.0 ? 1.0 : 0.0;
+        int32_t lab[16];
+        int nl = -1;
+        rp_error e;
+        assert_int_equal(rp_label_lakes(&d, depth, 0.0, 8, lab, &nl, &e), RP_OK);
+        assert_int_equal(nl, want8[c]);
+        assert_int_equal(rp_label_lakes(&d, depth, 0.0, 4, lab, &nl, &e), RP_OK);
+        assert_int_equal(nl, 2);
+        rp_domain_free(&d);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -750,6 +777,7 @@ int main(void)
         cmocka_unit_test(test_sand_disk),
         cmocka_unit_test(test_sand_incline),
         cmocka_unit_test(test_labels),
+        cmocka_unit_test(test_labels_corner_shut),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
