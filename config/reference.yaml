@@ -134,7 +134,9 @@ time:
   # series that may not fit on the disk gets a warning.
   step: 10min
   # output_every: interval between written outputs, a duration,
-  # 0 < output_every <= end.  Default: step.
+  # 0 < output_every <= end.  Default: step.  One that is not a multiple
+  # of step is warned of: each snapshot is taken at the end of the first
+  # step that ends at or after a multiple of output_every (and the last).
   output_every: 1h
 
 # solver: the augmented Lagrangian solver (docs/MATH.md).  The ranges in

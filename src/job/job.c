@@ -321,6 +321,16 @@ static rp_status check_time(const where *w, rp_job *job, rp_error *err)
         return fail_at(w, err, "time.output_every",
                        "time.output_every: %.17g s is longer than time.end (%.17g s)",
                        job->output_every_s, job->end_s);
+    double ratio = job->output_every_s / job->step_s;
+    if (fabs(ratio - nearbyint(ratio)) > 1e-9 * ratio) {
+        char what[400];
+        snprintf(what, sizeof what, "time.output_every (%.17g s) is not a multiple of time.step "
+                 "(%.17g s): each snapshot is taken at the end of the first step that ends at or "
+                 "after a multiple of time.output_every", job->output_every_s, job->step_s);
+        rp_status st = warn_at(w, job, err, "time.output_every", what);
+        if (st != RP_OK)
+            return st;
+    }
     /* The step and snapshot counts, before anything counts them in a long
      * (a step of 1e-300 s made 2^63 overflow): limits far above any real
      * run and far below what would never end or fill a disk. */

@@ -1373,6 +1373,25 @@ static int teardown(void **state)
     return tu_dir_remove();
 }
 
+/* A snapshot interval that is not a multiple of the step is allowed, and
+ * warned of, located at its key; a multiple is not. */
+static void test_output_every_not_multiple(void **state)
+{
+    (void)state;
+    rp_job job;
+    load_ok("dem: bowl.tif\ntime:\n  end: 6h\n  step: 1h\n  output_every: 90min\n", &job);
+    assert_int_equal(job.n_warnings, 1);
+    assert_has(job.warnings[0], ":5:");
+    assert_has(job.warnings[0], "time.output_every (5400 s) is not a multiple of time.step (3600 s)");
+    rp_job_free(&job);
+    load_ok("dem: bowl.tif\ntime:\n  end: 6h\n  step: 20min\n  output_every: 2h\n", &job);
+    assert_int_equal(job.n_warnings, 0);
+    rp_job_free(&job);
+    load_ok("dem: bowl.tif\ntime:\n  end: 1h\n  step: 0.1h\n  output_every: 0.3h\n", &job);
+    assert_int_equal(job.n_warnings, 0); /* 1080 / 360 in floating point */
+    rp_job_free(&job);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -1411,6 +1430,7 @@ int main(void)
         cmocka_unit_test(test_dem_stem),
         cmocka_unit_test(test_set_values),
         cmocka_unit_test(test_set_errors),
+        cmocka_unit_test(test_output_every_not_multiple),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
