@@ -167,8 +167,11 @@ int rp_cmd_run(int argc, char **argv)
         }
         rp_job_free(&job);
     }
-    if (o.log)
-        fclose(o.log);
+    /* The run's exit code stands (its outputs are in place or not on their
+     * own account), but a log that could not be written is said. */
+    if (o.log && (ferror(o.log) | fclose(o.log)) != 0)
+        fprintf(stderr, "repose run: warning: the log file <%s> could not be written in full "
+                "(a full disk?); the exit code is the run's\n", log_path);
     free(command);
     return rc;
 }

@@ -153,6 +153,10 @@ grep -q "error: step [12] (t = [0-9]* s)" "$T/err" || bad "the overflow's messag
 if [ -w /dev/full ]; then
     expect "validate into a full disk exits 6" 6 "cannot write the job to standard output" \
         sh -c '"$1" validate "$2" >/dev/full' sh "$R" "$T/good.yaml"
+    # a log that cannot be written is said; the run's own exit code stands
+    expect "run with its log on a full disk says so, exits 0" 0 \
+        "the log file </dev/full> could not be written in full" \
+        "$R" run "$T/good.yaml" --quiet --log /dev/full
 fi
 
 finish
