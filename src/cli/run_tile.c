@@ -134,6 +134,18 @@ static rp_status lay_list(run_state *r, const rp_source *list, size_t n, const c
     }
     if (st == RP_OK)
         st = rp_sources_init(out, spec, n, &r->dom, &r->ref, err);
+    /* A source laid on OUTLET cells alone (nodata outlets, an open edge)
+     * passes all it brings straight out: allowed, but said. */
+    for (size_t s = 0; st == RP_OK && !strcmp(name, "sources") && s < n; s++) {
+        const double *q = out->rate[s];
+        size_t k = 0, nc = rp_ncells(&r->dom.g), on = 0;
+        for (; q && k < nc; k++)
+            if (q[k] > 0.0 && !(on++, r->dom.type[k] == RP_CELL_OUTLET))
+                break;
+        if (q && k == nc && on > 0)
+            run_log(r->o, 1, "warning: %s falls on outlet cells only (%zu: nodata outlets or the "
+                    "open edge): all it brings leaves the domain as it arrives", in[s].where, on);
+    }
     for (size_t s = 0; in && s < n; s++) {
         free(in[s].field);
         free(in[s].t);

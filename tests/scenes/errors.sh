@@ -103,6 +103,31 @@ sources:
 time: {end: 1h}"
 expect "source outside the DEM" 5 "outside.yaml:3:5" "$R" run "$T/outside.yaml"
 
+# a source on outlet cells alone (the corner cell of the open edge) runs,
+# and is warned of: all it brings leaves at once (bowl.tif here: 10 x 10
+# cells of 40 m from (0, 400))
+job onoutlet "dem: bowl.tif
+sources:
+  - shape: disk
+    center: [5, 395]
+    radius_m: 3
+    discharge_m3_per_s: 1
+time: {end: 1h}
+output: {dir: out-onoutlet}"
+expect "source on outlet cells only is warned of" 0 "onoutlet.yaml:3:5: sources[0] (disk) falls on outlet cells only (1:" \
+    "$R" run "$T/onoutlet.yaml" --quiet
+job inside "dem: bowl.tif
+sources:
+  - shape: disk
+    center: [60, 340]
+    radius_m: 3
+    discharge_m3_per_s: 1
+time: {end: 1h}
+output: {dir: out-inside}"
+begin "a source on an active cell beside the edge is not warned of"
+"$R" run "$T/inside.yaml" --quiet 2>"$T/err" || bad "run: exit $?"
+grep -q "outlet cells only" "$T/err" && bad "warned: $(cat "$T/err")"
+
 job badarg "$base"
 expect "usage error" 2 "usage" "$R" run "$T/badarg.yaml" --bogus
 
