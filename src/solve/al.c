@@ -34,6 +34,9 @@ static const rp_al_array core_arrays[] = {
 };
 enum { N_CORE = sizeof core_arrays / sizeof *core_arrays };
 
+struct rp_al_aa;
+static void aa_free(struct rp_al_aa *a);
+
 /* ---- the two tables ---------------------------------------------------- */
 
 /* Entry i of the core table then of the solver's: where its pointer
@@ -172,6 +175,7 @@ void rp_al_free(rp_al *al)
     free(al->ql_idx);
     free(al->ql_member);
     free(al->backup);
+    aa_free(al->aa);
     rp_csr_free(&al->Aq);
     rp_csr_free(&al->Ah);
     rp_inner_destroy(al->inner);
@@ -204,6 +208,306 @@ rp_status rp_al_prepare(rp_al *al, double dt, const double *h_prev, const double
     al->dt_prev = dt;
     al->ops->scale(al);
     return RP_OK;
+}
+
+
+/* ---- Anderson acceleration ------------------------------------------------------ */
+
+/* Type-II Anderson acceleration of the outer fixed point x -> T(x), x
+ * the carried values the solver weights (ops->accel_weights), measured
+ * in those weights (Walker and Ni, SIAM J. Numer. Anal. 49 (2011); for
+ * ADMM and Douglas-Rachford with a safeguard: Fu, Zhang and Boyd 2019,
+ * Zhang, O'Donoghue and Boyd 2020).  After iteration n, with y = T(x_n)
+ * (the iterate the solver's test has just judged) and f = y - x_n:
+ *   x_{n+1} = y - sum_i g_i dY_i,
+ *   g = argmin |f - sum_i g_i dF_i|^2 + reg,
+ * dY, dF the differences of the last m accepted y and f.  Safeguard: an
+ * extrapolated point is kept only when the iteration from it leaves a
+ * smaller residual |f| than the one it was made from; else the state goes
+ * back to the plain iterate T(x_{n-1}) and the history is dropped (one
+ * iteration lost).  The history is dropped as well when the solver
+ * changes its map (accel_restart: residual balancing, reweighting, a new
+ * classification).  NONNEG values are clipped at 0.  Every step the
+ * solver's test passes on is a plain iterate T(x), so the checks are
+ * those of the unaccelerated iteration. */
+struct rp_al_aa {
+    int m;              /* memory */
+    size_t ns;          /* weighted values */
+    size_t *idx;        /* their place in the state */
+    double *w;          /* state's weights; then, compact, the weights */
+    uint8_t *nonneg;    /* compact: clip at 0 */
+    double **at;        /* compact: where value i lives */
+    double *x, *y, *f, *yprev, *fprev;
+    double *dY, *dF;    /* m x ns, ring */
+    double *gram;       /* m x m by ring slot, then the k x k system */
+    int count, head;    /* pairs held, next slot */
+    int have_prev, pending;
+    double rprev;       /* |f| at the base of a pending extrapolation */
+};
+
+static void aa_free(struct rp_al_aa *a)
+{
+    if (!a)
+        return;
+    free(a->idx);
+    free(a->w);
+    free(a->nonneg);
+    free(a->at);
+    free(a->x);
+    free(a->y);
+    free(a->f);
+    free(a->yprev);
+    free(a->fprev);
+    free(a->dY);
+    free(a->dF);
+    free(a->gram);
+    free(a);
+}
+
+/* The weights for the step or after a restart; (re)allocates when the
+ * weighted set grows.  Returns 0 when acceleration is off (or no memory:
+ * then the iteration runs unaccelerated, as without it). */
+static int aa_setup(rp_al *al)
+{
+    struct rp_al_aa *a = al->aa;
+    size_t S = rp_al_state_size(al);
+    if (!a) {
+        if (!(a = al->aa = calloc(1, sizeof *a)))
+            return 0;
+        a->w = malloc(S * sizeof *a->w);
+        a->idx = malloc(S * sizeof *a->idx);
+        a->nonneg = malloc(S);
+        if (!a->w || !a->idx || !a->nonneg) {
+            aa_free(a);
+            al->aa = NULL;
+            return 0;
+        }
+    }
+    for (size_t i = 0; i < S; i++)
+        a->w[i] = 0.0;
+    int m = al->ops->accel_weights(al, a->w);
+    if (m > 32)
+        m = 32;
+    a->count = a->head = a->have_prev = a->pending = 0;
+    if (m <= 0)
+        return a->m = 0;
+    /* which values are NONNEG, in state order */
+    size_t o = 0;
+    for (size_t i = 0; i < n_arrays(al); i++) {
+        entry e = entry_at(al, i);
+        if (!(e.flags & RP_AL_CARRIED))
+            continue;
+        for (size_t j = 0; j < e.len; j++)
+            a->nonneg[o + j] = (e.flags & RP_AL_NONNEG) != 0;
+        o += e.len;
+    }
+    a->nonneg[S - 1] = 0;
+    /* where each value of the state lives (dt_prev: nowhere, weight 0) */
+    if (!a->at && !(a->at = malloc(S * sizeof *a->at))) {
+        aa_free(a);
+        al->aa = NULL;
+        return 0;
+    }
+    o = 0;
+    for (size_t i = 0; i < n_arrays(al); i++) {
+        entry e = entry_at(al, i);
+        if (!(e.flags & RP_AL_CARRIED))
+            continue;
+        double *base = get_ptr(&e);
+        for (size_t j = 0; j < e.len; j++)
+            a->at[o + j] = base + j;
+        o += e.len;
+    }
+    a->at[S - 1] = &al->dt_prev;
+    a->w[S - 1] = 0.0;
+    size_t ns = 0;
+    for (size_t i = 0; i < S; i++)
+        if (a->w[i] > 0.0 && isfinite(a->w[i]))
+            a->idx[ns++] = i;
+    if (ns > a->ns || m > a->m || !a->x) {
+        size_t cap = ns > a->ns ? ns : a->ns;
+        int mm = m > a->m ? m : a->m;
+        free(a->x); free(a->y); free(a->f); free(a->yprev); free(a->fprev);
+        free(a->dY); free(a->dF); free(a->gram);
+        a->x = malloc((cap ? cap : 1) * sizeof *a->x);
+        a->y = malloc((cap ? cap : 1) * sizeof *a->y);
+        a->f = malloc((cap ? cap : 1) * sizeof *a->f);
+        a->yprev = malloc((cap ? cap : 1) * sizeof *a->yprev);
+        a->fprev = malloc((cap ? cap : 1) * sizeof *a->fprev);
+        a->dY = malloc((size_t)mm * (cap ? cap : 1) * sizeof *a->dY);
+        a->dF = malloc((size_t)mm * (cap ? cap : 1) * sizeof *a->dF);
+        a->gram = malloc((size_t)2 * (size_t)mm * (size_t)mm * sizeof *a->gram);
+        a->ns = cap;
+        a->m = mm;
+        if (!a->x || !a->y || !a->f || !a->yprev || !a->fprev || !a->dY || !a->dF || !a->gram) {
+            aa_free(a);
+            al->aa = NULL;
+            return 0;
+        }
+    }
+    a->m = m;
+    a->ns = ns;
+    /* compact weights into nonneg's order: w[i] for value idx[i] */
+    for (size_t i = 0; i < ns; i++) {
+        a->w[i] = a->w[a->idx[i]];
+        a->nonneg[i] = a->nonneg[a->idx[i]];
+        a->at[i] = a->at[a->idx[i]];
+    }
+    return ns > 0;
+}
+
+static void aa_gather(rp_al *al, double *x)
+{
+    struct rp_al_aa *a = al->aa;
+    for (size_t i = 0; i < a->ns; i++)
+        x[i] = a->w[i] * *a->at[i];
+}
+
+/* Write x back into the carried arrays (the others as they are). */
+static void aa_scatter(rp_al *al, const double *x)
+{
+    struct rp_al_aa *a = al->aa;
+    for (size_t i = 0; i < a->ns; i++) {
+        double v = x[i] / a->w[i];
+        *a->at[i] = a->nonneg[i] && v < 0.0 ? 0.0 : v;
+    }
+}
+
+/* Solve the (k x k) symmetric positive system G g = b in place (Cholesky);
+ * returns 0 when it is not positive definite. */
+static int aa_cholesky_solve(double *G, int k, double *b)
+{
+    for (int j = 0; j < k; j++) {
+        double d = G[j * k + j];
+        for (int l = 0; l < j; l++)
+            d -= G[j * k + l] * G[j * k + l];
+        if (!(d > 0.0))
+            return 0;
+        d = sqrt(d);
+        G[j * k + j] = d;
+        for (int i = j + 1; i < k; i++) {
+            double v = G[i * k + j];
+            for (int l = 0; l < j; l++)
+                v -= G[i * k + l] * G[j * k + l];
+            G[i * k + j] = v / d;
+        }
+    }
+    for (int i = 0; i < k; i++) {
+        double v = b[i];
+        for (int l = 0; l < i; l++)
+            v -= G[i * k + l] * b[l];
+        b[i] = v / G[i * k + i];
+    }
+    for (int i = k - 1; i >= 0; i--) {
+        double v = b[i];
+        for (int l = i + 1; l < k; l++)
+            v -= G[l * k + i] * b[l];
+        b[i] = v / G[i * k + i];
+    }
+    return 1;
+}
+
+/* After iteration n, its test not passed (the block comment above). */
+static void aa_after(rp_al *al)
+{
+    struct rp_al_aa *a = al->aa;
+    if (al->accel_restart) {
+        al->accel_restart = 0;
+        if (!aa_setup(al))
+            return;
+        aa_gather(al, a->x); /* the base of the next iteration, in the new weights */
+        return;
+    }
+    if (!a || a->m <= 0)
+        return;
+    const size_t ns = a->ns;
+    double r = 0.0;
+    for (size_t i = 0; i < ns; i++) {
+        a->y[i] = a->w[i] * *a->at[i];
+        a->f[i] = a->y[i] - a->x[i];
+        r += a->f[i] * a->f[i];
+    }
+    if (a->pending && !(r < a->rprev)) { /* the extrapolation did not pay: back to T(x_{n-1}) */
+        aa_scatter(al, a->yprev);
+        memcpy(a->x, a->yprev, ns * sizeof *a->x);
+        a->count = a->head = a->have_prev = a->pending = 0;
+        al->accel_rejected++;
+        return;
+    }
+    const int m = a->m;
+    double *Gs = a->gram, *G = a->gram + (size_t)m * (size_t)m;
+    double bs[32]; /* dF_j . f by ring slot */
+    int h = -1;
+    if (a->have_prev) {
+        h = a->head;
+        double *dy = a->dY + (size_t)h * ns, *df = a->dF + (size_t)h * ns;
+        for (size_t i = 0; i < ns; i++) {
+            dy[i] = a->y[i] - a->yprev[i];
+            df[i] = a->f[i] - a->fprev[i];
+            a->yprev[i] = a->y[i];
+            a->fprev[i] = a->f[i];
+        }
+        a->head = (h + 1) % m;
+        if (a->count < m)
+            a->count++;
+    } else {
+        memcpy(a->yprev, a->y, ns * sizeof *a->y);
+        memcpy(a->fprev, a->f, ns * sizeof *a->f);
+    }
+    a->have_prev = 1;
+    a->rprev = r;
+    a->pending = 0;
+    const int k = a->count;
+    if (k == 0) {
+        memcpy(a->x, a->y, ns * sizeof *a->x);
+        return;
+    }
+    /* the new slot's row of the Gram matrix of the held dF, and dF_j . f,
+     * in one pass per held slot */
+    const double *dfh = a->dF + (size_t)h * ns;
+    for (int j = 0; j < k; j++) {
+        int sj = (h - j + m) % m;
+        const double *dj = a->dF + (size_t)sj * ns;
+        double g = 0.0, v = 0.0;
+        for (size_t l = 0; l < ns; l++) {
+            g += dfh[l] * dj[l];
+            v += dj[l] * a->f[l];
+        }
+        Gs[h * m + sj] = Gs[sj * m + h] = g;
+        bs[sj] = v;
+    }
+    /* normal equations of the least-squares problem, regularized; the
+     * held slots in the order sl[0..k) (sl[0] = h) */
+    int sl[32];
+    double b[32], tr = 0.0;
+    for (int i = 0; i < k; i++)
+        sl[i] = (h - i + m) % m;
+    for (int i = 0; i < k; i++) {
+        for (int j = 0; j < k; j++)
+            G[i * k + j] = Gs[sl[i] * m + sl[j]];
+        b[i] = bs[sl[i]];
+        tr += G[i * k + i];
+    }
+    for (int i = 0; i < k; i++)
+        G[i * k + i] += 1e-10 * tr + 1e-300;
+    if (!aa_cholesky_solve(G, k, b)) {
+        memcpy(a->x, a->y, ns * sizeof *a->x);
+        return;
+    }
+    /* x = y - sum_i b_i dY_i, written into the state (NONNEG clipped) and
+     * kept as written */
+    for (size_t l = 0; l < ns; l++) {
+        double v = a->y[l];
+        for (int i = 0; i < k; i++)
+            v -= b[i] * a->dY[(size_t)sl[i] * ns + l];
+        double u = v / a->w[l];
+        if (a->nonneg[l] && u < 0.0)
+            u = 0.0;
+        *a->at[l] = u;
+        a->x[l] = a->w[l] * u;
+    }
+    a->pending = 1;
+    al->accel_steps++;
 }
 
 /* ---- the loop ---------------------------------------------------------------- */
@@ -280,6 +584,11 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
         al->h[k] = d->type[k] == RP_CELL_ACTIVE ? fmax(d->h0[k], al->f[k] - dt * al->div[k])
                                                 : d->h0[k];
     int n;
+    al->accel_restart = 0;
+    al->accel_steps = al->accel_rejected = 0;
+    int accel = al->ops->accel_weights && aa_setup(al);
+    if (accel)
+        aa_gather(al, al->aa->x);
     for (n = 1; n <= al->p.max_iterations; n++) {
         if (al->p.cancel && *al->p.cancel) {
             rp_al_state_set(al, al->backup, NULL); /* finite: it was the state before */
@@ -312,6 +621,8 @@ rp_status rp_al_step(rp_al *al, double dt, const double *h_prev, const double *w
             rep->converged = 1;
         if (t != 0)
             break;
+        if (accel)
+            aa_after(al);
     }
     rep->iterations = n > al->p.max_iterations ? al->p.max_iterations : n;
     if (!rep->converged && n > al->p.max_iterations)

@@ -19,6 +19,8 @@
  *       dropped, RP_ERR_NUMERIC
  *     test(): the solver's criterion and residuals into the report;
  *       stop when it says all pass
+ *     ops->accel_weights: Anderson acceleration of the carried state
+ *       (al.c), safeguarded, restarted on al->accel_restart
  *   report: iterations, converged, outflow, h and q.
  * A non-zero *p.cancel, checked at every outer iteration, abandons the
  * step with RP_ERR_INTERRUPTED and puts the warm start back as it was
@@ -103,6 +105,13 @@ typedef struct {
     int (*test)(rp_al *al, int n, rp_step_report *rep);
     /* When not NULL, frees what the solver holds beside its table. */
     void (*release)(rp_al *al);
+    /* When not NULL, the outer fixed point may be Anderson-accelerated
+     * (al.c, "Anderson acceleration"): fill w (rp_al_state_size values,
+     * in the layout of rp_al_state_get) with each value's weight in the
+     * fixed-point residual's norm, 0 for a value the extrapolation leaves
+     * to the iteration; return the memory (0: no acceleration in this
+     * step).  Called when a step starts and after every al->accel_restart. */
+    int (*accel_weights)(rp_al *al, double *w);
 } rp_al_ops;
 
 struct rp_al {
@@ -141,6 +150,12 @@ struct rp_al {
     uint8_t *ql_member;
     rp_inner *inner;
     double *backup;        /* the warm start at the step's start (cancel) */
+    /* Anderson acceleration (al.c): the solver sets accel_restart when its
+     * map changes (a penalty, a classification); the history is then
+     * dropped.  accel_* count the step's extrapolations and rejections. */
+    int accel_restart;
+    struct rp_al_aa *aa;
+    long accel_steps, accel_rejected;
 };
 
 /* The common parameters: RP_ERR_INPUT naming the parameter when one is

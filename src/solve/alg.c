@@ -852,7 +852,7 @@ static int test(rp_al *al, int n, rp_step_report *rep)
 
 static const rp_al_ops alg_ops = {
     "alg", alg_arrays, sizeof alg_arrays / sizeof *alg_arrays, scale, begin, assemble_q, NULL,
-    assemble_h, local, update_multipliers, test, NULL,
+    assemble_h, local, update_multipliers, test, NULL, NULL,
 };
 
 /* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */

@@ -182,7 +182,18 @@
  * (1 - alpha) p_prev (RELAX_ALPHA; qvi too, except on capped cells).  Aq
  * does not change between iterations there: it is assembled again only
  * when r3 or the capped cells do (mat_ok); and the constraints' residuals
- * of section 5 are measured only once the iteration's are met.  Full: per outer iteration, up to INNER_CYCLES
+ * of section 5 are measured only once the iteration's are met.
+ * With the exact q step (reduced, qvi) the outer fixed point (p, nu, and
+ * qvi's zeta, mu1, mu2) is Anderson-accelerated (al.c; accel_weights;
+ * memory ACCEL_MEMORY): after each iteration whose test has not passed,
+ * the next state is extrapolated from the last iterates, kept only when
+ * the iteration from it leaves a smaller fixed-point residual, and the
+ * history is dropped whenever r3, the per-cell weights or the
+ * classification change.  The test judges plain iterates only (q from
+ * the exact step, p by shrinkage, h = f - dt Dq: mass is conserved as
+ * without it).  Measured: the cone 181 / 481 / 2,813 iterations at 41 /
+ * 81 / 161 cells before, 77 / 152 / 234 with it; the roof at 81 cells 184
+ * and 68.  Full: per outer iteration, up to INNER_CYCLES
  * cycles of q (A1), h (A2, projected point SOR), (p, zeta) (21), until q
  * and h stop moving; then the four multipliers.  The loop is the skeleton
  * shared with alg.c (al.c, al_internal.h); this file supplies the
@@ -332,6 +343,11 @@ enum { QVI_ROUNDS = 30 };
  * margin (step_sand.c), and the floor of the depth scale, al.c's */
 enum { REACH_MIN = 4, REACH_SLACK = 2 };
 #define DEPTH_S_FLOOR_M 1e-6
+/* Anderson acceleration of the outer iteration (section 4): its memory.
+ * Measured (iterations of one step; before it 181 / 481 / 2,813 on the
+ * cone at 41 / 81 / 161 cells, 184 on the roof at 81): memory 3: 121 /
+ * 244 / - and 67; 5: 77 / 152 / 234 and 68; 10: 72 / 202 / 478 and 67. */
+enum { ACCEL_MEMORY = 5 };
 
 static const rp_al_array sand_arrays[] = {
     /* carried after q and lam, in this order (the checkpoint's state) */
@@ -1132,6 +1148,7 @@ static void apply_classification(rp_sand *s)
     if (memcmp(s->cap, s->cap_new, al->nc))
         s->mat_ok = 0;
     memcpy(s->cap, s->cap_new, al->nc);
+    s->al.accel_restart = 1; /* a new projection */
     for (size_t k = 0; k < al->nc; k++) {
         s->bare[k] = 0;
         if (!s->cap[k])
@@ -1315,9 +1332,11 @@ static void balance_r3(rp_sand *s, const residuals *r)
     if (primal > BALANCE_RATIO * dual && s->r3 < range * base) {
         s->r3 *= BALANCE_STEP;
         s->mat_ok = 0;
+        s->al.accel_restart = 1;
     } else if (dual > BALANCE_RATIO * primal && s->r3 > base / range) {
         s->r3 /= BALANCE_STEP;
         s->mat_ok = 0;
+        s->al.accel_restart = 1;
     }
 }
 
@@ -1338,6 +1357,7 @@ static int reweight(rp_sand *s)
         if (w != s->r3w[k]) {
             s->r3w[k] = w;
             s->mat_ok = 0;
+            s->al.accel_restart = 1;
             changed = 1;
         }
     }
@@ -1504,6 +1524,43 @@ static rp_status solve_q(rp_al *al, long *work, rp_error *err)
 }
 
 static void release(rp_al *al) { rp_graddiv_free(of(al)->gd); }
+
+/* Anderson acceleration of the outer iteration (al.c): reduced and qvi
+ * with the exact q step, in ADMM's own metric, each block in its scale:
+ * p / q_c and nu / (2 r3_k q_c) (the split's penalty 2 r3_k: the norm in
+ * which the iteration is nonexpansive), qvi's slack zeta / d_s and its
+ * multipliers mu1, mu2 / (2 r1 d_s).  q and lam are left to the iteration
+ * (the exact q step does not start from q). */
+static int accel_weights(rp_al *al, double *w)
+{
+    rp_sand *s = of(al);
+    if (!s->gd || s->full)
+        return 0;
+    const size_t nc = al->nc;
+    size_t o = al->nf + nc; /* after q and lam: pp, nu, zeta, mu1, mu2 */
+    const double qc = al->flux_c, ds = s->depth_s;
+    for (size_t k = 0; k < nc; k++) {
+        if (!is_act(s, k))
+            continue;
+        for (int u = 0; u < 4; u++)
+            if ((s->cfo[k] >> u) & 1) {
+                w[o + 4 * k + u] = 1.0 / qc;
+                w[o + 4 * nc + 4 * k + u] = 1.0 / (2.0 * r3_at(s, k) * qc);
+            }
+    }
+    o += 8 * nc;
+    for (size_t k = 0; s->qvi && k < nc; k++) {
+        if (!is_act(s, k))
+            continue;
+        if (floored(s, k)) {
+            w[o + k] = 1.0 / ds;
+            w[o + nc + k] = 1.0 / (2.0 * al->r1 * ds);
+        }
+        if (s->cap[k])
+            w[o + 2 * nc + k] = 1.0 / (2.0 * al->r1 * ds);
+    }
+    return ACCEL_MEMORY;
+}
 static rp_status assemble_h(rp_al *al, rp_error *err) { return rp_sand_assemble_h(of(al), err); }
 static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
 
@@ -1511,7 +1568,7 @@ static void local(rp_al *al) { rp_sand_update_pz(of(al)); }
 
 static const rp_al_ops sand_ops = {
     "sand", sand_arrays, sizeof sand_arrays / sizeof *sand_arrays, scale, begin, assemble_q,
-    solve_q, assemble_h, local, update_multipliers, test, release,
+    solve_q, assemble_h, local, update_multipliers, test, release, accel_weights,
 };
 
 /* ---- one step, free and the warm start: the skeleton's (al_internal.h) --- */

@@ -95,7 +95,7 @@ static int toy_test(rp_al *al, int n, rp_step_report *rep)
 
 static const rp_al_ops toy_ops = {
     "toy", toy_arrays, sizeof toy_arrays / sizeof *toy_arrays, toy_scale, toy_begin, toy_q, NULL,
-    toy_h, toy_local, toy_multipliers, toy_test, NULL,
+    toy_h, toy_local, toy_multipliers, toy_test, NULL, NULL,
 };
 
 enum { NX = 5, NY = 4, NC = NX * NY };
@@ -276,6 +276,133 @@ static void test_parameters_are_named_invalid_arguments(void **state)
     assert_null(strstr(err.msg, "solver."));
 }
 
+
+/* ---- Anderson acceleration (al.c) on a toy fixed point -------------------
+
+ * The carried cell array x is iterated by a slow fixed-point map in the
+ * multiplier step, x_k <- 1 + rate_k (x_k - 1) while x_k <= 1 (rates 0.99,
+ * 0.9, 0.5: plain iteration needs over 2,000 iterations to 1e-9), and
+ * x_k <- 1 - KINK (x_k - 1) above 1, a map that an extrapolation past the
+ * fixed point makes worse; a NONNEG slot array follows y = x - 1 (<= 0:
+ * clipped at 0 when extrapolated).  The test passes when every x_k is
+ * within 1e-9 of 1. */
+typedef struct {
+    rp_al al;
+    double *x;        /* cells, carried */
+    double *y;        /* slots, carried, >= 0 */
+    double kink;
+    int memory;       /* 0: no acceleration */
+    int restart_at;   /* the test asks for a restart at this iteration (0: never) */
+    int negative_y;   /* an extrapolated y below 0 was seen */
+} fp;
+
+static const rp_al_array fp_arrays[] = {
+    RP_AL_ARRAY(fp, x, RP_AL_CELLS, RP_AL_CARRIED),
+    RP_AL_ARRAY(fp, y, RP_AL_SLOTS, RP_AL_CARRIED | RP_AL_NONNEG),
+};
+
+static void fp_local(rp_al *al) { (void)al; }
+
+static void fp_multipliers(rp_al *al)
+{
+    fp *t = (fp *)al;
+    static const double rate[3] = {0.99, 0.9, 0.5};
+    for (size_t k = 0; k < al->nc; k++) {
+        t->negative_y |= t->y[4 * k] < 0.0;
+        double e = t->x[k] - 1.0;
+        t->x[k] = 1.0 + (e <= 0.0 ? rate[k % 3] * e : -t->kink * e);
+        t->y[4 * k] = fmax(0.0, 1.0 - t->x[k]);
+    }
+}
+
+static int fp_test(rp_al *al, int n, rp_step_report *rep)
+{
+    fp *t = (fp *)al;
+    double e = 0.0;
+    for (size_t k = 0; k < al->nc; k++)
+        e = fmax(e, fabs(t->x[k] - 1.0));
+    rep->criterion = e;
+    rep->failed_checks = e <= 1e-9 ? 0 : RP_CHECK_CRITERION;
+    if (n == t->restart_at)
+        al->accel_restart = 1;
+    return rep->failed_checks == 0;
+}
+
+static int fp_weights(rp_al *al, double *w)
+{
+    fp *t = (fp *)al;
+    size_t o = al->nf + al->nc; /* after q and lam */
+    for (size_t k = 0; k < al->nc; k++) {
+        w[o + k] = 1.0;
+        w[o + al->nc + 4 * k] = 1.0;
+    }
+    return t->memory;
+}
+
+static const rp_al_ops fp_ops = {
+    "fp", fp_arrays, sizeof fp_arrays / sizeof *fp_arrays, toy_scale, toy_begin, toy_q, NULL,
+    toy_h, fp_local, fp_multipliers, fp_test, NULL, fp_weights,
+};
+
+/* One step of the fixed point from x = 0; its report in rep. */
+static void fp_run(int memory, double kink, int restart_at, rp_step_report *rep, long *accel,
+                   long *rejected)
+{
+    rp_domain d;
+    make_domain(&d);
+    rp_error err;
+    rp_al_params p = good;
+    p.max_iterations = 5000;
+    fp *t = rp_al_new(sizeof *t, &d, &fp_ops, &p, 0, &err);
+    assert_non_null(t);
+    t->memory = memory;
+    t->kink = kink;
+    t->restart_at = restart_at;
+    double hp[NC], w[NC], h[NC], qx[(NX + 1) * NY], qy[NX * (NY + 1)];
+    for (int k = 0; k < NC; k++) {
+        hp[k] = d.h0[k];
+        w[k] = 1e-3;
+    }
+    assert_int_equal(rp_al_step(&t->al, 10.0, hp, w, h, qx, qy, rep, &err), RP_OK);
+    for (size_t k = 0; k < t->al.nc; k++) {
+        assert_true(fabs(t->x[k] - 1.0) <= 1e-9);
+        assert_true(t->y[4 * k] >= 0.0);
+    }
+    assert_false(t->negative_y); /* clipped before the map saw it */
+    *accel = t->al.accel_steps;
+    *rejected = t->al.accel_rejected;
+    rp_al_free(&t->al);
+    rp_domain_free(&d);
+}
+
+static void test_anderson_acceleration_of_the_outer_fixed_point(void **state)
+{
+    (void)state;
+    rp_step_report plain, fast, kinked, restarted, off;
+    long a0, r0, a1, r1, a2, r2, a3, r3, a4, r4;
+    fp_run(0, 0.5, 0, &plain, &a0, &r0);
+    fp_run(5, 0.5, 0, &fast, &a1, &r1);
+    fp_run(1, 20.0, 0, &kinked, &a2, &r2);
+    fp_run(5, 0.5, 3, &restarted, &a3, &r3);
+    fp_run(0, 20.0, 0, &off, &a4, &r4);
+    print_message("fixed point: plain %d iterations; Anderson (m = 5) %d (%ld extrapolated, "
+                  "%ld rejected); past a steep kink, m = 1, %d (%ld, %ld rejected); restarted at "
+                  "iteration 3: %d\n",
+                  plain.iterations, fast.iterations, a1, r1, kinked.iterations, a2, r2,
+                  restarted.iterations);
+    assert_true(plain.converged && fast.converged && kinked.converged && restarted.converged);
+    assert_int_equal(a0, 0); /* memory 0: the plain iteration */
+    assert_int_equal(plain.iterations, off.iterations); /* which the kink never touches */
+    assert_true(plain.iterations > 2000);
+    assert_true(fast.iterations * 10 < plain.iterations);
+    assert_true(a1 > 0);
+    /* the safeguard: extrapolations past the kink are refused, and the
+     * step still ends on the fixed point, faster than the plain iteration */
+    assert_true(r2 > 0);
+    assert_true(kinked.iterations < plain.iterations);
+    assert_true(restarted.iterations < plain.iterations);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -284,6 +411,7 @@ int main(void)
         cmocka_unit_test(test_nonfinite_drops_the_warm_start),
         cmocka_unit_test(test_cancel_restores_the_warm_start),
         cmocka_unit_test(test_parameters_are_named_invalid_arguments),
+        cmocka_unit_test(test_anderson_acceleration_of_the_outer_fixed_point),
     };
     return cmocka_run_group_tests_name("al", tests, NULL, NULL);
 }
