@@ -602,18 +602,33 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
                        int max_iterations, volatile sig_atomic_t *cancel,
                        rp_rmg_report *rep, rp_error *err)
 {
+    return rp_rmg_solve_from(g, cells, m, pos, b, phi, 0, tol, max_iterations, cancel, rep, err);
+}
+
+rp_status rp_rmg_solve_from(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
+                            const int32_t *pos, double *b, double *phi, int warm, double tol,
+                            int max_iterations, volatile sig_atomic_t *cancel,
+                            rp_rmg_report *rep, rp_error *err)
+{
     memset(rep, 0, sizeof *rep);
     if (m == 0)
         return RP_OK;
     double mean = mean_of(b, m);
-    for (size_t a = 0; a < m; a++) {
+    for (size_t a = 0; a < m; a++)
         b[a] -= mean;
-        phi[a] = 0.0;
+    if (warm) { /* a guess that is not finite is no guess */
+        for (size_t a = 0; a < m && warm; a++)
+            warm = isfinite(phi[a]);
     }
+    if (!warm)
+        for (size_t a = 0; a < m; a++)
+            phi[a] = 0.0;
     double bnorm = sqrt(dot(b, b, m));
     rep->levels = 1;
     if (!(bnorm > 0.0) || m == 1) {
         rep->converged = 1;
+        for (size_t a = 0; a < m; a++)
+            phi[a] = 0.0;
         return isfinite(bnorm) ? RP_OK
                                : rp_fail(err, RP_ERR_NUMERIC, "lake flux: the source is not finite");
     }
@@ -627,9 +642,29 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
         goto done;
     }
     rep->levels = M.nlv + 1;
-    memcpy(r, b, m * sizeof *r);
+    /* ||phi*||_L^2 = ||phi0||_L^2 + 2 phi0 . r0 + ||phi* - phi0||_L^2, the
+     * last what CG's sum of alpha_j rho_j estimates from phi0 (below). */
+    double known = 0.0;
+    if (warm) {
+        /* The guess scaled by the s that minimizes ||s phi0 - phi*||_L,
+         * s = phi0 . b / ||phi0||_L^2 (a lake whose inflow grew by 10 % has
+         * the same shape of potential, 10 % larger), so that phi0 . r0 = 0
+         * and ||phi*||_L^2 = s^2 ||phi0||_L^2 + the error. */
+        p[m] = 0.0;
+        memcpy(p, phi, m * sizeof *p);
+        double e0 = apply0(&M, p, zq), pb = dot(p, b, m);
+        double s = e0 > 0.0 && pb > 0.0 ? pb / e0 : 0.0;
+        for (size_t a = 0; a < m; a++) {
+            phi[a] = s * p[a];
+            r[a] = b[a] - s * zq[a];
+        }
+        known = s * pb;
+    } else {
+        memcpy(r, b, m * sizeof *r);
+    }
     r[m] = 0.0;
-    double rz = vcycle0(&M, r, zq), rn = bnorm;
+    double rn = sqrt(dot(r, r, m));
+    double rz = vcycle0(&M, r, zq);
     memcpy(p, zq, (m + 1) * sizeof *p);
     /* The stopping test: the error of the flux in the norm it minimizes,
      * ||phi - phi*||_L, relative to ||phi*||_L, below tol.  CG gives both
@@ -662,7 +697,7 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
         tail[it % RMG_DELAY] = alpha * rz;
         total += alpha * rz;
         it++;
-        energy_ok = it >= RMG_DELAY && recent <= tol * tol * total;
+        energy_ok = it >= RMG_DELAY && recent <= tol * tol * (known + total);
         rn = sqrt(rr);
         if (!isfinite(rn)) {
             st = rp_fail(err, RP_ERR_NUMERIC, "lake flux: the solve of %zu cells gave NaN", m);
@@ -688,7 +723,7 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     for (size_t a = 0; a < m; a++)
         phi[a] -= pm;
     rep->residual = sqrt(dot(b, b, m)) / bnorm;
-    rep->energy_error = total > 0.0 ? sqrt(fmax(recent, 0.0) / total) : 0.0;
+    rep->energy_error = known + total > 0.0 ? sqrt(fmax(recent, 0.0) / (known + total)) : 0.0;
     rep->converged = st == RP_OK && (rep->residual <= tol || energy_ok);
 done:
     if (r && p && zq)

@@ -131,6 +131,14 @@ struct rp_direct {
     double *phi;        /* rp_direct_flux scratch */
     uint8_t *pdir;
     size_t cap_scratch;
+    /* The potential of the largest lake of the last rp_direct_flux (of at
+     * least WARM_MIN cells) and its cells (ascending): the next flux's
+     * solve of a region that shares most of them starts from it. */
+    float *warm_phi;    /* float: a start needs no more (its error is that of the change) */
+    uint32_t *warm_cells;
+    size_t warm_m, warm_cap;
+    size_t warm_best;   /* in rp_direct_flux: cells of the largest lake kept so far */
+    int warm_taken;     /* in rp_direct_flux: the kept potential was used (or replaced) */
 };
 
 void rp_direct_opts_default(rp_direct_opts *o)
@@ -470,6 +478,8 @@ void rp_direct_free(rp_direct *w)
     free(w->bal);
     free(w->phi);
     free(w->pdir);
+    free(w->warm_phi);
+    free(w->warm_cells);
     rp_pq_free(&w->pq);
     rp_pq_free(&w->heap);
     drop_lakes(w);
@@ -1238,6 +1248,79 @@ static size_t region_of(rp_direct *w, const double *h, uint32_t k0)
     return m;
 }
 
+/* Regions of fewer cells solve in a few milliseconds: not kept. */
+#define WARM_MIN 4096
+
+/* Is cell k among the kept lake's cells (binary search)? */
+static int warm_has(const rp_direct *w, uint32_t k)
+{
+    size_t lo = 0, hi = w->warm_m;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (w->warm_cells[mid] < k)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < w->warm_m && w->warm_cells[lo] == k;
+}
+
+/* The kept potential mapped onto the region cells[0..m) into phi: each
+ * cell the kept lake had gets its value, each new one (the lake grew) that
+ * of a neighbour that has one, passes outward, or the mean 0 after
+ * WARM_PASSES.  Returns 0 (phi untouched) unless the two regions share
+ * more than half of the cells of each: then it is another lake.  A poor
+ * start costs iterations, never accuracy (the stopping test does not
+ * depend on the start). */
+#define WARM_PASSES 4
+static int warm_map(rp_direct *w, const uint32_t *cells, size_t m, const int32_t *pos,
+                    double *phi)
+{
+    if (!w->warm_phi || w->warm_m == 0 || m == 0 || 2 * w->warm_m < m || 2 * m < w->warm_m)
+        return 0;
+    int hits = 0; /* a sample first: most regions share nothing with it */
+    for (int t = 0; t < 64; t++)
+        hits += warm_has(w, cells[(size_t)t * (m - 1) / 63]);
+    if (hits <= 32)
+        return 0;
+    uint8_t *got = w->pdir; /* scratch here: 1 = has a value */
+    size_t shared = 0, o = 0;
+    for (size_t a = 0; a < m; a++) {
+        while (o < w->warm_m && w->warm_cells[o] < cells[a])
+            o++;
+        got[a] = o < w->warm_m && w->warm_cells[o] == cells[a];
+        phi[a] = got[a] ? (double)w->warm_phi[o] : 0.0;
+        shared += got[a];
+    }
+    if (2 * shared <= m || 2 * shared <= w->warm_m)
+        return 0;
+    const rp_grid *g = &w->d->g;
+    size_t missing = m - shared;
+    for (int pass = 0; pass < WARM_PASSES && missing > 0; pass++) {
+        for (size_t a = 0; a < m; a++) {
+            if (got[a])
+                continue;
+            uint32_t k = cells[a];
+            int i = (int)(k % (uint32_t)g->nx), j = (int)(k / (uint32_t)g->nx);
+            for (int s = 0; s < 4; s++) {
+                int ii = i + RP_RMG_DI[s], jj = j + RP_RMG_DJ[s];
+                if (ii < 0 || jj < 0 || ii >= g->nx || jj >= g->ny)
+                    continue;
+                int32_t b = pos[(ptrdiff_t)k + w->off[s]];
+                if (b >= 0 && got[b] == 1) {
+                    phi[a] = phi[b];
+                    got[a] = 2; /* 2: filled in this pass, a source from the next */
+                    missing--;
+                    break;
+                }
+            }
+        }
+        for (size_t a = 0; a < m; a++) /* filled in this pass: sources in the next */
+            got[a] = got[a] != 0;
+    }
+    return 1;
+}
+
 /* The least-norm flux of the region in members[0..m) into qx, qy. */
 static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, double *qy,
                              rp_direct_flux_report *rep, rp_error *err)
@@ -1262,8 +1345,34 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     }
     rp_rmg_graph G = {g->nx, g->ny, w->nconn, w->wfac[0], w->wfac[2], w->wfac[4], d->type};
     rp_rmg_report rr;
-    rp_status st = rp_rmg_solve(&G, cells, m, pos, b, w->phi, RP_DIRECT_FLUX_TOL,
-                                RP_DIRECT_FLUX_MAX_ITERATIONS, w->o.cancel, &rr, err);
+    int warm = 0;
+    if (m >= WARM_MIN && !w->warm_taken && warm_map(w, cells, m, pos, w->phi)) {
+        warm = 1;
+        w->warm_taken = 1;
+    }
+    rp_status st = rp_rmg_solve_from(&G, cells, m, pos, b, w->phi, warm, RP_DIRECT_FLUX_TOL,
+                                     RP_DIRECT_FLUX_MAX_ITERATIONS, w->o.cancel, &rr, err);
+    /* keep the largest lake's potential for the next flux, unless the kept
+     * one may still be asked for by a region further on (of at most its size) */
+    if (st == RP_OK && rr.converged && m >= WARM_MIN && m > w->warm_best &&
+        (w->warm_taken || m >= w->warm_m)) {
+        if (m > w->warm_cap) {
+            free(w->warm_phi);
+            free(w->warm_cells);
+            w->warm_phi = malloc(m * sizeof *w->warm_phi);
+            w->warm_cells = malloc(m * sizeof *w->warm_cells);
+            w->warm_cap = w->warm_phi && w->warm_cells ? m : 0;
+            w->warm_m = 0;
+        }
+        if (w->warm_cap) { /* without the memory, no start: the flux is the same */
+            for (size_t a = 0; a < m; a++)
+                w->warm_phi[a] = (float)w->phi[a];
+            memcpy(w->warm_cells, cells, m * sizeof *cells);
+            w->warm_m = m;
+            w->warm_best = m;
+            w->warm_taken = 1;
+        }
+    }
     if (st == RP_ERR_INTERRUPTED) { /* stopped early: phi is the last iterate, b its
                                        residual, which the tree carries exactly */
         st = RP_OK;
@@ -1377,6 +1486,8 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     }
     /* mark becomes the region map (-1 outside); the flood stamps restart */
     memset(w->mark, 0xff, n * sizeof *w->mark);
+    w->warm_best = 0;
+    w->warm_taken = 0;
     rp_status st = RP_OK;
     for (size_t k0 = 0; k0 < n && st == RP_OK; k0++) {
         if ((w->flags[k0] & (F_FLOODED | F_SEEN)) != F_FLOODED)

@@ -397,6 +397,89 @@ static void test_big_lake_flux(void **state)
     rp_domain_free(&d);
 }
 
+/* The lake flux of a snapshot starts from the last snapshot's potential
+ * of the same lake, mapped cell by cell (the lake grew in between): the
+ * bowl above rained on three times, with a flux after the second and third
+ * steps (A) and only after the third (B, from zero).  The third fluxes
+ * agree to the solve's tolerance, A's took fewer iterations, the depths
+ * are the same, and both close every cell's balance. */
+static void test_lake_flux_warm_start(void **state)
+{
+    (void)state;
+    rp_domain d;
+    const int nx = 420, ny = 300;
+    const double dx = 2.0, dy = 3.0, dt = 3600.0;
+    make_domain(&d, nx, ny, dx, dy, wide_bowl_fn, 0);
+    const rp_grid *g = &d.g;
+    size_t n = rp_ncells(g), nfx = rp_nfx(g), nfy = rp_nfy(g);
+    rp_direct *wa, *wb;
+    rp_error err;
+    assert_int_equal(rp_direct_create(&wa, &d, NULL, &err), RP_OK);
+    assert_int_equal(rp_direct_create(&wb, &d, NULL, &err), RP_OK);
+    double *ha = malloc(n * sizeof *ha), *hb = malloc(n * sizeof *hb), *hp = malloc(n * sizeof *hp);
+    double *in = malloc(n * sizeof *in);
+    double *ax = calloc(nfx, sizeof *ax), *ay = calloc(nfy, sizeof *ay);
+    double *bx = calloc(nfx, sizeof *bx), *by = calloc(nfy, sizeof *by);
+    memcpy(ha, d.h0, n * sizeof *ha);
+    memcpy(hb, d.h0, n * sizeof *hb);
+    const double depth[3] = {2.0, 0.05, 0.06};
+    rp_direct_flux_report ra = {0}, rb = {0};
+    double out;
+    for (int s = 0; s < 3; s++) {
+        for (int j = 0; j < ny; j++)
+            for (int i = 0; i < nx; i++) /* more on the west: the inflow is not uniform */
+                in[rp_idx(g, i, j)] = depth[s] * (1.0 + (double)(nx - i) / nx) * dx * dy;
+        memcpy(hp, ha, n * sizeof *ha);
+        assert_int_equal(rp_direct_step(wa, ha, in, &out, &err), RP_OK);
+        assert_int_equal(rp_direct_step(wb, hb, in, &out, &err), RP_OK);
+        assert_memory_equal(ha, hb, n * sizeof *ha);
+        if (s >= 1)
+            assert_int_equal(rp_direct_flux(wa, dt, ax, ay, &ra, &err), RP_OK);
+        if (s == 1)
+            print_message("A's first flux: largest lake %zu cells, %ld iterations\n", ra.largest,
+                          ra.iterations);
+    }
+    assert_int_equal(rp_direct_flux(wb, dt, bx, by, &rb, &err), RP_OK);
+    double dq = 0.0, qmax = 0.0, worst = 0.0;
+    for (size_t f = 0; f < nfx; f++) {
+        dq = fmax(dq, fabs(ax[f] - bx[f]));
+        qmax = fmax(qmax, fabs(bx[f]));
+    }
+    for (size_t f = 0; f < nfy; f++) {
+        dq = fmax(dq, fabs(ay[f] - by[f]));
+        qmax = fmax(qmax, fabs(by[f]));
+    }
+    for (int j = 0; j < ny; j++)
+        for (int i = 0; i < nx; i++) {
+            size_t k = rp_idx(g, i, j);
+            double fl = hp[k] + in[k] / (dx * dy);
+            double da = (ax[rp_fx(g, i + 1, j)] - ax[rp_fx(g, i, j)]) / dx +
+                        (ay[rp_fy(g, i, j + 1)] - ay[rp_fy(g, i, j)]) / dy;
+            double db = (bx[rp_fx(g, i + 1, j)] - bx[rp_fx(g, i, j)]) / dx +
+                        (by[rp_fy(g, i, j + 1)] - by[rp_fy(g, i, j)]) / dy;
+            worst = fmax(worst, fmax(fabs(dt * da - (fl - ha[k])), fabs(dt * db - (fl - ha[k]))));
+        }
+    print_message("third flux, largest lake %zu cells: %ld iterations from the last potential, "
+                  "%ld from zero; fluxes differ by %.2e m^2/s of %.2e; worst balance %.2e m\n",
+                  ra.largest, ra.iterations, rb.iterations, dq, qmax, worst);
+    assert_true(ra.largest >= 100000 && ra.largest == rb.largest);
+    assert_true(ra.complete && rb.complete);
+    assert_true(ra.iterations < rb.iterations);
+    assert_true(dq <= 1e-5 * qmax); /* both within 6e-8 of the flux, in its energy norm */
+    assert_true(worst <= 1e-12);
+    free(ha);
+    free(hb);
+    free(hp);
+    free(in);
+    free(ax);
+    free(ay);
+    free(bx);
+    free(by);
+    rp_direct_free(wa);
+    rp_direct_free(wb);
+    rp_domain_free(&d);
+}
+
 /* ---- 8 neighbours, steepest routing, cancel, no flux ---- */
 
 /* A pit at (2, 2) whose only lower neighbour is the corner (1, 1), which
@@ -855,6 +938,7 @@ int main(void)
         cmocka_unit_test(test_plane_no_lake_linear_flux),
         cmocka_unit_test(test_flux_closes_mass_balance),
         cmocka_unit_test(test_big_lake_flux),
+        cmocka_unit_test(test_lake_flux_warm_start),
         cmocka_unit_test(test_corner_drain),
         cmocka_unit_test(test_eight_long_storm_is_fill),
         cmocka_unit_test(test_ties_at_rest_and_long_storm),

@@ -2,7 +2,8 @@
  * dense solve on small regions of both stencils, its spanning-tree flow
  * against the divergence it must carry, its convergence on regions of
  * 10^5 to 1.4 x 10^6 cells (isotropic and geographic-like anisotropic
- * cells; the iteration counts go to the log), and its cancel flag. */
+ * cells; the iteration counts go to the log), its cancel flag and its
+ * start from a guess. */
 #include <math.h>
 #include <setjmp.h>
 #include <signal.h>
@@ -289,6 +290,90 @@ static void test_large_regions(void **state)
     big(1000, 4, 1.0, in_walled, 45); /* 67 before blocks were split into their parts */
 }
 
+/* ||x||_L^2 = x . L x over the region. */
+static double energy(const rp_rmg_graph *g, const region *R, const double *x)
+{
+    double *lx = malloc(R->m * sizeof *lx), e = 0.0;
+    apply(g, R, x, lx);
+    for (size_t a = 0; a < R->m; a++)
+        e += x[a] * lx[a];
+    free(lx);
+    return e;
+}
+
+/* A start from a guess (rp_rmg_solve_from): the last snapshot's potential
+ * for a source changed by 1 % takes fewer iterations than a start from
+ * zero and meets the same tolerance; a guess off by a factor (the inflow
+ * grew) is scaled back; a guess that is not finite is ignored. */
+static void test_warm_start(void **state)
+{
+    (void)state;
+    const double tol = 5.96e-8;
+    region R;
+    make_region(&R, 400, 400, in_holed);
+    rp_rmg_graph g = {400, 400, 4, 1.85, 1.0 / 1.85, 0.25, NULL};
+    size_t m = R.m;
+    double *b1 = malloc(m * sizeof *b1), *b2 = malloc(m * sizeof *b2), *b = malloc(m * sizeof *b);
+    double *phi1 = malloc(m * sizeof *phi1), *ref = malloc(m * sizeof *ref);
+    double *phi = malloc(m * sizeof *phi), *d = malloc(m * sizeof *d);
+    random_source(b1, m, 21u);
+    random_source(b2, m, 22u);
+    for (size_t a = 0; a < m; a++)
+        b2[a] = b1[a] + 0.01 * b2[a];
+    rp_rmg_report rep;
+    rp_error err;
+    memcpy(b, b1, m * sizeof *b);
+    assert_int_equal(rp_rmg_solve(&g, R.cells, m, R.pos, b, phi1, tol, 200, NULL, &rep, &err),
+                     RP_OK);
+    assert_true(rep.converged);
+    memcpy(b, b2, m * sizeof *b);
+    assert_int_equal(rp_rmg_solve(&g, R.cells, m, R.pos, b, ref, tol, 200, NULL, &rep, &err),
+                     RP_OK);
+    assert_true(rep.converged);
+    int cold = rep.iterations;
+    /* from phi1 */
+    memcpy(b, b2, m * sizeof *b);
+    memcpy(phi, phi1, m * sizeof *phi);
+    assert_int_equal(rp_rmg_solve_from(&g, R.cells, m, R.pos, b, phi, 1, tol, 200, NULL, &rep,
+                                       &err), RP_OK);
+    assert_true(rep.converged);
+    int warm = rep.iterations;
+    for (size_t a = 0; a < m; a++)
+        d[a] = phi[a] - ref[a];
+    double rel = sqrt(energy(&g, &R, d) / energy(&g, &R, ref));
+    print_message("warm start, %zu cells, source changed by 1 %%: %d iterations from zero, %d "
+                  "from the last potential; the two differ by %.2e (energy norm)\n", m, cold,
+                  warm, rel);
+    assert_true(warm < cold);
+    assert_true(rel <= 4.0 * tol); /* each within tol of the solution (an estimate) */
+    /* from 3 phi1 for the source of phi1: the scaling alone solves it */
+    memcpy(b, b1, m * sizeof *b);
+    for (size_t a = 0; a < m; a++)
+        phi[a] = 3.0 * phi1[a];
+    assert_int_equal(rp_rmg_solve_from(&g, R.cells, m, R.pos, b, phi, 1, tol, 200, NULL, &rep,
+                                       &err), RP_OK);
+    assert_true(rep.converged);
+    print_message("from 3 x the solution: %d iterations\n", rep.iterations);
+    assert_true(rep.iterations <= 6);
+    /* a guess with a NaN: as from zero, iteration for iteration */
+    memcpy(b, b2, m * sizeof *b);
+    memcpy(phi, phi1, m * sizeof *phi);
+    phi[m / 2] = NAN;
+    assert_int_equal(rp_rmg_solve_from(&g, R.cells, m, R.pos, b, phi, 1, tol, 200, NULL, &rep,
+                                       &err), RP_OK);
+    assert_int_equal(rep.iterations, cold);
+    for (size_t a = 0; a < m; a++)
+        assert_true(phi[a] == ref[a]);
+    free(b1);
+    free(b2);
+    free(b);
+    free(phi1);
+    free(ref);
+    free(phi);
+    free(d);
+    free_region(&R);
+}
+
 /* A set flag stops the solve with RP_ERR_INTERRUPTED before any work. */
 static void test_cancel(void **state)
 {
@@ -316,6 +401,7 @@ int main(void)
         cmocka_unit_test(test_tree_flow_exact),
         cmocka_unit_test(test_large_regions),
         cmocka_unit_test(test_cancel),
+        cmocka_unit_test(test_warm_start),
     };
     return cmocka_run_group_tests_name("region_mg", tests, NULL, NULL);
 }

@@ -90,6 +90,18 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
                        int max_iterations, volatile sig_atomic_t *cancel,
                        rp_rmg_report *rep, rp_error *err);
 
+/* rp_rmg_solve from a guess: when warm, phi[0..m) holds on entry a
+ * potential to start from (e.g. the same region's at the last snapshot);
+ * it is scaled first by the factor that brings it closest to the solution
+ * in the norm of (1), and the stopping test is the same as from zero
+ * (the error relative to ||phi*||_L), so a guess changes the iterations,
+ * not the tolerance met.  A guess that is not finite is ignored.  warm = 0
+ * is rp_rmg_solve. */
+rp_status rp_rmg_solve_from(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
+                            const int32_t *pos, double *b, double *phi, int warm, double tol,
+                            int max_iterations, volatile sig_atomic_t *cancel,
+                            rp_rmg_report *rep, rp_error *err);
+
 /* Flows on a spanning tree of R (breadth first from cells[0]) that carry r
  * exactly: on return r[a] is the flow from cell a to its parent and
  * parent_dir[a] the direction (RP_RMG_DI/DJ index) of that parent, 255
