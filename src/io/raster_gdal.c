@@ -880,6 +880,14 @@ rp_status rp_raster_write_ov(const char *path, const char *driver,
         opts = CSLSetNameValue(opts, "BIGTIFF", "IF_SAFER");
     } else if (strcmp(driver, "GTiff") == 0) {
         opts = CSLSetNameValue(opts, "COMPRESS", "DEFLATE");
+        /* Deflate at level 1, not GDAL's 6: on `mkbench lake 1200` (one
+         * step, a snapshot, four rasters) libdeflate took 3.85 G of the
+         * run's 16.8 G instructions at 6, 2.19 G at 1, for rasters of the
+         * same size (27.19 MB against 27.21 MB).  A predictor on the float
+         * bands made them smaller for more instructions in libtiff
+         * (PREDICTOR=3: 19 % smaller, 0.8 G more; PREDICTOR=2: 10 %,
+         * 0.09 G): not taken, the files stay as they were (callgrind). */
+        opts = CSLSetNameValue(opts, "ZLEVEL", "1");
         /* Compression can push a file past 4 GB where the raw size did
          * not; IF_SAFER switches to BigTIFF early enough. */
         opts = CSLSetNameValue(opts, "BIGTIFF", "IF_SAFER");

@@ -204,8 +204,14 @@ static int attr_units(hid_t obj, const char *units, const char *long_name)
 
 /* ---- datasets ------------------------------------------------------- */
 
+/* Deflate level of the fields: 1, not 4, since the fields are written at
+ * every snapshot (N57E011, 24 h of hourly snapshots: 72 slices of 1201^2
+ * floats), and level 4 took much of a run's CPU for a file 1.1 % smaller
+ * (bench/water_scale.sh, lake 1200: 11,614,416 bytes at 4, 11,745,399 at 1). */
+#define DEFLATE_LEVEL 1
+
 /* A dataset creation list with netCDF's attribute ordering and, when the
- * deflate filter can encode, shuffle + deflate level 4. */
+ * deflate filter can encode, shuffle + deflate (DEFLATE_LEVEL). */
 static hid_t make_dcpl(int rank, const hsize_t *chunk, int compress, const float *fill)
 {
     hid_t p = H5Pcreate(H5P_DATASET_CREATE);
@@ -222,7 +228,7 @@ static hid_t make_dcpl(int rank, const hsize_t *chunk, int compress, const float
         unsigned cfg = 0;
         if (H5Zget_filter_info(H5Z_FILTER_DEFLATE, &cfg) >= 0 &&
             (cfg & H5Z_FILTER_CONFIG_ENCODE_ENABLED)) {
-            if (H5Pset_shuffle(p) < 0 || H5Pset_deflate(p, 4) < 0)
+            if (H5Pset_shuffle(p) < 0 || H5Pset_deflate(p, DEFLATE_LEVEL) < 0)
                 goto fail;
         }
     }

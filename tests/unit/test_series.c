@@ -211,7 +211,7 @@ static void test_layout_and_values(void **state)
             size_t ncd = 4;
             assert_true(H5Pget_filter_by_id2(dcpl, H5Z_FILTER_DEFLATE, &flags, &ncd, cd, 0, NULL,
                                              NULL) >= 0);
-            assert_int_equal(cd[0], 4);
+            assert_int_equal(cd[0], 1); /* DEFLATE_LEVEL */
         }
         H5Pclose(dcpl);
         char buf[256];
