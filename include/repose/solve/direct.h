@@ -132,7 +132,10 @@ typedef struct {
  * and the stop then checkpoints that step; failing here left a run with
  * neither the snapshot nor a checkpoint (test_batch, SIGTERM during a
  * tile's first snapshot).  The flux can only be computed right after its
- * step, from what the step moved. */
+ * step, from what the step moved.  The largest lake's potential (of 4096
+ * cells or more) is kept until the next call, whose solve of a lake that
+ * shares more than half its cells starts from it (rp_rmg_solve_from; the
+ * tolerance met is the same): 8 bytes a cell of that lake between calls. */
 rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
                          rp_direct_flux_report *rep, rp_error *err);
 
