@@ -312,7 +312,7 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
                         .connectivity = so->connectivity, .routing = so->routing,
                         .no_flux = !job->flux, .window = so->window,
-                        .flux_x = r->qx, .flux_y = r->qy};
+                        .flux_x = r->qx, .flux_y = r->qy, .w_scratch = r->w};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         /* a method's invalid argument is a solver value of the job (or one
          * this DEM cannot take, as formulation: reduced on a steep support) */

@@ -60,14 +60,17 @@
  * The flux of a step is needed only for outputs; rp_direct_flux derives it
  * from mass conservation over the final surface (see there).
  *
- * Memory (bytes per cell, kept between steps): excess 8, the height order
- * and each cell's place in it 8, lake numbers 4, flags 1, open directions
- * 1, the queue of dry cells to route 1/8; with the flux, face volumes 16
- * (none of direct's own when the caller lends its flux arrays, opts.face_x)
- * and lake balances 8, written only in steps whose flux may be asked
- * (rp_direct_record_next).  In a step: a lake record (88 bytes) per sink that flooded,
- * and the rims (16 bytes an item).  h is written only when the step is
- * complete, so an interrupted step leaves it as it was.
+ * Memory (bytes per cell, kept between steps): excess 8 (none of direct's
+ * own when the caller lends an array, opts.excess, as the run lends its
+ * rates), the height order and each cell's place in it 8, lake numbers 4,
+ * flags 1, open directions 1, the queue of dry cells to route 1/8; with
+ * the flux, face volumes 16 (none of direct's own when the caller lends its
+ * flux arrays, opts.face_x), and lake balances 8 from a step whose flux may
+ * be asked (rp_direct_record_next) until that flux is laid in place (written
+ * only on flooded cells).  In a step: a lake record (88 bytes) per sink that
+ * flooded, the rims (16 bytes an item), the flood's lists and the routing
+ * heap, let go when the step ends (release_lists).  h is written only when
+ * the step is complete, so an interrupted step leaves it as it was.
  */
 #include "repose/solve/direct.h"
 
@@ -96,7 +99,9 @@ struct rp_direct {
     ptrdiff_t off[8];   /* grid offset of direction s (region_mg.h order) */
     double dist[8];     /* centre distance */
     double wfac[8];     /* face width / centre distance: the proportional weight per unit drop */
-    double *excess;     /* m^3 waiting to move, per cell; 0 between steps */
+    double *excess;     /* m^3 waiting to move, per cell; 0 after a step (the caller's
+                           when lent, opts.excess: then nothing in it between calls) */
+    int own_excess;
     uint32_t *order;    /* ACTIVE cells by h0, highest first, ties by index */
     size_t n_order;
     uint32_t *rank;     /* a cell's place in order (UINT32_MAX: not ACTIVE) */
@@ -140,6 +145,7 @@ void rp_direct_opts_default(rp_direct_opts *o)
     o->flux = 1;
     o->cancel = NULL;
     o->face_x = o->face_y = NULL;
+    o->excess = NULL;
 }
 
 static int cancelled(const rp_direct *w)
@@ -418,7 +424,8 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->dist[s] = s < 2 ? dx : s < 4 ? dy : dd;
         w->wfac[s] = s < 2 ? c * dy / dx : s < 4 ? c * dx / dy : 0.25;
     }
-    w->excess = calloc(n ? n : 1, sizeof *w->excess);
+    w->own_excess = !o->excess;
+    w->excess = w->own_excess ? calloc(n ? n : 1, sizeof *w->excess) : o->excess;
     w->mark = calloc(n ? n : 1, sizeof *w->mark);
     w->flags = calloc(n ? n : 1, 1);
     w->nbmask = malloc(n ? n : 1);
@@ -435,8 +442,7 @@ rp_status rp_direct_create(rp_direct **out, const rp_domain *d, const rp_direct_
         w->own_faces = !(o->face_x && o->face_y);
         w->vol_e = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_e) : o->face_x;
         w->vol_n = w->own_faces ? calloc(n ? n : 1, sizeof *w->vol_n) : o->face_y;
-        w->bal = calloc(n ? n : 1, sizeof *w->bal);
-        ok = w->vol_e && w->vol_n && w->bal;
+        ok = w->vol_e && w->vol_n; /* bal: made by the first step that records */
         w->record_next = 1;
     }
     rp_pq_init(&w->pq);
@@ -453,7 +459,8 @@ void rp_direct_free(rp_direct *w)
 {
     if (!w)
         return;
-    free(w->excess);
+    if (w->own_excess)
+        free(w->excess);
     free(w->order);
     free(w->rank);
     free(w->pending);
@@ -1073,6 +1080,29 @@ static void settle_lakes(rp_direct *w, double *h)
     drop_lakes(w);
 }
 
+/* The work lists that grow in a step or a flux (the lakes' records, the
+ * flood's members and queue, the sinks, the routing heap): let go once it
+ * is over, so that they do not lie beside the outputs' buffers and the
+ * next step's lists; they grow again from their first size. */
+static void release_lists(rp_direct *w)
+{
+    drop_lakes(w);
+    free(w->lakes);
+    w->lakes = NULL;
+    w->cap_lakes = 0;
+    free(w->members);
+    w->members = NULL;
+    w->cap_members = 0;
+    free(w->sinks);
+    w->sinks = NULL;
+    w->n_sinks = w->cap_sinks = 0;
+    free(w->fifo);
+    w->fifo = NULL;
+    w->cap_fifo = 0;
+    rp_pq_free(&w->heap);
+    rp_pq_free(&w->pq);
+}
+
 rp_status rp_direct_step(rp_direct *w, double *h, const double *input_m3,
                          double *out_m3, rp_error *err)
 {
@@ -1100,6 +1130,11 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
     w->faces_laid = 0;
     w->rec_e = w->rec_n = w->rec_bal = NULL;
     if (w->vol_e && w->record_next) {
+        /* the balances live from a step that records to its flux laid in
+         * place (rp_direct_flux); only flooded cells are written */
+        if (!w->bal && !(w->bal = calloc(n ? n : 1, sizeof *w->bal)))
+            return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the lake balances "
+                           "(%zu cells)", n);
         w->rec_e = w->vol_e;
         w->rec_n = w->vol_n;
         w->rec_bal = w->bal;
@@ -1143,6 +1178,7 @@ rp_status rp_direct_step_scaled(rp_direct *w, double *h, const double *input, do
             return st;
     }
     settle_lakes(w, h);
+    release_lists(w);
     w->recorded = w->rec_e != NULL;
     return RP_OK;
 }
@@ -1255,7 +1291,8 @@ static rp_status region_flux(rp_direct *w, size_t m, double dt_s, double *qx, do
     }
     const uint32_t *cells = w->members;
     int32_t *pos = (int32_t *)w->mark;
-    double *b = w->excess; /* zero after the step; zeroed again below */
+    double *b = w->excess; /* zero after the step; zeroed again below (a lent excess may
+                              hold anything: only b[0..m) is read, after it is set) */
     for (size_t a = 0; a < m; a++) {
         pos[cells[a]] = (int32_t)a;
         b[a] = w->bal[cells[a]] / dt_s;
@@ -1394,6 +1431,11 @@ rp_status rp_direct_flux(rp_direct *w, double dt_s, double *qx, double *qy,
     w->phi = NULL;
     w->pdir = NULL;
     w->cap_scratch = 0;
+    release_lists(w);
+    if (w->faces_laid) { /* asked again, it gives the faces laid: no balance is read */
+        free(w->bal);
+        w->bal = NULL;
+    }
     rep.complete = rep.regions_short == 0;
     if (rep_out)
         *rep_out = rep;

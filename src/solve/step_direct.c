@@ -42,6 +42,7 @@ static rp_status direct_create(void **self, const rp_domain *d, const rp_step_pa
     o.cancel = p->cancel;
     o.face_x = p->flux_x; /* the recipe's flux arrays hold the step's moves */
     o.face_y = p->flux_y;
+    o.excess = p->w_scratch; /* the rates a step reads once, then its water in motion */
     rp_status st = rp_direct_create(&s->w, d, &o, err);
     if (st != RP_OK) {
         direct_free(s);
@@ -136,6 +137,9 @@ const rp_step_method rp_step_direct = {
     .free = direct_free,
     /* peak RSS of whole runs (bench/memory.sh): 130-160 bytes a cell on
      * generated 200^2 to 800^2 DEMs; 195 taken, as measured on a 1201^2 SRTM
-     * tile with many lakes, whose lake-flux solves take more */
+     * tile with many lakes, whose lake-flux solves take more (measured
+     * before the run lent its rates as direct's excess and stopped keeping
+     * f1, labels, balances and the step's lists between phases: 24 steps of
+     * nested 2048^2 then took 95 bytes a cell whole; kept as the guard) */
     .bytes_per_cell = 195.0,
 };

@@ -682,6 +682,74 @@ static void test_flux_in_caller_arrays(void **state)
     rp_domain_free(&d);
 }
 
+/* The caller's input array lent as the water in motion (opts.excess, the
+ * run's rates): each step reads it and then uses it, so it holds no rain
+ * afterwards; depths, outflow and flux are those of direct's own excess
+ * bit for bit, on 4 and 8 neighbours, over steps of rain that differs
+ * from cell to cell and step to step. */
+static void test_excess_in_input(void **state)
+{
+    (void)state;
+    rp_domain d;
+    make_domain(&d, 37, 23, 1.5, 2.5, ties_fn, 1);
+    size_t n = rp_ncells(&d.g), nfx = rp_nfx(&d.g), nfy = rp_nfy(&d.g);
+    rp_error err;
+    double *in1 = malloc(n * sizeof *in1), *in2 = malloc(n * sizeof *in2);
+    double *h1 = malloc(n * sizeof *h1), *h2 = malloc(n * sizeof *h2);
+    double *ax = malloc(nfx * sizeof *ax), *ay = malloc(nfy * sizeof *ay);
+    double *bx = malloc(nfx * sizeof *bx), *by = malloc(nfy * sizeof *by);
+    for (int conn = 4; conn <= 8; conn += 4) {
+        rp_direct_opts o;
+        rp_direct_opts_default(&o);
+        o.connectivity = conn;
+        rp_direct *w1, *w2;
+        assert_int_equal(rp_direct_create(&w1, &d, &o, &err), RP_OK);
+        o.face_x = bx;
+        o.face_y = by;
+        o.excess = in2;
+        assert_int_equal(rp_direct_create(&w2, &d, &o, &err), RP_OK);
+        memcpy(h1, d.h0, n * sizeof *h1);
+        memcpy(h2, d.h0, n * sizeof *h2);
+        for (int s = 0; s < 4; s++) {
+            for (size_t k = 0; k < n; k++)
+                in1[k] = in2[k] = 1e-5 * (double)(1 + (k * 7 + (size_t)s * 3) % 11);
+            double out1, out2;
+            assert_int_equal(rp_direct_step_scaled(w1, h1, in1, 600.0, &out1, &err), RP_OK);
+            assert_int_equal(rp_direct_step_scaled(w2, h2, in2, 600.0, &out2, &err), RP_OK);
+            assert_true(out1 == out2);
+            size_t left1 = 0, left2 = 0;
+            for (size_t k = 0; k < n; k++) {
+                assert_true(h1[k] == h2[k]);
+                left1 += in1[k] != 0.0;
+                left2 += in2[k] != 0.0;
+            }
+            assert_int_equal(left1, n); /* its own excess: the input as it was */
+            assert_int_equal(left2, 0); /* lent: all the water has come to rest */
+        }
+        assert_int_equal(rp_direct_flux(w1, 600.0, ax, ay, NULL, &err), RP_OK);
+        assert_int_equal(rp_direct_flux(w2, 600.0, bx, by, NULL, &err), RP_OK);
+        size_t moving = 0;
+        for (size_t f = 0; f < nfx; f++) {
+            assert_true(ax[f] == bx[f]);
+            moving += ax[f] != 0.0;
+        }
+        for (size_t f = 0; f < nfy; f++)
+            assert_true(ay[f] == by[f]);
+        assert_true(moving > n / 4);
+        rp_direct_free(w1);
+        rp_direct_free(w2);
+    }
+    free(in1);
+    free(in2);
+    free(h1);
+    free(h2);
+    free(ax);
+    free(ay);
+    free(bx);
+    free(by);
+    rp_domain_free(&d);
+}
+
 static double tilted_fn(int i, int j, int nx, int ny)
 {
     (void)ny;
@@ -859,6 +927,7 @@ int main(void)
         cmocka_unit_test(test_eight_long_storm_is_fill),
         cmocka_unit_test(test_ties_at_rest_and_long_storm),
         cmocka_unit_test(test_flux_in_caller_arrays),
+        cmocka_unit_test(test_excess_in_input),
         cmocka_unit_test(test_steepest_routing),
         cmocka_unit_test(test_cancel_and_no_flux),
         cmocka_unit_test(test_record_next),

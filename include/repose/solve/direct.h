@@ -51,9 +51,17 @@ typedef struct {
                                       rp_direct_flux is given these same arrays and
                                       lays the flux out on them in place; saves direct
                                       16 bytes a cell.  NULL: direct's own */
+    double *excess;                /* the caller's array of nx*ny doubles for the water
+                                      waiting to move on each cell, which may be the
+                                      input array of rp_direct_step_scaled itself (a step
+                                      reads input[k] before it writes excess[k], and no
+                                      more after): each step and each rp_direct_flux
+                                      overwrite it, and nothing in it is kept between
+                                      calls; saves direct 8 bytes a cell.  NULL: direct's
+                                      own */
 } rp_direct_opts;
 
-/* 4, proportional, flux on, no cancel flag, direct's own face arrays. */
+/* 4, proportional, flux on, no cancel flag, direct's own face and excess arrays. */
 void rp_direct_opts_default(rp_direct_opts *o);
 
 /* Work space for domain d (which must outlive it); o NULL = the defaults.

@@ -94,6 +94,9 @@ typedef struct {
     double *flux_x, *flux_y; /* direct: the arrays flux() will be given, which it may
                                 use between a step and flux() (direct.h face_x);
                                 NULL: none */
+    double *w_scratch;       /* direct: the array step() will be given as w, which it
+                                may then overwrite, in step() and in flux() (its water
+                                waiting to move, direct.h excess); NULL: none */
     int window;              /* sand: RP_WINDOW_AUTO (0) or RP_WINDOW_OFF (step_sand.c) */
 } rp_step_params;
 
