@@ -126,7 +126,19 @@ static rp_status write_flux(run_state *r, float nod, rp_error *err)
 
 /* The final rasters, into the staging folder.  Nodata cells hold the
  * nodata value (run_raster_nodata; lakes: -1, as 0 means "no lake"). */
+static rp_status write_rasters(run_state *r, rp_error *err);
+
 rp_status run_write_rasters(run_state *r, rp_error *err)
+{
+    if (!(r->f1 = malloc(rp_ncells(&r->dom.g) * sizeof *r->f1)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the rasters");
+    rp_status st = write_rasters(r, err);
+    free(r->f1);
+    r->f1 = NULL;
+    return st;
+}
+
+static rp_status write_rasters(run_state *r, rp_error *err)
 {
     const rp_job *job = r->job;
     size_t n = rp_ncells(&r->dom.g);

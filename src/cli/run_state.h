@@ -74,8 +74,10 @@ typedef struct {
     double *h_prev;          /* NULL for a method that steps in place (desc.in_place) */
     double *e;               /* potential loss rate; NULL without losses */
     double *qx, *qy;         /* the faces' flux; NULL without it (output.flux: false) */
-    float *f1, *f2, *f3;     /* f2, f3 only with the flux, in w's storage */
-    int32_t *labels;
+    float *f1, *f2, *f3;     /* f1 only while outputs are written; f2, f3 only with
+                                the flux, in w's storage (direct also lends w as its
+                                water in motion: rp_step_params.w_scratch) */
+    int32_t *labels;         /* of the last step, from its end to the next step */
     int flux_fresh;          /* qx, qy hold the last step's flux */
     double ql_top;           /* the quicklooks' colour ramp top so far, m */
     char **notes;            /* every note: and warning: line of the log */

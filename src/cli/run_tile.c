@@ -275,9 +275,10 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     const int flux = run_series_flux(r);
     r->h = malloc(n * sizeof *r->h);
     r->w = malloc(n * sizeof *r->w);
-    r->f1 = malloc(n * sizeof *r->f1);
-    r->labels = calloc(n, sizeof *r->labels);
-    int ok = r->h && r->w && r->f1 && r->labels;
+    /* f1 (4 bytes a cell) is made only while outputs are written, and the
+     * lake labels (4) only between a step's end and the next step (the
+     * last ones stay for the outputs): neither takes room during a step */
+    int ok = r->h && r->w;
     if (ok && r->loss.n)
         ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
     if (ok && flux) {
@@ -389,6 +390,8 @@ static rp_status lakes_of(run_state *r, rp_error *err)
     if (r->job->material == RP_MATERIAL_SAND) /* a pile has no lakes */
         return RP_OK;
     int nl = 0;
+    if (!r->labels && !(r->labels = malloc(n * sizeof *r->labels)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the lake labels");
     rp_status st = rp_label_lakes_surface(d, r->h, r->job->lake_threshold_m,
                                           r->job->solver.connectivity, r->labels, &nl, err);
     if (st != RP_OK)
@@ -477,6 +480,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
             vin += r->w[c] * dt * area;
     if (r->h_prev)
         memcpy(r->h_prev, r->h, n * sizeof *r->h);
+    free(r->labels); /* the last step's: lakes_of makes them again after this one */
+    r->labels = NULL;
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
@@ -547,6 +552,8 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
     if (st != RP_OK)
         return st;
     const rp_domain *d = &r->dom;
+    if (!(r->f1 = malloc(n * sizeof *r->f1)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a snapshot");
     for (size_t c = 0; c < n; c++)
         r->f1[c] = !r->valid[c] ? fill
                    : d->type[c] == RP_CELL_ACTIVE ? (float)(r->h[c] - d->h0[c]) : 0.0f;
@@ -556,7 +563,10 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
             if (!r->valid[c])
                 r->f2[c] = r->f3[c] = fill;
     }
-    if ((st = rp_series_append_fields(r->series, r->t, r->f1, r->f2, r->f3, err)))
+    st = rp_series_append_fields(r->series, r->t, r->f1, r->f2, r->f3, err);
+    free(r->f1);
+    r->f1 = NULL;
+    if (st != RP_OK)
         return st;
     r->cm.snapshots++;
     if ((st = run_write_quicklook(r, r->cm.snapshots, err)))
@@ -643,6 +653,8 @@ static rp_status finish(run_state *r, rp_error *err)
 {
     rp_status st = rp_series_close(r->series, err);
     r->series = NULL;
+    if (st == RP_OK && !r->labels) /* no step ran here: the labels of the final surface */
+        st = lakes_of(r, err);
     if (st == RP_OK)
         st = run_write_rasters(r, err);
     if (st == RP_OK)
