@@ -742,17 +742,29 @@ done:
 
 /* ---- writing -------------------------------------------------------- */
 
-/* Write one band from grid order, row by row into file order. */
+/* Write one band from grid order, row by row into file order.  With
+ * flush, each row of blocks leaves GDAL's block cache once written (the
+ * cache would otherwise hold the whole band until the file is closed: 4
+ * bytes a cell beside the run's arrays); not for a band of several that
+ * share their blocks (pixel interleaving), whose blocks would be written
+ * before the other bands are in them. */
 static CPLErr write_band(GDALRasterBandH b, rp_band_type type, const void *data, int nx,
-                         int ny, int flip)
+                         int ny, int flip, int flush)
 {
     size_t esize = type == RP_BAND_FLOAT32 ? sizeof(float) : sizeof(int32_t);
     GDALDataType gtype = type == RP_BAND_FLOAT32 ? GDT_Float32 : GDT_Int32;
     const unsigned char *p = data;
+    int bx = 0, by = 0;
+    GDALGetBlockSize(b, &bx, &by);
+    if (by < 1)
+        flush = 0;
     for (int j = 0; j < ny; j++) {
         int r = flip ? ny - 1 - j : j;
         void *row = (void *)(p + (size_t)j * (size_t)nx * esize);
         if (GDALRasterIO(b, GF_Write, 0, r, nx, 1, row, nx, 1, gtype, 0, 0) != CE_None)
+            return CE_Failure;
+        int next = flip ? r - 1 : r + 1;
+        if (flush && (j == ny - 1 || next / by != r / by) && GDALFlushRasterCache(b) != CE_None)
             return CE_Failure;
     }
     return CE_None;
@@ -812,7 +824,8 @@ static const char *fill_dataset(GDALDatasetH ds, const rp_georef *ref, rp_band_t
          * (-1) like float bands take theirs. */
         if (use_float_nodata && GDALSetRasterNoDataValue(b, float_nodata) != CE_None)
             return "setting the nodata value";
-        if (write_band(b, type, bands[k], ref->g.nx, ref->g.ny, north_up(gt)) != CE_None)
+        if (write_band(b, type, bands[k], ref->g.nx, ref->g.ny, north_up(gt), nbands == 1) !=
+            CE_None)
             return "writing pixels";
     }
     return NULL;
