@@ -17,8 +17,10 @@
 #             a minute), when ../shared/data is there;
 #   memory    peak resident bytes per cell of the 24-step runs (goal: at most
 #             100), whole and above what the process takes on its own (a run
-#             on 8^2 cells: libraries and fonts, ~70 MiB, i.e. 67 bytes per
-#             cell of a 1024^2 grid).
+#             on 8^2 cells with the same outputs, no quicklooks: the libraries
+#             GDAL loads, ~55 MiB, i.e. 53 bytes per cell of a 1024^2 grid;
+#             a quicklook adds fontconfig's ~19 MiB, which these rows do not
+#             take).
 # No quicklooks except in the row that says so (their PNG drawing is the
 # outputs' cost, not the step's).
 # PARTS (default "lake steps n57") picks the parts to run; SIZES (default
@@ -68,9 +70,10 @@ row() { # task label ratio-against goal note
 }
 printf '%-34s %8s %8s %8s %9s  %s\n' task "cpu (s)" "wall (s)" "MiB" ratio goal
 
-# the process's own memory (libraries, fonts): a run on a 7 x 7 DEM with
-# quicklooks, subtracted from the peaks below for the bytes per cell
-job "$T/tiny.yaml" "$(dem lake 8)" 10 1h 1h 1h true "[depth, flux]" true
+# the process's own memory (the libraries): a run on an 8 x 8 DEM with the
+# outputs of the rows below (no quicklooks, whose fontconfig would add
+# ~19 MiB they do not take), subtracted from their peaks for the bytes per cell
+job "$T/tiny.yaml" "$(dem lake 8)" 10 1h 1h 1h true "[depth]"
 timed tiny "$R" run "$T/tiny.yaml" --quiet
 rm -rf "$T/tiny.yaml.out"
 BASE_KB=$(median tiny 3)
