@@ -287,9 +287,10 @@ static rp_status alloc_work(run_state *r, rp_error *err)
     const int flux = run_series_flux(r);
     r->h = malloc(n * sizeof *r->h);
     r->w = malloc(n * sizeof *r->w);
-    r->f1 = malloc(n * sizeof *r->f1);
-    r->labels = calloc(n, sizeof *r->labels);
-    int ok = r->h && r->w && r->f1 && r->labels;
+    /* f1 (4 bytes a cell) is made only while outputs are written, and the
+     * lake labels (4) only between a step's end and the next step (the
+     * last ones stay for the outputs): neither takes room during a step */
+    int ok = r->h && r->w;
     if (ok && r->loss.n)
         ok = (r->e = malloc(n * sizeof *r->e)) != NULL;
     if (ok && flux) {
@@ -324,7 +325,7 @@ static rp_status make_stepper(run_state *r, rp_error *err)
                         .flat_threshold_m = so->flat_threshold_m, .cancel = r->o->stop,
                         .connectivity = so->connectivity, .routing = so->routing,
                         .no_flux = !job->flux, .window = so->window,
-                        .flux_x = r->qx, .flux_y = r->qy};
+                        .flux_x = r->qx, .flux_y = r->qy, .w_scratch = r->w};
     if ((st = r->method->create(&r->self, &r->dom, &p, err))) {
         /* a method's invalid argument is a solver value of the job (or one
          * this DEM cannot take, as formulation: reduced on a steep support) */
@@ -401,6 +402,8 @@ static rp_status lakes_of(run_state *r, rp_error *err)
     if (r->job->material == RP_MATERIAL_SAND) /* a pile has no lakes */
         return RP_OK;
     int nl = 0;
+    if (!r->labels && !(r->labels = malloc(n * sizeof *r->labels)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the lake labels");
     rp_status st = rp_label_lakes_surface(d, r->h, r->job->lake_threshold_m,
                                           r->job->solver.connectivity, r->labels, &nl, err);
     if (st != RP_OK)
@@ -494,6 +497,8 @@ static rp_status step_once(run_state *r, long k, rp_error *err)
                        "written", k, t1);
     if (r->h_prev)
         memcpy(r->h_prev, r->h, n * sizeof *r->h);
+    free(r->labels); /* the last step's: lakes_of makes them again after this one */
+    r->labels = NULL;
     rp_step_report rep;
     memset(&rep, 0, sizeof rep);
     r->flux_fresh = 0;
@@ -569,6 +574,8 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
     if (st != RP_OK)
         return st;
     const rp_domain *d = &r->dom;
+    if (!(r->f1 = malloc(n * sizeof *r->f1)))
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for a snapshot");
     for (size_t c = 0; c < n; c++)
         r->f1[c] = !r->valid[c] ? fill
                    : d->type[c] == RP_CELL_ACTIVE ? (float)(r->h[c] - d->h0[c]) : 0.0f;
@@ -578,7 +585,10 @@ static rp_status write_snapshot(run_state *r, rp_error *err)
             if (!r->valid[c])
                 r->f2[c] = r->f3[c] = fill;
     }
-    if ((st = rp_series_append_fields(r->series, r->t, r->f1, r->f2, r->f3, err)))
+    st = rp_series_append_fields(r->series, r->t, r->f1, r->f2, r->f3, err);
+    free(r->f1);
+    r->f1 = NULL;
+    if (st != RP_OK)
         return st;
     r->cm.snapshots++;
     if ((st = run_write_quicklook(r, r->cm.snapshots, err)))
@@ -665,6 +675,8 @@ static rp_status finish(run_state *r, rp_error *err)
 {
     rp_status st = rp_series_close(r->series, err);
     r->series = NULL;
+    if (st == RP_OK && !r->labels) /* no step ran here: the labels of the final surface */
+        st = lakes_of(r, err);
     if (st == RP_OK)
         st = run_write_rasters(r, err);
     if (st == RP_OK)
