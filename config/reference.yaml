@@ -178,9 +178,9 @@ solver:
   omega: 1.4
   # tolerance: convergence threshold of each step (section V criterion),
   # dimensionless, > 0.  Default 1e-3.  Sand: at 1e-3 a pile's toe may
-  # keep a thin skirt (on a 658 m pile, up to 0.55 m of sand on cells the
+  # keep a thin skirt (on a 658 m pile, up to 0.45 m of sand on cells the
   # converged pile leaves bare); 1e-5 removes nearly all of it for about
-  # 3.4 times the CPU time on README's 1024 x 1024 crop (README, Limits).
+  # 1.9 times the CPU time on README's 1024 x 1024 crop (README, Limits).
   tolerance: 1e-3
   # flat_threshold_m: the solvers' own depth threshold in metres, > 0:
   # alg's flat faces and wet cells (the outflow faces of (13), the lakes of
