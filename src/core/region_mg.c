@@ -605,6 +605,25 @@ rp_status rp_rmg_solve(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
     return rp_rmg_solve_from(g, cells, m, pos, b, phi, 0, tol, max_iterations, cancel, rep, err);
 }
 
+/* The guess phi scaled by the s that minimizes ||s phi0 - phi*||_L,
+ * s = phi0 . b / ||phi0||_L^2 (a lake whose inflow grew by 10 % has the
+ * same shape of potential, 10 % larger), so that phi0 . r0 = 0 and
+ * ||phi*||_L^2 = s^2 ||phi0||_L^2 + the error; its residual into r (p and
+ * zq are work vectors of m + 1).  Returns s^2 ||phi0||_L^2. */
+static double warm_start(const mg *M, const double *b, double *phi, double *r, double *p,
+                         double *zq, size_t m)
+{
+    p[m] = 0.0;
+    memcpy(p, phi, m * sizeof *p);
+    double e0 = apply0(M, p, zq), pb = dot(p, b, m);
+    double s = e0 > 0.0 && pb > 0.0 ? pb / e0 : 0.0;
+    for (size_t a = 0; a < m; a++) {
+        phi[a] = s * p[a];
+        r[a] = b[a] - s * zq[a];
+    }
+    return s * pb;
+}
+
 rp_status rp_rmg_solve_from(const rp_rmg_graph *g, const uint32_t *cells, size_t m,
                             const int32_t *pos, double *b, double *phi, int warm, double tol,
                             int max_iterations, volatile sig_atomic_t *cancel,
@@ -644,24 +663,9 @@ rp_status rp_rmg_solve_from(const rp_rmg_graph *g, const uint32_t *cells, size_t
     rep->levels = M.nlv + 1;
     /* ||phi*||_L^2 = ||phi0||_L^2 + 2 phi0 . r0 + ||phi* - phi0||_L^2, the
      * last what CG's sum of alpha_j rho_j estimates from phi0 (below). */
-    double known = 0.0;
-    if (warm) {
-        /* The guess scaled by the s that minimizes ||s phi0 - phi*||_L,
-         * s = phi0 . b / ||phi0||_L^2 (a lake whose inflow grew by 10 % has
-         * the same shape of potential, 10 % larger), so that phi0 . r0 = 0
-         * and ||phi*||_L^2 = s^2 ||phi0||_L^2 + the error. */
-        p[m] = 0.0;
-        memcpy(p, phi, m * sizeof *p);
-        double e0 = apply0(&M, p, zq), pb = dot(p, b, m);
-        double s = e0 > 0.0 && pb > 0.0 ? pb / e0 : 0.0;
-        for (size_t a = 0; a < m; a++) {
-            phi[a] = s * p[a];
-            r[a] = b[a] - s * zq[a];
-        }
-        known = s * pb;
-    } else {
+    double known = warm ? warm_start(&M, b, phi, r, p, zq, m) : 0.0;
+    if (!warm)
         memcpy(r, b, m * sizeof *r);
-    }
     r[m] = 0.0;
     double rn = sqrt(dot(r, r, m));
     double rz = vcycle0(&M, r, zq);
