@@ -168,19 +168,20 @@ fi
     && grep -q '"exit_code": 0' "$T/h/with space/summary.json" \
     && pass "the printed command resumes and finishes the run" || fail "the printed resume command"
 
-# Periodic checkpoints: checkpoint_every 1s; a SIGKILL after a few of them
+# Periodic checkpoints: checkpoint_every 0.2s; a SIGKILL after a few of them
 # loses at most that much, and --resume ends where the reference ended.
-"$R" run "$T/slow.yaml" --quiet --set output.dir=per --set output.checkpoint_every=1s & p=$!
+"$R" run "$T/slow.yaml" --quiet --set output.dir=per --set output.checkpoint_every=0.2s & p=$!
 # Killed as soon as the first periodic checkpoint is there: the whole run
-# takes only a few seconds on a fast machine, so no extra delay.
+# takes about a second on an idle machine (1 s between checkpoints raced
+# its end), so no extra delay.
 wait_for 30 test -f "$T/per/.repose-partial/checkpoint.h5"
 kill -KILL $p 2>/dev/null || fail "periodic checkpoint: the run ended before the SIGKILL"
 wait $p 2>/dev/null
-"$R" run "$T/slow.yaml" --set output.dir=per --set output.checkpoint_every=1s --resume \
+"$R" run "$T/slow.yaml" --set output.dir=per --set output.checkpoint_every=0.2s --resume \
     2>"$T/errp"; rc=$?
 d=$("$BUILD/rasterdiff" "$T/per/depth.tif" "$T/ref/depth.tif")
 [ $rc -eq 0 ] && [ "$d" = "0 0" ] && grep -q "resuming at step" "$T/errp" \
-    && pass "output.checkpoint_every 1s: SIGKILLed, resumed, depth equals the uninterrupted run's" \
+    && pass "output.checkpoint_every 0.2s: SIGKILLed, resumed, depth equals the uninterrupted run's" \
     || { fail "periodic checkpoint: exit $rc, diff $d"; cat "$T/errp"; }
 
 # Memory: a DEM that needs more than --max-memory is refused before
