@@ -188,8 +188,10 @@ typedef struct {
     char *cmd;
     rp_georef ref;
     rp_domain d;
-    double *surf;      /* the DEM's array, filled in place; depth is surf - h0, never stored */
-    uint8_t *valid;
+    double *surf;      /* the DEM's array, filled in place; depth is surf - h0, laid over
+                          h0's array as float only for its raster (depth_over_h0) */
+    uint8_t *valid;    /* the DEM's validity, a byte a cell: only while the domain is built */
+    uint8_t *nodata;   /* then a bit a cell (bit k % 8 of byte k / 8): 1 where the DEM had none */
     float *fbuf;       /* shares labels' buffer (4 bytes a cell): the labels first */
     int32_t *labels;
     rp_lake *lakes;
@@ -221,8 +223,18 @@ static rp_status fill_read(fill_run *F, rp_error *err)
     if (o->connectivity == 8 && o->repose_angle_deg == 0.0)
         rp_domain_outlets_8(&F->d, F->valid);
     size_t n = rp_ncells(&F->d.g);
+    /* the validity kept as bits: 7 bytes in 8 less for the rest of the run */
+    F->nodata = calloc(n / 8 + 1, 1);
+    if (!F->nodata)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the nodata mask of a %d x %d grid",
+                       F->d.g.nx, F->d.g.ny);
     for (size_t k = 0; k < n; k++)
-        F->n_nodata += !F->valid[k];
+        if (!F->valid[k]) {
+            F->n_nodata++;
+            F->nodata[k / 8] |= (uint8_t)(1u << (k % 8));
+        }
+    free(F->valid);
+    F->valid = NULL;
     return RP_OK;
 }
 
@@ -233,11 +245,6 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     const rp_domain *d = &F->d;
     size_t n = rp_ncells(&d->g);
     const int water = o->repose_angle_deg == 0.0;
-    F->labels = malloc(n * sizeof *F->labels);
-    F->fbuf = (float *)F->labels;
-    if (!F->labels)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
-                       d->g.nx, d->g.ny);
     double t0 = now_s();
     rp_status st = water ? rp_fill_water_variant(d, o->connectivity, o->variant, F->surf, &F->n_und,
                                                  err)
@@ -246,6 +253,12 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     F->t_fill = now_s() - t0;
     if (st != RP_OK)
         return st;
+    /* the labels' buffer only now that the fill's own work arrays are gone */
+    F->labels = malloc(n * sizeof *F->labels);
+    F->fbuf = (float *)F->labels;
+    if (!F->labels)
+        return rp_fail(err, RP_ERR_INTERNAL, "out of memory for the outputs of a %d x %d grid",
+                       d->g.nx, d->g.ny);
     if ((st = rp_label_lakes_surface(d, F->surf, o->threshold_m, o->connectivity, F->labels,
                                      &F->n_lakes, err)))
         return st;
@@ -271,8 +284,32 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
     return RP_OK;
 }
 
+/* Once the lakes are labelled and measured, h0 serves only the depth
+ * raster: the depth is laid over h0's own array as float32 (element k at
+ * byte 4k, made from the double at byte 8k >= 4k, so the ascending pass
+ * never reads what it wrote; memcpy keeps the types' rules) and the
+ * array's second half is given back: 4 bytes a cell less while the rasters
+ * are written, the peak of a fill.  After it F->d.h0 holds no heights. */
+static const float *depth_over_h0(fill_run *F, float nod)
+{
+    rp_domain *d = &F->d;
+    size_t n = rp_ncells(&d->g);
+    unsigned char *b = (unsigned char *)d->h0;
+    for (size_t k = 0; k < n; k++) {
+        double h0;
+        memcpy(&h0, b + k * sizeof h0, sizeof h0);
+        float v = F->nodata[k / 8] >> (k % 8) & 1u ? nod
+                  : d->type[k] == RP_CELL_WALL ? 0.0f : (float)(F->surf[k] - h0);
+        memcpy(b + k * sizeof v, &v, sizeof v);
+    }
+    double *shrunk = realloc(d->h0, (n ? n : 1) * sizeof(float));
+    if (shrunk)
+        d->h0 = shrunk;
+    return (const float *)d->h0;
+}
+
 /* Lakes, surface and depth into the staging folder: the labels first,
- * then their buffer takes each float raster in turn. */
+ * then their buffer takes the surface; the depth lies over h0's array. */
 static rp_status fill_write(fill_run *F, const char *ext, rp_error *err)
 {
     const fill_opts *o = &F->o;
@@ -283,20 +320,19 @@ static rp_status fill_write(fill_run *F, const char *ext, rp_error *err)
     char path[4400], file[300];
     rp_meta_item meta[4] = {{"REPOSE_VERSION", REPOSE_VERSION}, {"REPOSE_COMMAND", F->cmd},
                             {"REPOSE_DEM", o->dem}, {"REPOSE_LAYER", ""}};
-    const rp_domain *d = &F->d;
+    const float *depth = depth_over_h0(F, nod);
     const char *name[3] = {"surface", "depth", "lakes"};
     const char *band[3] = {water ? "water surface (m)" : "sand surface (m)",
                            water ? "water depth (m)" : "sand thickness (m)", "lake label (0 = none)"};
     for (int p = 0; p < 3; p++) {
         int q = (p + 2) % 3; /* lakes, surface, depth */
-        for (size_t k = 0; q < 2 && k < n; k++)
-            F->fbuf[k] = !F->valid[k] ? nod
-                         : (float)(q == 0 ? F->surf[k]
-                                          : d->type[k] == RP_CELL_WALL ? 0.0 : F->surf[k] - d->h0[k]);
+        for (size_t k = 0; q == 0 && k < n; k++)
+            F->fbuf[k] = F->nodata[k / 8] >> (k % 8) & 1u ? nod : (float)F->surf[k];
         snprintf(file, sizeof file, "%s%s%s", name[q], ext[0] ? "." : "", ext);
         rp_outdir_path(&F->od, file, path, sizeof path);
         meta[3].value = name[q];
-        const void *b[1] = {q < 2 ? (const void *)F->fbuf : (const void *)F->labels};
+        const void *b[1] = {q == 0 ? (const void *)F->fbuf : q == 1 ? (const void *)depth
+                                                                      : (const void *)F->labels};
         const char *bn[1] = {band[q]};
         rp_status st = rp_raster_write(path, o->format, &F->ref, q < 2 ? RP_BAND_FLOAT32
                                                                        : RP_BAND_INT32, 1, b, bn,
@@ -312,6 +348,7 @@ static void fill_free(fill_run *F)
     rp_outdir_close(&F->od);
     free(F->cmd);
     free(F->valid);
+    free(F->nodata);
     free(F->surf);
     free(F->labels); /* fbuf shares it */
     free(F->lakes);

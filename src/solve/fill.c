@@ -597,6 +597,9 @@ static int corner_joins(const rp_grid *g, const uint8_t *type, int j, const run 
              type[(size_t)(j - 1) * w + (size_t)ia] == RP_CELL_WALL);
 }
 
+/* mask: a byte a cell, or NULL when labels itself holds the mask (nonzero
+ * where masked) on entry; it is read only while the runs are built, before
+ * labels is written. */
 static rp_status label_mask(const rp_grid *g, const uint8_t *mask, const uint8_t *type,
                             int connectivity, int32_t *labels, int *n_labels, rp_error *err)
 {
@@ -613,16 +616,20 @@ static rp_status label_mask(const rp_grid *g, const uint8_t *mask, const uint8_t
     const int wide = connectivity == 8;
     for (int j = 0; j < g->ny; j++) {
         row0[j] = nr;
-        const uint8_t *m = mask + (size_t)j * (size_t)g->nx;
+        const size_t row = (size_t)j * (size_t)g->nx;
+        const uint8_t *m = mask ? mask + row : NULL;
+        const int32_t *m32 = labels + row;
+#define MASKED(i) (m ? m[i] != 0 : m32[i] != 0)
         size_t below = j > 0 ? row0[j - 1] : 0, below_end = j > 0 ? row0[j] : 0;
         for (int i = 0; i < g->nx;) {
-            if (!m[i]) {
+            if (!MASKED(i)) {
                 i++;
                 continue;
             }
             int i0 = i;
-            while (i < g->nx && m[i])
+            while (i < g->nx && MASKED(i))
                 i++;
+#undef MASKED
             if (nr == cap) {
                 size_t c2 = cap ? 2 * cap : 4096;
                 run *r2 = realloc(r, c2 * sizeof *r2);
@@ -700,14 +707,10 @@ static rp_status label_lakes(const rp_domain *d, const double *v, int is_surface
                              int *n_lakes, rp_error *err)
 {
     size_t n = rp_ncells(&d->g);
-    uint8_t *mask = malloc(n ? n : 1);
-    if (!mask)
-        return rp_fail(err, RP_ERR_INTERNAL, "out of memory labelling lakes");
+    /* the mask in labels' own array: a byte a cell less at a fill's peak */
     for (size_t k = 0; k < n; k++)
-        mask[k] = (uint8_t)(d->type[k] != RP_CELL_WALL && depth_at(d, v, is_surface, k) > threshold_m);
-    rp_status st = label_mask(&d->g, mask, d->type, connectivity, labels, n_lakes, err);
-    free(mask);
-    return st;
+        labels[k] = d->type[k] != RP_CELL_WALL && depth_at(d, v, is_surface, k) > threshold_m;
+    return label_mask(&d->g, NULL, d->type, connectivity, labels, n_lakes, err);
 }
 
 rp_status rp_label_lakes(const rp_domain *d, const double *depth, double threshold_m,
