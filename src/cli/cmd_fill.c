@@ -289,7 +289,8 @@ static rp_status fill_compute(fill_run *F, rp_error *err)
  * byte 4k, made from the double at byte 8k >= 4k, so the ascending pass
  * never reads what it wrote; memcpy keeps the types' rules) and the
  * array's second half is given back: 4 bytes a cell less while the rasters
- * are written, the peak of a fill.  After it F->d.h0 holds no heights. */
+ * are written (a fill's peak is now where its lakes are labelled, in
+ * fill_compute).  After it F->d.h0 holds no heights. */
 static const float *depth_over_h0(fill_run *F, float nod)
 {
     rp_domain *d = &F->d;
