@@ -339,8 +339,23 @@ static int fp_weights(rp_al *al, double *w)
     return t->memory;
 }
 
+/* fp's own begin and q step: toy's would read and write toy's fields past
+ * the end of an fp (ASan: heap-buffer-overflow in toy_begin). */
+static void fp_begin(rp_al *al) { (void)al; }
+
+static rp_status fp_q(rp_al *al, rp_error *err)
+{
+    rp_csr_zero(&al->Aq);
+    for (size_t f = 0; f < al->nf; f++) {
+        al->Aq.val[al->Aq.diag[f]] = rp_mac_face_open(al->d, f) ? al->area : 1.0;
+        al->bq[f] = 0.0;
+    }
+    (void)err;
+    return RP_OK;
+}
+
 static const rp_al_ops fp_ops = {
-    "fp", fp_arrays, sizeof fp_arrays / sizeof *fp_arrays, toy_scale, toy_begin, toy_q, NULL,
+    "fp", fp_arrays, sizeof fp_arrays / sizeof *fp_arrays, toy_scale, fp_begin, fp_q, NULL,
     toy_h, fp_local, fp_multipliers, fp_test, NULL, fp_weights,
 };
 
