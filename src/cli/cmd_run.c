@@ -169,7 +169,10 @@ int rp_cmd_run(int argc, char **argv)
     }
     /* The run's exit code stands (its outputs are in place or not on their
      * own account), but a log that could not be written is said. */
-    if (o.log && (ferror(o.log) | fclose(o.log)) != 0)
+    int log_bad = o.log && ferror(o.log);
+    if (o.log && fclose(o.log) != 0)
+        log_bad = 1;
+    if (log_bad)
         fprintf(stderr, "repose run: warning: the log file <%s> could not be written in full "
                 "(a full disk?); the exit code is the run's\n", log_path);
     free(command);
